@@ -1,0 +1,220 @@
+"""The ``flexantenna`` command line.  No logic of its own: it parses, calls, prints.
+
+User errors (bad numbers, bad files) print one line ``flexantenna: error: ...`` and exit
+with status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .params import LumpedLayout, ParameterError, SystemParams, load_params
+
+__all__ = ["main"]
+
+
+class UserError(Exception):
+    """An error in what the user asked for; reported in one line, exit status 2."""
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers"
+        ) from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} holds a value that is not finite")
+    return values
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _json_value(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, list | tuple):
+        return [_json_value(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _json_value(v) for k, v in x.items()}
+    return x
+
+
+def _print_json(obj: dict[str, Any]) -> None:
+    print(json.dumps(_json_value(obj), allow_nan=False))
+
+
+def _params(args: argparse.Namespace) -> SystemParams:
+    path = getattr(args, "params", None)
+    return load_params(path) if path else SystemParams()
+
+
+def _layout(args: argparse.Namespace) -> LumpedLayout:
+    masses, positions = args.masses, args.positions
+    if (masses is None) != (positions is None):
+        raise UserError("give both --masses and --positions, or neither")
+    if masses is None:
+        return _params(args).layout
+    return LumpedLayout(masses, positions)
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from .beam.fit import fit_layout
+
+    result = fit_layout(args.masses, method=args.method, seed=args.seed, progress=not args.json)
+    lay = result.layout
+    if args.json:
+        _print_json(
+            {
+                "masses": list(lay.masses),
+                "positions": list(lay.positions),
+                "mse": result.mse,
+                "mse_fine": result.mse_fine,
+                "method": result.method,
+                "evaluations": result.evaluations,
+                "wall_time_s": result.wall_time_s,
+            }
+        )
+    else:
+        print(f"method     {result.method} ({result.evaluations} layouts, {result.wall_time_s:.2f} s)")
+        print("masses     " + ", ".join(f"{m:.6f}" for m in lay.masses))
+        print("positions  " + ", ".join(f"{p:.6f}" for p in lay.positions))
+        print(f"MSE        {result.mse:.6g}   (eq. 66, contact step 0.01)")
+        print(f"MSE fine   {result.mse_fine:.6g}   (contact step 0.001)")
+    return 0
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from .beam.fit import FINE_GRID_STEP, score_layout
+
+    layout = LumpedLayout(args.masses, args.positions)
+    mse = score_layout(layout)
+    mse_fine = score_layout(layout, step=FINE_GRID_STEP)
+    if args.json:
+        _print_json({"mse": mse, "mse_fine": mse_fine})
+    else:
+        print(f"MSE        {mse:.6g}   (eq. 66, contact step 0.01)")
+        print(f"MSE fine   {mse_fine:.6g}   (contact step 0.001)")
+        if not math.isfinite(mse):
+            print("(infinite: at some contact point the model keeps no vibration mode)")
+    return 0
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from .beam.exact import exact_frequencies
+    from .beam.lumped import LumpedBeam
+
+    beam = LumpedBeam(_layout(args))
+    if args.contact is None:
+        model = beam.free()
+        exact = exact_frequencies(None)
+    else:
+        model = beam.contact(args.contact)
+        exact = exact_frequencies(args.contact)
+    if args.json:
+        _print_json(
+            {
+                "contact": args.contact,
+                "kind": model.kind,
+                "model": model.frequencies_nd.tolist(),
+                "exact": exact.tolist(),
+            }
+        )
+    else:
+        where = "free" if args.contact is None else f"rigid contact at lc={args.contact:g} ({model.kind})"
+        print(f"{where}; nondimensional frequencies w = omega T")
+        print("model  " + "  ".join(f"{w:10.4f}" for w in model.frequencies_nd))
+        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .experiments.model_report import write_model_report
+
+    summary = write_model_report(args.out, _params(args), progress=True)
+    paper = summary["paper_layout"]
+    fitted = summary["fitted_layout"]
+    print(f"wrote {', '.join(summary['figures'])} and model_summary.json to {args.out}")
+    print(f"paper's 3-mass model: MSE {paper['mse']:.5f} (fine {paper['mse_fine']:.5f})")
+    print(f"fitted 3-mass model:  MSE {fitted['mse']:.5f} (fine {fitted['mse_fine']:.5f})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    parser = argparse.ArgumentParser(
+        prog="flexantenna",
+        description="Force control of flexible-link haptic antennas (Haro-Olmo et al. 2024).",
+    )
+    parser.add_argument("--version", action="version", version=f"flexantenna {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("fit", help="fit n lumped masses to the exact w1(lc) (eq. 66)")
+    p.add_argument("--masses", type=_positive_int, required=True, metavar="N", help="number of masses")
+    p.add_argument("--method", choices=("optimize", "grid"), default="optimize",
+                   help="optimize (default, fast) or grid (the paper's exhaustive search, n <= 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the optimiser's random starts")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("score", help="evaluate eq. (66) for a given layout")
+    p.add_argument("--masses", type=_floats, required=True, metavar="M1,M2,...")
+    p.add_argument("--positions", type=_floats, required=True, metavar="L1,L2,...")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_score)
+
+    p = sub.add_parser("modes", help="natural frequencies of the lumped model and the exact beam")
+    p.add_argument("--contact", type=_number, metavar="LC", help="rigid contact point in (0, 1]; free if omitted")
+    p.add_argument("--masses", type=_floats, metavar="M1,M2,...", help="default: the paper's model")
+    p.add_argument("--positions", type=_floats, metavar="L1,L2,...")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file (its layout)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("report", help="the model report: figures 4 and A1, model_summary.json")
+    p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.set_defaults(func=_cmd_report)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status: int = args.func(args)
+    except (UserError, ParameterError, ValueError, OSError) as exc:
+        print(f"flexantenna: error: {exc}", file=sys.stderr)
+        return 2
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

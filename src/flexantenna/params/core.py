@@ -1,0 +1,311 @@
+"""Frozen, validated parameter dataclasses in SI units, defaulting to the paper's prototype.
+
+Tables 1-3 of Haro-Olmo et al. (2024).  Every constructor refuses bad values with a
+:class:`ParameterError` that names the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..units import G_STANDARD_M_S2, Scales
+
+__all__ = [
+    "BeamParams",
+    "ControlParams",
+    "LumpedLayout",
+    "MotorParams",
+    "ParameterError",
+    "SystemParams",
+]
+
+_LAYOUT_SUM_TOL = 1e-9
+"""Tolerance on ``sum(masses) == 1`` and ``positions[-1] == 1`` (round-off of decimal input)."""
+
+
+class ParameterError(ValueError):
+    """A parameter value, or a parameter file, is invalid."""
+
+
+def _finite(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{owner}: {name}={value!r} must be a number")
+    if not math.isfinite(value):
+        raise ParameterError(f"{owner}: {name}={value!r} must be finite")
+    return float(value)
+
+
+def _positive(owner: str, name: str, value: Any) -> None:
+    if _finite(owner, name, value) <= 0:
+        raise ParameterError(f"{owner}: {name}={value!r} must be > 0")
+
+
+def _nonnegative(owner: str, name: str, value: Any) -> None:
+    if _finite(owner, name, value) < 0:
+        raise ParameterError(f"{owner}: {name}={value!r} must be >= 0")
+
+
+def _negative(owner: str, name: str, value: Any) -> None:
+    if _finite(owner, name, value) >= 0:
+        raise ParameterError(f"{owner}: {name}={value!r} must be < 0 (a stable pole)")
+
+
+@dataclass(frozen=True)
+class BeamParams:
+    """The flexible rod (Table 2).  All SI.
+
+    Parameters
+    ----------
+    length_m : float
+        Length ``L`` (m).
+    diameter_m : float
+        Diameter of the circular section (m); used by the twin's contact geometry.
+    youngs_modulus_pa : float
+        Young's modulus ``E`` (Pa).
+    area_moment_m4 : float
+        Second moment of area ``I`` (m^4).
+    linear_density_kg_m : float
+        Mass per unit length ``rho`` (kg/m).
+    """
+
+    length_m: float = 0.475
+    diameter_m: float = 1.98e-3
+    youngs_modulus_pa: float = 1.15e11
+    area_moment_m4: float = 7.54e-13
+    linear_density_kg_m: float = 5e-3
+
+    def __post_init__(self) -> None:
+        for name in (
+            "length_m",
+            "diameter_m",
+            "youngs_modulus_pa",
+            "area_moment_m4",
+            "linear_density_kg_m",
+        ):
+            _positive("BeamParams", name, getattr(self, name))
+
+    @property
+    def flexural_rigidity_nm2(self) -> float:
+        """``EI`` (N m^2)."""
+        return self.youngs_modulus_pa * self.area_moment_m4
+
+    @property
+    def mass_kg(self) -> float:
+        """Total rod mass ``rho L`` (kg)."""
+        return self.linear_density_kg_m * self.length_m
+
+    @property
+    def inertia_kg_m2(self) -> float:
+        """Rotational inertia of the uniform rod about its base, ``rho L^3 / 3`` (kg m^2)."""
+        return self.linear_density_kg_m * self.length_m**3 / 3.0
+
+    @property
+    def scales(self) -> Scales:
+        """The nondimensional scales of this beam."""
+        return Scales(self.length_m, self.linear_density_kg_m, self.flexural_rigidity_nm2)
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """One DC motor with its gear (Table 1).
+
+    Table 1 gives motor-side values (inertia and viscous friction of the rotor, before the
+    1:100 Harmonic Drive); the output-side values are the ``*_output`` properties.
+
+    Parameters
+    ----------
+    torque_constant_nm_per_v : float
+        Electromechanical constant ``Km`` (N m / V), motor side.
+    inertia_kg_m2 : float
+        Rotor inertia ``J0`` (kg m^2), motor side.
+    viscous_friction_nm_s : float
+        Viscous friction ``v`` (N m s / rad), motor side.
+    dead_zone_v : float
+        Dead zone of the drive (stiction), ``V_f`` (V).
+    saturation_v : float
+        Input saturation ``v_sat`` (V).
+    gear_ratio : float
+        Reduction ratio ``n`` (motor turns per output turn).
+    """
+
+    torque_constant_nm_per_v: float = 0.003
+    inertia_kg_m2: float = 6.18e-7
+    viscous_friction_nm_s: float = 3.04e-6
+    dead_zone_v: float = 0.40
+    saturation_v: float = 1.20
+    gear_ratio: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("torque_constant_nm_per_v", "inertia_kg_m2", "saturation_v", "gear_ratio"):
+            _positive("MotorParams", name, getattr(self, name))
+        for name in ("viscous_friction_nm_s", "dead_zone_v"):
+            _nonnegative("MotorParams", name, getattr(self, name))
+        if self.dead_zone_v >= self.saturation_v:
+            raise ParameterError(
+                f"MotorParams: dead_zone_v={self.dead_zone_v!r} must be below "
+                f"saturation_v={self.saturation_v!r}"
+            )
+
+    @property
+    def inertia_output_kg_m2(self) -> float:
+        """Rotor inertia reflected to the output shaft, ``n^2 J0`` (kg m^2)."""
+        return self.gear_ratio**2 * self.inertia_kg_m2
+
+    @property
+    def viscous_friction_output_nm_s(self) -> float:
+        """Viscous friction reflected to the output shaft, ``n^2 v`` (N m s / rad)."""
+        return self.gear_ratio**2 * self.viscous_friction_nm_s
+
+    @property
+    def torque_constant_output_nm_per_v(self) -> float:
+        """Output-shaft torque per volt, ``n Km`` (N m / V)."""
+        return self.gear_ratio * self.torque_constant_nm_per_v
+
+
+def _elevation_motor() -> MotorParams:
+    return MotorParams(inertia_kg_m2=1.85e-7, viscous_friction_nm_s=2.85e-6, dead_zone_v=0.45)
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Control settings (Table 3) and the sampling time (Sec. 2).
+
+    Parameters
+    ----------
+    sample_time_s : float
+        Sampling time ``Ts`` (s).
+    inner_pole_rad_s : float
+        Inner (motor position) loop pole ``p_m`` (1/s, negative).
+    outer_pole_rad_s : float
+        Outer (force) loop double pole ``p_F`` (1/s, negative).
+    impact_threshold_nm_s : float
+        Impact detector threshold on ``d|r|/dt`` (N m / s).
+    window_s : float
+        Contact-point estimator data window ``dt`` (s).
+    """
+
+    sample_time_s: float = 1e-3
+    inner_pole_rad_s: float = -60.0
+    outer_pole_rad_s: float = -40.0
+    impact_threshold_nm_s: float = 5.0
+    window_s: float = 0.7
+
+    def __post_init__(self) -> None:
+        for name in ("sample_time_s", "impact_threshold_nm_s", "window_s"):
+            _positive("ControlParams", name, getattr(self, name))
+        for name in ("inner_pole_rad_s", "outer_pole_rad_s"):
+            _negative("ControlParams", name, getattr(self, name))
+        if self.window_s < 4 * self.sample_time_s:
+            raise ParameterError(
+                f"ControlParams: window_s={self.window_s!r} must hold at least 4 samples of "
+                f"sample_time_s={self.sample_time_s!r}"
+            )
+
+    @property
+    def inner_time_constant_s(self) -> float:
+        """``eps = -1 / p_m`` (s)."""
+        return -1.0 / self.inner_pole_rad_s
+
+
+@dataclass(frozen=True)
+class LumpedLayout:
+    """Nondimensional lumped masses and their positions along the rod (Sec. 3.1, 4).
+
+    Parameters
+    ----------
+    masses : tuple of float, shape (n,)
+        ``mu_j = m_j / (rho L)``, each > 0, summing to 1 (eq. 65).
+    positions : tuple of float, shape (n,)
+        ``lambda_j = l_j / L``, strictly increasing in (0, 1], the last equal to 1.
+    """
+
+    masses: tuple[float, ...] = (0.49, 0.41, 0.10)
+    positions: tuple[float, ...] = (0.26, 0.70, 1.0)
+
+    def __post_init__(self) -> None:
+        owner = "LumpedLayout"
+        masses = tuple(_finite(owner, f"masses[{i}]", m) for i, m in enumerate(self.masses))
+        positions = tuple(
+            _finite(owner, f"positions[{i}]", p) for i, p in enumerate(self.positions)
+        )
+        if not masses:
+            raise ParameterError(f"{owner}: masses={self.masses!r} must hold at least one mass")
+        if len(masses) != len(positions):
+            raise ParameterError(
+                f"{owner}: masses={self.masses!r} and positions={self.positions!r} "
+                "must have the same length"
+            )
+        for i, m in enumerate(masses):
+            if m <= 0:
+                raise ParameterError(f"{owner}: masses[{i}]={m!r} must be > 0")
+        total = math.fsum(masses)
+        if abs(total - 1.0) > _LAYOUT_SUM_TOL:
+            raise ParameterError(f"{owner}: masses={self.masses!r} sum to {total!r}, not 1")
+        for i, p in enumerate(positions):
+            if not 0.0 < p <= 1.0 + _LAYOUT_SUM_TOL:
+                raise ParameterError(f"{owner}: positions[{i}]={p!r} must lie in (0, 1]")
+            if i > 0 and p <= positions[i - 1]:
+                raise ParameterError(
+                    f"{owner}: positions={self.positions!r} must be strictly increasing "
+                    f"(positions[{i}]={p!r} <= positions[{i - 1}]={positions[i - 1]!r})"
+                )
+        if abs(positions[-1] - 1.0) > _LAYOUT_SUM_TOL:
+            raise ParameterError(
+                f"{owner}: positions[-1]={positions[-1]!r} must be 1 (last mass at the tip)"
+            )
+        object.__setattr__(self, "masses", masses)
+        object.__setattr__(self, "positions", positions[:-1] + (1.0,))
+
+    @property
+    def n(self) -> int:
+        """Number of masses."""
+        return len(self.masses)
+
+
+@dataclass(frozen=True)
+class SystemParams:
+    """Everything that defines one antenna: rod, motors, control, lumped layout, gravity.
+
+    Parameters
+    ----------
+    beam : BeamParams
+        The rod.
+    azimuth : MotorParams
+        Motor 1 (horizontal plane).
+    elevation : MotorParams
+        Motor 2 (vertical plane).
+    control : ControlParams
+        Control settings.
+    layout : LumpedLayout
+        The lumped-mass model used by the controller (default: the paper's three masses).
+    gravity_m_s2 : float
+        Gravitational acceleration (m/s^2), >= 0.
+    """
+
+    beam: BeamParams = field(default_factory=BeamParams)
+    azimuth: MotorParams = field(default_factory=MotorParams)
+    elevation: MotorParams = field(default_factory=_elevation_motor)
+    control: ControlParams = field(default_factory=ControlParams)
+    layout: LumpedLayout = field(default_factory=LumpedLayout)
+    gravity_m_s2: float = G_STANDARD_M_S2
+
+    def __post_init__(self) -> None:
+        _nonnegative("SystemParams", "gravity_m_s2", self.gravity_m_s2)
+        for name, kind in (
+            ("beam", BeamParams),
+            ("azimuth", MotorParams),
+            ("elevation", MotorParams),
+            ("control", ControlParams),
+            ("layout", LumpedLayout),
+        ):
+            if not isinstance(getattr(self, name), kind):
+                raise ParameterError(
+                    f"SystemParams: {name}={getattr(self, name)!r} must be a {kind.__name__}"
+                )
+
+    @property
+    def gravity_nd(self) -> float:
+        """``g_nd = g T^2 / L``."""
+        return self.beam.scales.to_nd(self.gravity_m_s2, "acceleration")
