@@ -102,7 +102,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             }
         )
     else:
-        print(f"method     {result.method} ({result.evaluations} layouts, {result.wall_time_s:.2f} s)")
+        print(
+            f"method     {result.method} ({result.evaluations} layouts, {result.wall_time_s:.2f} s)"
+        )
         print("masses     " + ", ".join(f"{m:.6f}" for m in lay.masses))
         print("positions  " + ", ".join(f"{p:.6f}" for p in lay.positions))
         print(f"MSE        {result.mse:.6g}   (eq. 66, contact step 0.01)")
@@ -147,7 +149,11 @@ def _cmd_modes(args: argparse.Namespace) -> int:
             }
         )
     else:
-        where = "free" if args.contact is None else f"rigid contact at lc={args.contact:g} ({model.kind})"
+        where = (
+            "free"
+            if args.contact is None
+            else f"rigid contact at lc={args.contact:g} ({model.kind})"
+        )
         print(f"{where}; nondimensional frequencies w = omega T")
         print("model  " + "  ".join(f"{w:10.4f}" for w in model.frequencies_nd))
         print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
@@ -176,9 +182,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("fit", help="fit n lumped masses to the exact w1(lc) (eq. 66)")
-    p.add_argument("--masses", type=_positive_int, required=True, metavar="N", help="number of masses")
-    p.add_argument("--method", choices=("optimize", "grid"), default="optimize",
-                   help="optimize (default, fast) or grid (the paper's exhaustive search, n <= 3)")
+    p.add_argument(
+        "--masses", type=_positive_int, required=True, metavar="N", help="number of masses"
+    )
+    p.add_argument(
+        "--method",
+        choices=("optimize", "grid"),
+        default="optimize",
+        help="optimize (default, fast) or grid (the paper's exhaustive search, n <= 3)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser's random starts")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_fit)
@@ -190,7 +202,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_score)
 
     p = sub.add_parser("modes", help="natural frequencies of the lumped model and the exact beam")
-    p.add_argument("--contact", type=_number, metavar="LC", help="rigid contact point in (0, 1]; free if omitted")
+    p.add_argument(
+        "--contact",
+        type=_number,
+        metavar="LC",
+        help="rigid contact point in (0, 1]; free if omitted",
+    )
     p.add_argument("--masses", type=_floats, metavar="M1,M2,...", help="default: the paper's model")
     p.add_argument("--positions", type=_floats, metavar="L1,L2,...")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file (its layout)")

@@ -82,31 +82,64 @@ def member_dynamic_stiffness(length: ArrayLike, w: ArrayLike) -> FloatArray:
     ndarray, shape (..., 4, 4)
         ``K`` relating end displacements ``(v1, theta1, v2, theta2)`` to the end loads
         ``(V1, M1, V2, M2)`` applied to the member; at ``w = 0`` it is the static stiffness.
+
+    Notes
+    -----
+    For ``beta = k l >= 1`` the classical closed form (denominator
+    ``1 - cos(beta) cosh(beta)``, every term divided by ``cosh(beta)`` so nothing
+    overflows or cancels); below, the transfer matrix of the Krylov-Duncan functions
+    (series), where the closed form would cancel.  The tests check that both agree.
     """
     ln, wn = np.broadcast_arrays(np.asarray(length, float), np.asarray(w, float))
     k = np.sqrt(np.maximum(wn, 1e-300))
+    small = k * ln < _SERIES_BELOW
+    K_series = _stiffness_transfer(np.where(small, ln, 1e-3), np.where(small, k, 1.0))
+    K_closed = _stiffness_closed(np.where(small, 1.0, ln), np.where(small, 2.0, k))
+    out: FloatArray = np.where(small[..., None, None], K_series, K_closed)
+    return out
+
+
+def _stiffness_closed(ln: FloatArray, k: FloatArray) -> FloatArray:
+    b = np.minimum(k * ln, 700.0)
+    c, s = np.cos(b), np.sin(b)
+    th = np.tanh(b)
+    sech = 1.0 / np.cosh(b)
+    den = sech - c  # (1 - cos cosh) / cosh
+    k11 = k**3 * (c * th + s) / den
+    k12 = k**2 * (s * th) / den
+    k13 = -(k**3) * (th + s * sech) / den
+    k14 = k**2 * (1.0 - c * sech) / den
+    k22 = k * (s - c * th) / den
+    k24 = k * (th - s * sech) / den
+    rows = [
+        [k11, k12, k13, k14],
+        [k12, k22, -k14, k24],
+        [k13, -k14, k11, -k12],
+        [k14, k24, -k12, k22],
+    ]
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+def _stiffness_transfer(ln: FloatArray, k: FloatArray) -> FloatArray:
     S, T, U, V = _krylov_duncan(k * ln)
     # State s = (y, y', y'', y''') propagates as s(l) = Tm s(0).
-    one = np.ones_like(S)
     Tm = np.stack(
         [
             np.stack([S, T / k, U / k**2, V / k**3], -1),
             np.stack([k * V, S, T / k, U / k**2], -1),
             np.stack([k**2 * U, k * V, S, T / k], -1),
-            np.stack([k**3 * T, k**2 * U, k * V, S * one], -1),
+            np.stack([k**3 * T, k**2 * U, k * V, S], -1),
         ],
         -2,
     )
     T11, T12 = Tm[..., :2, :2], Tm[..., :2, 2:]
     T21, T22 = Tm[..., 2:, :2], Tm[..., 2:, 2:]
-    # f0 = (y''(0), y'''(0)) from end displacements d0, dl:  f0 = T12^-1 (dl - T11 d0).
+    # f0 = (y''(0), y'''(0)) from the end displacements: f0 = T12^-1 (dl - T11 d0);
+    # fl = (y''(l), y'''(l)) = T21 d0 + T22 f0.
     T12inv = np.linalg.inv(T12)
-    # f0 = G0 d0 + Gl dl ;  fl = T21 d0 + T22 f0.
-    G0 = -T12inv @ T11
-    Gl = T12inv
-    F0 = np.concatenate([G0, Gl], -1)  # (y''(0), y'''(0)) per (d0, dl)
-    Fl = np.concatenate([T21, np.zeros_like(T21)], -1) + T22 @ F0  # (y''(l), y'''(l))
-    K = np.empty(ln.shape + (4, 4))
+    F0 = np.concatenate([-T12inv @ T11, T12inv], -1)
+    Fl = np.concatenate([T21, np.zeros_like(T21)], -1) + T22 @ F0
+    K = np.empty((*ln.shape, 4, 4))
     K[..., 0, :] = F0[..., 1, :]  # V1 = y'''(0)
     K[..., 1, :] = -F0[..., 0, :]  # M1 = -y''(0)
     K[..., 2, :] = -Fl[..., 1, :]  # V2 = -y'''(l)
@@ -144,14 +177,14 @@ def count_below(w: ArrayLike, contact_nd: ArrayLike | None = None) -> NDArray[np
     K1 = member_dynamic_stiffness(l1, w_b)
     K2 = member_dynamic_stiffness(l2, w_b)
     # Free DOFs: theta_c, v_tip, theta_tip.  theta_c couples K1[3,3] and K2[1,1].
-    Kg = np.zeros(lc.shape + (3, 3))
+    Kg = np.zeros((*lc.shape, 3, 3))
     Kg[..., 0, 0] = K1[..., 3, 3] + K2[..., 1, 1]
     Kg[..., 0, 1:] = K2[..., 1, 2:]
     Kg[..., 1:, 0] = K2[..., 2:, 1]
     Kg[..., 1:, 1:] = K2[..., 2:, 2:]
     # Pinned at the tip: a single member with only theta at its end; the two other DOFs
     # are replaced by unit diagonal entries, which add no negative eigenvalue.
-    tip_K = np.zeros(lc.shape + (3, 3))
+    tip_K = np.zeros((*lc.shape, 3, 3))
     tip_K[..., 0, 0] = K1[..., 3, 3]
     tip_K[..., 1, 1] = 1.0
     tip_K[..., 2, 2] = 1.0
@@ -194,7 +227,7 @@ def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) ->
             raise ValueError(f"contact_nd={contact_nd!r} must lie in (0, 1]")
         lc = lc_arr
         shape = lc_arr.shape
-    out = np.empty(shape + (modes,))
+    out = np.empty((*shape, modes))
     for k in range(modes):
         hi = np.full(shape, 10.0)
         while True:  # grow the bracket until it holds k + 1 frequencies
@@ -225,8 +258,9 @@ def exact_w1_table(step: float = 0.01) -> tuple[FloatArray, FloatArray]:
     -------
     contact_nd, w1 : ndarray, shape (round(1/step),)
     """
-    n_points = int(round(1.0 / step))
+    n_points = round(1.0 / step)
     if n_points < 1 or abs(n_points * step - 1.0) > 1e-9:
         raise ValueError(f"{step=} must divide 1 into a whole number of steps")
-    lc = np.arange(1, n_points + 1) * (1.0 / n_points)
-    return lc, np.asarray(_w1_table_cached(1.0 / n_points, n_points))
+    lc: FloatArray = np.arange(1, n_points + 1, dtype=np.float64) / n_points
+    w1: FloatArray = np.asarray(_w1_table_cached(1.0 / n_points, n_points), dtype=np.float64)
+    return lc, w1

@@ -26,21 +26,30 @@ def element_matrices(
 ) -> tuple[FloatArray, FloatArray]:
     """Stiffness and consistent mass of one element; DOFs ``(v1, th1, v2, th2)``, (4, 4) each."""
     h = length_m
-    k = flexural_rigidity_nm2 / h**3 * np.array(
-        [
-            [12.0, 6 * h, -12.0, 6 * h],
-            [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-            [-12.0, -6 * h, 12.0, -6 * h],
-            [6 * h, 2 * h * h, -6 * h, 4 * h * h],
-        ]
+    k = (
+        flexural_rigidity_nm2
+        / h**3
+        * np.array(
+            [
+                [12.0, 6 * h, -12.0, 6 * h],
+                [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                [-12.0, -6 * h, 12.0, -6 * h],
+                [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+            ]
+        )
     )
-    m = linear_density_kg_m * h / 420.0 * np.array(
-        [
-            [156.0, 22 * h, 54.0, -13 * h],
-            [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-            [54.0, 13 * h, 156.0, -22 * h],
-            [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
-        ]
+    m = (
+        linear_density_kg_m
+        * h
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22 * h, 54.0, -13 * h],
+                [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                [54.0, 13 * h, 156.0, -22 * h],
+                [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+            ]
+        )
     )
     return k, m
 
@@ -59,17 +68,19 @@ class BeamMesh:
         Assembled stiffness (N/m, N, N m) on the free DOFs (clamp removed).
     mass : ndarray, shape like ``stiffness``
         Consistent mass matrix (kg, kg m, kg m^2).
+    translation_load_kg : ndarray, shape (2 n_nodes - 2,)
+        Consistent nodal load of a unit uniform transverse acceleration (kg, kg m): the
+        full mass matrix times a rigid translation, taken before the clamp is removed.
     """
 
     beam: BeamParams
     nodes_m: FloatArray
     stiffness: FloatArray
     mass: FloatArray
+    translation_load_kg: FloatArray
 
     @classmethod
-    def build(
-        cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()
-    ) -> BeamMesh:
+    def build(cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()) -> BeamMesh:
         """Uniform mesh of ``n_elements`` elements, plus nodes at ``extra_nodes_m`` (m)."""
         if n_elements < 1:
             raise ValueError(f"{n_elements=} must be >= 1")
@@ -90,7 +101,9 @@ class BeamMesh:
             sl = slice(2 * e, 2 * e + 4)
             K[sl, sl] += ke
             M[sl, sl] += me
-        return cls(beam, nodes, K[2:, 2:], M[2:, 2:])
+        translation = np.zeros(ndof)
+        translation[0::2] = 1.0
+        return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:])
 
     def node_index(self, x_m: float) -> int:
         """Index of the node at ``x_m`` (must be a mesh node)."""
@@ -116,12 +129,10 @@ class BeamMesh:
 
     def static_deflection_m(self, load_n: FloatArray) -> FloatArray:
         """Static DOFs (m, rad) under the nodal load vector ``load_n`` (free DOFs)."""
-        out: FloatArray = np.linalg.solve(self.stiffness, load_n)
+        out: FloatArray = np.asarray(np.linalg.solve(self.stiffness, load_n), dtype=np.float64)
         return out
 
     def gravity_load_n(self, accel_m_s2: float) -> FloatArray:
         """Consistent nodal load of a uniform transverse acceleration field (N, N m)."""
-        ones_v = np.zeros(self.mass.shape[0])
-        ones_v[0::2] = 1.0  # rigid translation: v = 1, theta = 0
-        out: FloatArray = self.mass @ ones_v * accel_m_s2
+        out: FloatArray = self.translation_load_kg * accel_m_s2
         return out

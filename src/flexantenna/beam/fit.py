@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -33,8 +34,8 @@ from .exact import exact_w1_table
 from .flexibility import influence, influence_matrix
 
 __all__ = [
-    "PAPER_GRID_STEP",
     "FINE_GRID_STEP",
+    "PAPER_GRID_STEP",
     "FitMethod",
     "FitResult",
     "fit_layout",
@@ -87,7 +88,7 @@ class FitResult:
 
 
 def _constrained_flexibility(positions: FloatArray, contact: FloatArray) -> FloatArray:
-    """``D' = D - d_c d_c^T / delta_cc`` for positions (..., n) and contacts (C,): (..., C, n, n)."""
+    """``D' = D - d_c d_c^T / delta_cc``; positions (..., n), contacts (C,) -> (..., C, n, n)."""
     D = influence_matrix(positions)[..., None, :, :]
     d = influence(positions[..., None, :], contact[:, None])  # (..., C, n)
     dcc = contact**3 / 3.0
@@ -95,9 +96,7 @@ def _constrained_flexibility(positions: FloatArray, contact: FloatArray) -> Floa
     return out
 
 
-def model_frequencies(
-    masses: ArrayLike, positions: ArrayLike, contact_nd: ArrayLike
-) -> FloatArray:
+def model_frequencies(masses: ArrayLike, positions: ArrayLike, contact_nd: ArrayLike) -> FloatArray:
     """All rigid-contact frequencies of one or many layouts at many contact points.
 
     Parameters
@@ -236,9 +235,7 @@ def grid_search(
         ``P Q``, the number of candidates decided.
     """
     n = masses.shape[1]
-    monomials = [
-        np.stack([masses[:, list(s)].prod(axis=1) for s in subs]) for subs in _subsets(n)
-    ]
+    monomials = [np.stack([masses[:, list(s)].prod(axis=1) for s in subs]) for subs in _subsets(n)]
     lc_all, w1_all = exact_w1_table(PAPER_GRID_STEP)
     n_c = lc_all.size
     total = masses.shape[0] * positions.shape[0]
@@ -302,6 +299,17 @@ def _encode(mu: FloatArray, lam: FloatArray) -> FloatArray:
     return np.concatenate([np.log(mu[:-1] / mu[-1]), np.log(gaps[:-1] / gaps[-1])])
 
 
+def _nelder_mead(
+    objective: Callable[[FloatArray], float], x0: FloatArray, n: int
+) -> scipy.optimize.OptimizeResult:
+    return scipy.optimize.minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={"xatol": 1e-7, "fatol": 1e-12, "maxfev": 800 * n, "adaptive": n > 2},
+    )
+
+
 def _optimize(n: int, *, seed: int, progress: bool) -> tuple[LumpedLayout, int]:
     lc, w1 = exact_w1_table(PAPER_GRID_STEP)
     if n == 1:
@@ -321,16 +329,13 @@ def _optimize(n: int, *, seed: int, progress: bool) -> tuple[LumpedLayout, int]:
 
     starts = np.argsort(mse0)[: 2 + 2 * n]
     best_x, best_f = None, np.inf
-    opts = {"xatol": 1e-7, "fatol": 1e-12, "maxfev": 800 * n, "adaptive": n > 2}
     for i in tqdm(starts, desc=f"fit n={n}", disable=not progress, unit="start"):
-        res = scipy.optimize.minimize(
-            objective, _encode(mu0[i], lam0[i]), method="Nelder-Mead", options=opts
-        )
+        res = _nelder_mead(objective, _encode(mu0[i], lam0[i]), n)
         evaluations += int(res.nfev)
         if res.fun < best_f:
             best_x, best_f = res.x, float(res.fun)
     assert best_x is not None
-    res = scipy.optimize.minimize(objective, best_x, method="Nelder-Mead", options=opts)
+    res = _nelder_mead(objective, best_x, n)
     evaluations += int(res.nfev)
     x = res.x if res.fun < best_f else best_x
     mu, lam = _decode(x, n)

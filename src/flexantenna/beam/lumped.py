@@ -175,7 +175,8 @@ class MotorBeamModel:
         a[m, :m] = 3.0 * b.c_q / self.inertia_ratio
         a[m, m] = 3.0 * b.c_m / self.inertia_ratio
         eig = np.sort(np.linalg.eigvals(a).real)
-        return np.sqrt(np.clip(eig, 0.0, None))
+        out: FloatArray = np.sqrt(np.clip(eig, 0.0, None))
+        return out
 
 
 class LumpedBeam:
@@ -226,9 +227,7 @@ class LumpedBeam:
                 raise ValueError(f"{stiffness_nd=} must be > 0 (or None/inf for rigid)")
             k = float(stiffness_nd)
             w = k / (1.0 + k * lc**3 / 3.0)
-            return _assemble(
-                self.masses_nd, self.positions_nd, lc, w, "compliant", k, None, 0.0
-            )
+            return _assemble(self.masses_nd, self.positions_nd, lc, w, "compliant", k, None, 0.0)
         w = 3.0 / lc**3  # 1 / delta(lc, lc)
         j = self.mass_at(lc)
         if j is None:

@@ -52,7 +52,7 @@ def paper_free_model(mu: FloatArray, lam: FloatArray) -> LinearBeamModel:
     """Eq. (31)-(32): ``theta'' + 6 (H M)^-1 theta = 6 (H M)^-1 1 theta_m - Lambda_1 g cos``,
     ``Gamma = -6 Lambda_2 H^-1 (theta - 1 theta_m)``."""
     H = h_matrix(lam)
-    R = 6.0 * np.linalg.inv(H @ np.diag(mu))
+    R: FloatArray = np.asarray(6.0 * np.linalg.inv(H @ np.diag(mu)), dtype=np.float64)
     ones = np.ones(lam.size)
     lam1 = 1.0 / lam
     lam2 = lam**2

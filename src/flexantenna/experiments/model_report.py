@@ -92,7 +92,7 @@ def frequency_curves(
     step: float = 0.002,
 ) -> FrequencyCurves:
     """Exact and lumped-model frequencies on the contact grid ``step, 2 step, ..., 1``."""
-    n_points = int(round(1.0 / step))
+    n_points = round(1.0 / step)
     lc = np.arange(1, n_points + 1) / n_points
     names = list(labels) if labels is not None else [_label(lay) for lay in layouts]
     models = tuple(

@@ -256,7 +256,7 @@ class LumpedLayout:
                 f"{owner}: positions[-1]={positions[-1]!r} must be 1 (last mass at the tip)"
             )
         object.__setattr__(self, "masses", masses)
-        object.__setattr__(self, "positions", positions[:-1] + (1.0,))
+        object.__setattr__(self, "positions", (*positions[:-1], 1.0))
 
     @property
     def n(self) -> int:

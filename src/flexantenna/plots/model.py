@@ -7,11 +7,11 @@ from collections.abc import Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-from ..experiments.model_report import FrequencyCurves  # noqa: E402
+from ..experiments.model_report import FrequencyCurves
 
 __all__ = ["plot_fig4", "plot_fig_a1"]
 

@@ -1,0 +1,73 @@
+"""Speed and accuracy benchmarks: ``make bench`` writes a flat JSON object of numbers.
+
+Each benchmark is a function returning ``{key: number}``; targets are printed next to the
+measurements, never asserted (tests check correctness; benchmarks measure).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from flexantenna.beam.fit import fit_layout, score_layout
+from flexantenna.params import LumpedLayout
+
+Benchmark = Callable[[], dict[str, float]]
+
+GOALS = {
+    "fit_n3_optimize_s": ("<=", 2.0),
+    "fit_n3_grid_s": ("<=", 120.0),
+}
+
+
+def bench_fit() -> dict[str, float]:
+    """Wall time of the default n = 3 fit and of the paper's exhaustive grid."""
+    score_layout(LumpedLayout())  # warm the exact-frequency cache (not part of a fit)
+    t0 = time.perf_counter()
+    opt = fit_layout(3)
+    t_opt = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    grid = fit_layout(3, method="grid", progress=True)
+    t_grid = time.perf_counter() - t0
+    return {
+        "fit_n3_optimize_s": t_opt,
+        "fit_n3_grid_s": t_grid,
+        "fit_n3_optimize_mse": opt.mse,
+        "fit_n3_grid_mse": grid.mse,
+        "paper_n3_mse": score_layout(LumpedLayout()),
+    }
+
+
+BENCHMARKS: dict[str, Benchmark] = {"fit": bench_fit}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("out/bench.json"))
+    parser.add_argument("--only", choices=sorted(BENCHMARKS), action="append")
+    args = parser.parse_args()
+    results: dict[str, float] = {}
+    for name in args.only or BENCHMARKS:
+        print(f"[bench] {name} ...", flush=True)
+        results.update(BENCHMARKS[name]())
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(f"[bench] machine: {platform.machine()}, Python {platform.python_version()}")
+    for key, value in sorted(results.items()):
+        goal = GOALS.get(key)
+        verdict = ""
+        if goal is not None:
+            op, target = goal
+            ok = value <= target if op == "<=" else value >= target
+            verdict = f"   goal {op} {target:g}: {'met' if ok else 'MISSED'}"
+        print(f"  {key:28s} {value:12.6g}{verdict}")
+    print(f"[bench] wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,127 @@
+"""The command line: every command, its JSON, its help, and its errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flexantenna.cli import build_parser, main
+
+
+def _json(capsys: pytest.CaptureFixture[str], argv: list[str]) -> dict[str, object]:
+    assert main(argv) == 0
+    out: dict[str, object] = json.loads(capsys.readouterr().out)
+    return out
+
+
+def test_score_json(capsys: pytest.CaptureFixture[str]) -> None:
+    out = _json(
+        capsys, ["score", "--masses", "0.49,0.41,0.10", "--positions", "0.26,0.70,1", "--json"]
+    )
+    assert out["mse"] == pytest.approx(0.00802, abs=5e-5)
+    assert isinstance(out["mse_fine"], float)
+
+
+def test_fit_json(capsys: pytest.CaptureFixture[str]) -> None:
+    out = _json(capsys, ["fit", "--masses", "2", "--json"])
+    assert set(out) >= {"masses", "positions", "mse", "method"}
+    assert out["method"] == "optimize" and len(out["masses"]) == 2  # type: ignore[arg-type]
+    grid = _json(capsys, ["fit", "--masses", "2", "--method", "grid", "--json"])
+    assert out["mse"] <= grid["mse"]  # type: ignore[operator]
+
+
+def test_modes_json(capsys: pytest.CaptureFixture[str]) -> None:
+    out = _json(capsys, ["modes", "--contact", "0.5", "--json"])
+    exact, model = out["exact"], out["model"]
+    assert exact[0] == pytest.approx(math.pi**2, abs=1e-4)  # type: ignore[index]
+    assert model[0] == pytest.approx(exact[0], rel=0.01)  # type: ignore[index]
+    assert len(exact) == 3  # type: ignore[arg-type]
+    free = _json(capsys, ["modes", "--json"])
+    assert free["exact"][0] == pytest.approx(3.5160, abs=1e-4)  # type: ignore[index]
+    at_mass = _json(capsys, ["modes", "--contact", "0.7", "--json"])
+    assert len(at_mass["model"]) == 2 and at_mass["kind"] == "at_mass"  # type: ignore[arg-type]
+    custom = _json(
+        capsys,
+        ["modes", "--contact", "0.4", "--masses", "0.6,0.4", "--positions", "0.5,1", "--json"],
+    )
+    assert len(custom["model"]) == 2  # type: ignore[arg-type]
+
+
+def test_modes_from_a_parameter_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    path = tmp_path / "p.toml"
+    path.write_text("[layout]\nmasses = [0.6, 0.4]\npositions = [0.5, 1.0]\n")
+    out = _json(capsys, ["modes", "--params", str(path), "--json"])
+    assert len(out["model"]) == 2  # type: ignore[arg-type]
+
+
+def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["modes", "--contact", "0.9"]) == 0
+    assert "exact" in capsys.readouterr().out
+    assert main(["score", "--masses", "1", "--positions", "1"]) == 0
+    assert "infinite" in capsys.readouterr().out
+
+
+def test_infinite_mse_is_null_in_json(capsys: pytest.CaptureFixture[str]) -> None:
+    out = _json(capsys, ["score", "--masses", "1", "--positions", "1", "--json"])
+    assert out["mse"] is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["score", "--masses", "0.5,0.4", "--positions", "0.5,1"], "sum to 0.9"),
+        (["score", "--masses", "0.5,0.5", "--positions", "0.5,0.9"], "must be 1"),
+        (["modes", "--contact", "1.5"], "must lie in (0, 1]"),
+        (["modes", "--contact", "0"], "must lie in (0, 1]"),
+        (["modes", "--masses", "1"], "give both --masses and --positions"),
+        (["modes", "--params", "/nonexistent/p.toml"], "cannot read parameter file"),
+        (["fit", "--masses", "4", "--method", "grid"], "n <= 3"),
+    ],
+)
+def test_user_errors_give_one_line_and_status_2(
+    capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flexantenna: error:") and message in err and "\n" not in err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["score", "--masses", "a,b", "--positions", "1"],
+        ["modes", "--contact", "x"],
+        ["fit", "--masses", "0"],
+        ["modes", "--contact", "nan"],
+    ],
+)
+def test_argument_errors_exit_2(argv: list[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+
+
+def test_every_command_has_help() -> None:
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    assert set(commands) >= {"fit", "score", "modes", "report"}
+    for name in commands:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0
+
+
+def test_installed_entry_point_never_shows_a_traceback() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexantenna.cli", "score", "--masses", "2", "--positions", "1"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1

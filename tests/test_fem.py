@@ -1,0 +1,57 @@
+"""Hermite FEM: static closed forms and convergence, at several beams."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexantenna.beam.exact import exact_frequencies
+from flexantenna.beam.fem import BeamMesh
+from flexantenna.params import BeamParams
+
+RTOL_STATIC = 1e-10  # Hermite cubics are exact for point loads at nodes
+RTOL_SAG = 1e-10  # and for a uniform load with consistent nodal forces
+
+
+def test_tip_load(beam: BeamParams) -> None:
+    mesh = BeamMesh.build(beam, 7)
+    load = np.zeros(mesh.stiffness.shape[0])
+    P = 0.01
+    load[mesh.dof_v(len(mesh.nodes_m) - 1)] = P
+    x = mesh.static_deflection_m(load)
+    expected = P * beam.length_m**3 / (3 * beam.flexural_rigidity_nm2)
+    assert x[mesh.dof_v(len(mesh.nodes_m) - 1)] == pytest.approx(expected, rel=RTOL_STATIC)
+
+
+def test_gravity_sag(beam: BeamParams) -> None:
+    mesh = BeamMesh.build(beam, 9)
+    g = 9.81
+    x = mesh.static_deflection_m(-mesh.gravity_load_n(g))
+    q = beam.linear_density_kg_m * g
+    L, EI = beam.length_m, beam.flexural_rigidity_nm2
+    xs = mesh.nodes_m[1:]
+    expected = -q * xs**2 * (6 * L**2 - 4 * L * xs + xs**2) / (24 * EI)
+    assert np.allclose(x[0::2], expected, rtol=RTOL_SAG)
+
+
+def test_convergence_is_monotone_from_above(beam: BeamParams) -> None:
+    exact = exact_frequencies(0.4)
+    errors = []
+    for n in [4, 8, 16, 32]:
+        mesh = BeamMesh.build(beam, n, extra_nodes_m=[0.4 * beam.length_m])
+        w = beam.scales.to_nd(mesh.frequencies_rad_s(pinned_at_m=0.4 * beam.length_m), "frequency")
+        errors.append(w / exact - 1)
+    errors_arr = np.asarray(errors)
+    assert np.all(errors_arr > -1e-12)  # consistent mass FEM is an upper bound
+    assert np.all(np.diff(errors_arr[:, 0]) < 0)
+    # h^4 convergence of frequencies: halving h divides the error by about 16.
+    assert errors_arr[-2, 0] / errors_arr[-1, 0] > 10
+
+
+def test_bad_mesh() -> None:
+    with pytest.raises(ValueError, match="n_elements=0"):
+        BeamMesh.build(BeamParams(), 0)
+    with pytest.raises(ValueError, match="extra_nodes_m"):
+        BeamMesh.build(BeamParams(), 4, extra_nodes_m=[2.0])
+    with pytest.raises(ValueError, match="not a mesh node"):
+        BeamMesh.build(BeamParams(), 4).node_index(0.1)

@@ -1,0 +1,123 @@
+"""Eq. (66) and the two fitting methods."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from flexantenna.beam.exact import exact_w1_table
+from flexantenna.beam.fit import (
+    FINE_GRID_STEP,
+    _grid_masses,
+    _grid_positions,
+    _grid_sse,
+    _subsets,
+    fit_layout,
+    grid_candidate_count,
+    grid_search,
+    model_frequencies,
+    model_w1,
+    score_layout,
+)
+from flexantenna.beam.lumped import LumpedBeam
+from flexantenna.params import LumpedLayout
+
+ATOL_PAPER_MSE = 5e-5  # acceptance: 0.00802 within 0.00005
+RTOL_KERNELS = 1e-9  # eigvalsh vs characteristic polynomial + Newton
+
+
+def test_paper_model_scores_0_00802() -> None:
+    assert score_layout(LumpedLayout()) == pytest.approx(0.00802, abs=ATOL_PAPER_MSE)
+
+
+def test_vectorised_w1_equals_the_explicit_models_on_every_grid_point() -> None:
+    """Including lc = 0.26, 0.70 and 1.00, where the contact is at a mass."""
+    layout = LumpedLayout()
+    beam = LumpedBeam(layout)
+    lc, _ = exact_w1_table(0.01)
+    fast = model_frequencies(layout.masses, layout.positions, lc)
+    for i, x in enumerate(lc):
+        model = beam.contact(float(x))
+        w = model.frequencies_nd
+        assert np.allclose(fast[i, : model.order], w, rtol=1e-9)
+        assert np.all(np.isinf(fast[i, model.order :]))  # the mode lost at a mass
+    assert np.sum(np.isinf(fast[:, -1])) == 3
+
+
+def test_one_mass_has_no_mode_at_the_tip() -> None:
+    w = model_w1((1.0,), (1.0,), [0.5, 0.99, 1.0])
+    assert np.isfinite(w[:2]).all() and math.isinf(w[2])
+    assert w[1] > w[0]  # tends to infinity towards the tip (App. B)
+    result = fit_layout(1)
+    assert result.layout == LumpedLayout((1.0,), (1.0,)) and math.isinf(result.mse)
+
+
+def test_grid_kernel_matches_eigvalsh() -> None:
+    rng = np.random.default_rng(11)
+    masses = _grid_masses(3)[rng.choice(2401, 30, replace=False)]
+    positions = _grid_positions(3)[rng.choice(4851, 12, replace=False)]
+    lc, w1 = exact_w1_table(0.01)
+    monomials = [np.stack([masses[:, list(s)].prod(axis=1) for s in subs]) for subs in _subsets(3)]
+    sse = _grid_sse(positions, monomials, lc, w1)
+    for p, q in itertools.product(range(12), range(30)):
+        ref = np.sum((model_w1(masses[q], positions[p], lc) - w1) ** 2)
+        assert sse[p, q] == pytest.approx(ref, rel=RTOL_KERNELS)
+
+
+def test_branch_and_bound_equals_brute_force() -> None:
+    """On a sub-grid, the pruned search returns the brute-force minimum."""
+    rng = np.random.default_rng(5)
+    masses = _grid_masses(3)[rng.choice(2401, 150, replace=False)]
+    positions = _grid_positions(3)[rng.choice(4851, 60, replace=False)]
+    best, count = grid_search(masses, positions)
+    assert count == 150 * 60
+    lc, w1 = exact_w1_table(0.01)
+    mse = np.array([[np.mean((model_w1(m, p, lc) - w1) ** 2) for m in masses] for p in positions])
+    p, q = np.unravel_index(np.argmin(mse), mse.shape)
+    assert best == LumpedLayout(tuple(masses[q]), tuple(positions[p]))
+
+
+def test_grid_ranges_are_the_papers() -> None:
+    m3, p3 = _grid_masses(3), _grid_positions(3)
+    assert np.all(m3[:, 1] < m3[:, 0]) and np.all(m3 > 0) and np.allclose(m3.sum(1), 1)
+    assert np.all(np.diff(p3, axis=1) > 0) and np.all(p3[:, -1] == 1.0)
+    assert any(np.allclose(r, (0.49, 0.41, 0.10)) for r in m3)  # the paper's model is in it
+    assert grid_candidate_count(2) == 99 * 99
+    with pytest.raises(ValueError, match="n <= 3"):
+        fit_layout(4, method="grid")
+
+
+def test_optimizer_beats_grid_for_two_masses() -> None:
+    grid = fit_layout(2, method="grid")
+    opt = fit_layout(2)
+    assert opt.mse <= grid.mse
+    assert grid.layout == LumpedLayout((0.89, 0.11), (0.71, 1.0))
+
+
+def test_three_masses_optimizer_vs_grid_vs_paper() -> None:
+    """The acceptance criterion: fit <= grid <= paper, on the paper's own criterion."""
+    grid = fit_layout(3, method="grid")
+    opt = fit_layout(3)
+    paper = score_layout(LumpedLayout())
+    assert opt.mse <= grid.mse <= paper
+    # Not an artefact of the 0.01 contact sampling: the fine grid tells the same story.
+    assert opt.mse_fine <= grid.mse_fine <= score_layout(LumpedLayout(), step=FINE_GRID_STEP)
+
+
+@pytest.mark.parametrize("n", [4, 5])
+def test_more_masses_fit_better(n: int) -> None:
+    lower = fit_layout(n - 1)
+    result = fit_layout(n)
+    assert result.mse < lower.mse
+    assert result.layout.n == n and math.isclose(sum(result.layout.masses), 1.0)
+
+
+def test_fit_is_reproducible_and_rejects_bad_input() -> None:
+    assert fit_layout(2, seed=3).layout == fit_layout(2, seed=3).layout
+    with pytest.raises(ValueError, match="n=0"):
+        fit_layout(0)
+    with pytest.raises(ValueError, match="method='bogus'"):
+        fit_layout(2, method="bogus")  # type: ignore[arg-type]
