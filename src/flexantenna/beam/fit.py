@@ -13,7 +13,8 @@ mass).  Two methods:
   trace (monotone for a real-rooted polynomial).
 * ``optimize`` (default): seeded random multi-start Nelder-Mead on a smooth
   parametrisation (softmax masses and position gaps), so the constraints of eq. (65)
-  (sum of masses 1, last mass at the tip, positions increasing) always hold.
+  (sum of masses 1, last mass at the tip, positions increasing) always hold.  The starts
+  run on every 4th contact point; the two best are polished on the full grid.
 """
 
 from __future__ import annotations
@@ -311,6 +312,7 @@ def _nelder_mead(
 
 
 def _optimize(n: int, *, seed: int, progress: bool) -> tuple[LumpedLayout, int]:
+    """Seeded multi-start Nelder-Mead: starts on every 4th contact point, polish on all."""
     lc, w1 = exact_w1_table(PAPER_GRID_STEP)
     if n == 1:
         return LumpedLayout((1.0,), (1.0,)), 1
@@ -320,25 +322,32 @@ def _optimize(n: int, *, seed: int, progress: bool) -> tuple[LumpedLayout, int]:
     gaps0 = rng.dirichlet(np.ones(n), size=n_samples)
     lam0 = np.cumsum(gaps0, axis=1)
     lam0[:, -1] = 1.0
-    mse0 = _mse(model_w1(mu0, lam0, lc), w1)
+    coarse = slice(1, None, 4)
+    mse0 = _mse(model_w1(mu0, lam0, lc[coarse]), w1[coarse])
     evaluations = n_samples
 
-    def objective(x: FloatArray) -> float:
-        mu, lam = _decode(x, n)
-        return float(_mse(model_w1(mu, lam, lc), w1))
+    def objective_on(sel: slice) -> Callable[[FloatArray], float]:
+        def objective(x: FloatArray) -> float:
+            mu, lam = _decode(x, n)
+            return float(_mse(model_w1(mu, lam, lc[sel]), w1[sel]))
 
-    starts = np.argsort(mse0)[: 2 + 2 * n]
-    best_x, best_f = None, np.inf
-    for i in tqdm(starts, desc=f"fit n={n}", disable=not progress, unit="start"):
-        res = _nelder_mead(objective, _encode(mu0[i], lam0[i]), n)
+        return objective
+
+    coarse_objective = objective_on(coarse)
+    full_objective = objective_on(slice(None))
+    candidates = []
+    for i in tqdm(np.argsort(mse0)[: 2 + 2 * n], desc=f"fit n={n}", disable=not progress):
+        res = _nelder_mead(coarse_objective, _encode(mu0[i], lam0[i]), n)
+        evaluations += int(res.nfev)
+        candidates.append(res.x)
+    candidates.sort(key=full_objective)
+    best_x, best_f = candidates[0], full_objective(candidates[0])
+    for x0 in candidates[:2]:
+        res = _nelder_mead(full_objective, x0, n)
         evaluations += int(res.nfev)
         if res.fun < best_f:
             best_x, best_f = res.x, float(res.fun)
-    assert best_x is not None
-    res = _nelder_mead(objective, best_x, n)
-    evaluations += int(res.nfev)
-    x = res.x if res.fun < best_f else best_x
-    mu, lam = _decode(x, n)
+    mu, lam = _decode(best_x, n)
     return LumpedLayout(tuple(mu.tolist()), tuple(lam.tolist())), evaluations
 
 
