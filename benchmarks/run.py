@@ -14,7 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
-from flexantenna.params import LumpedLayout
+from flexantenna.design import DesignTables, sample_robustness
+from flexantenna.params import LumpedLayout, SystemParams
 
 Benchmark = Callable[[], dict[str, float]]
 
@@ -45,7 +46,32 @@ def bench_fit() -> dict[str, float]:
     }
 
 
-BENCHMARKS: dict[str, Benchmark] = {"fit": bench_fit}
+def bench_robustness() -> dict[str, float]:
+    """The full sampled robustness check (issue B): 20,000 perturbed, mistuned loops."""
+    t0 = time.perf_counter()
+    report = sample_robustness(SystemParams(), 20_000, seed=2024)
+    return {
+        "robustness_samples": float(report.n_samples),
+        "robustness_in_condition": float(report.n_condition),
+        "robustness_stable_in_condition": float(report.n_stable_given_condition),
+        "robustness_unstable_outside": float(report.n_unstable_outside),
+        "robustness_worst_real_part": report.worst_real_part,
+        "robustness_s": time.perf_counter() - t0,
+    }
+
+
+def bench_design() -> dict[str, float]:
+    """Time to compute the runtime tables (1000 contact points x 181 angles)."""
+    t0 = time.perf_counter()
+    DesignTables.compute(SystemParams())
+    return {"design_tables_s": time.perf_counter() - t0}
+
+
+BENCHMARKS: dict[str, Benchmark] = {
+    "fit": bench_fit,
+    "design": bench_design,
+    "robustness": bench_robustness,
+}
 
 
 def main() -> int:

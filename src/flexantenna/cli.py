@@ -160,13 +160,61 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from .experiments.design_report import design_point
+    from .units import DEG
+
+    if not -90.0 <= args.theta_e_deg <= 90.0:
+        raise UserError(f"--theta-e-deg {args.theta_e_deg:g} must lie in [-90, 90]")
+    point = design_point(
+        _params(args), args.contact, theta_e_rad=args.theta_e_deg * DEG, truncation=args.truncation
+    )
+    data = point.as_json()
+    if args.json:
+        _print_json(data)
+        return 0
+    print(
+        f"rigid contact at lc={args.contact:g}, theta_e={args.theta_e_deg:g} deg "
+        f"({args.truncation} truncation)"
+    )
+    print(
+        f"  a, b, c, d (nondim)  {data['a_nd']:.4f}, {data['b_nd']:.4f}, "
+        f"{data['c_nd']:.4f}, {data['d_nd']:.4f}"
+    )
+    print(f"  alpha, beta (rad/s)  {data['alpha_rad_s']:.2f}, {data['beta_rad_s']:.2f}")
+    print(f"  K_a (N m/rad)        {data['Ka_nm_per_rad']:.4f}")
+    print(f"  K_c (rad/N m), a_c   {data['Kc']:.4f}, {data['ac_per_s']:.2f} 1/s")
+    print(f"  a_c eps              {data['ac_eps']:.3f}   robust: {data['robust']}")
+    print(
+        f"  settling time (5 %)  {data['settling_time_s']:.3f} s first-mode plant, "
+        f"{data['settling_time_full_s']:.3f} s full lumped plant"
+    )
+    return 0
+
+
+def _cmd_tables(args: argparse.Namespace) -> int:
+    from .design.tables import DesignTables
+
+    tables = DesignTables.compute(_params(args), truncation=args.truncation)
+    tables.save(args.out)
+    print(
+        f"wrote {args.out}: K_c, a_c on {tables.kc_rad_per_nm.shape} (lc x theta_e), "
+        f"w1 -> lc with its peak at lc={tables.contact_nd[tables.peak_index]:.3f}"
+    )
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
+    from .experiments.design_report import write_design_figures
     from .experiments.model_report import write_model_report
 
-    summary = write_model_report(args.out, _params(args), progress=True)
+    params = _params(args)
+    summary = write_model_report(args.out, params, progress=True)
+    design_figures = write_design_figures(args.out, params)
     paper = summary["paper_layout"]
     fitted = summary["fitted_layout"]
-    print(f"wrote {', '.join(summary['figures'])} and model_summary.json to {args.out}")
+    names = [*summary["figures"], *design_figures]
+    print(f"wrote {', '.join(names)} and model_summary.json to {args.out}")
     print(f"paper's 3-mass model: MSE {paper['mse']:.5f} (fine {paper['mse_fine']:.5f})")
     print(f"fitted 3-mass model:  MSE {fitted['mse']:.5f} (fine {fitted['mse_fine']:.5f})")
     return 0
@@ -214,7 +262,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_modes)
 
-    p = sub.add_parser("report", help="the model report: figures 4 and A1, model_summary.json")
+    from .linear.transfer import TRUNCATIONS
+
+    p = sub.add_parser("design", help="plant, PI force controller and closed loop at one contact")
+    p.add_argument(
+        "--contact", type=_number, required=True, metavar="LC", help="contact point in (0, 1]"
+    )
+    p.add_argument(
+        "--theta-e-deg",
+        type=_number,
+        default=0.0,
+        metavar="TH",
+        help="angle of the contacted surface (deg, -90 ... 90)",
+    )
+    p.add_argument(
+        "--truncation",
+        choices=TRUNCATIONS,
+        default="high_frequency",
+        help="first-mode truncation: the paper's d (default) or DC-matched 'static'",
+    )
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("tables", help="compute and save the runtime tables (K_c, a_c, w1 -> lc)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="output .npz file")
+    p.add_argument("--truncation", choices=TRUNCATIONS, default="high_frequency")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.set_defaults(func=_cmd_tables)
+
+    p = sub.add_parser(
+        "report", help="model and design report: figures 4, 5, A1, A2, step responses"
+    )
     p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.set_defaults(func=_cmd_report)

@@ -1,0 +1,178 @@
+"""Tables for the runtime (Sec. 7.1): PI gains against (lc, theta_e), and w1 -> lc.
+
+Computed once from the model, stored in one ``.npz`` file together with the TOML text of
+the parameters they came from, and reloaded without recomputation.  A file made for other
+parameters is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+from numpy.typing import NDArray
+
+from ..linear.transfer import TruncationKind, truncation_coefficients
+from ..params import ParameterError, SystemParams, params_from_dict, params_to_dict
+from ..units import DEG
+from .force_pi import ForcePI, double_root_gains
+
+__all__ = ["TABLES_FORMAT", "ContactCandidates", "DesignTables"]
+
+FloatArray = NDArray[np.float64]
+TABLES_FORMAT = 1
+"""Version of the ``.npz`` layout."""
+
+
+@dataclass(frozen=True)
+class ContactCandidates:
+    """The two contact points that share a first frequency (Sec. 6.3).
+
+    Attributes
+    ----------
+    rising_nd : float or None
+        On the branch where ``w1`` grows with ``lc`` (from the clamp to the peak).
+    falling_nd : float or None
+        On the branch beyond the peak, towards the tip; None if the frequency is outside
+        a branch's range.
+    """
+
+    rising_nd: float | None
+    falling_nd: float | None
+
+
+@dataclass(frozen=True)
+class DesignTables:
+    """Controller gains and the frequency table of one antenna.
+
+    Attributes
+    ----------
+    params : SystemParams
+        The parameters the tables came from.
+    contact_nd : ndarray, shape (C,)
+        Contact grid.
+    theta_e_rad : ndarray, shape (E,)
+        Surface-angle grid (rad).
+    kc_rad_per_nm, ac_per_s : ndarray, shape (C, E)
+        PI gains (eq. 97-98).
+    w1_rad_s : ndarray, shape (C,)
+        First rigid-contact frequency of the lumped model (rad/s).
+    """
+
+    params: SystemParams
+    contact_nd: FloatArray
+    theta_e_rad: FloatArray
+    kc_rad_per_nm: FloatArray
+    ac_per_s: FloatArray
+    w1_rad_s: FloatArray
+
+    @classmethod
+    def compute(
+        cls,
+        params: SystemParams,
+        *,
+        contact_step: float = 0.001,
+        theta_step_deg: float = 1.0,
+        truncation: TruncationKind = "high_frequency",
+    ) -> DesignTables:
+        """Compute the tables on ``lc = step ... 1`` and ``theta_e = -90 ... 90`` deg."""
+        n_c = round(1.0 / contact_step)
+        lc = np.arange(1, n_c + 1, dtype=np.float64) / n_c
+        theta = np.linspace(-90.0, 90.0, round(180.0 / theta_step_deg) + 1) * DEG
+        a, b, c, d = truncation_coefficients(params, lc, truncation=truncation)
+        scales = params.beam.scales
+        T = scales.time_s
+        g_sin = params.gravity_nd * np.sin(theta)[None, :]
+        beta_sq = (a[:, None] + (b[:, None] + c[:, None] * g_sin) / d[:, None]) / T**2
+        kc, ac = double_root_gains(
+            (np.sqrt(a) / T)[:, None],
+            beta_sq,
+            scales.from_nd(d, "torque")[:, None],
+            eps_s=params.control.inner_time_constant_s,
+            pole_rad_s=params.control.outer_pole_rad_s,
+        )
+        return cls(params, lc, theta, kc, ac, np.sqrt(a) / T)
+
+    @property
+    def peak_index(self) -> int:
+        """Index of the largest ``w1``: the two branches meet there."""
+        return int(np.argmax(self.w1_rad_s))
+
+    def gains(self, contact_nd: float, theta_e_rad: float = 0.0) -> ForcePI:
+        """PI gains at ``(lc, theta_e)`` by bilinear interpolation in the tables."""
+        lc = float(np.clip(contact_nd, self.contact_nd[0], self.contact_nd[-1]))
+        th = float(np.clip(theta_e_rad, self.theta_e_rad[0], self.theta_e_rad[-1]))
+
+        def interp(table: FloatArray) -> float:
+            i = int(np.clip(np.searchsorted(self.contact_nd, lc) - 1, 0, self.contact_nd.size - 2))
+            j = int(
+                np.clip(np.searchsorted(self.theta_e_rad, th) - 1, 0, self.theta_e_rad.size - 2)
+            )
+            u = (lc - self.contact_nd[i]) / (self.contact_nd[i + 1] - self.contact_nd[i])
+            v = (th - self.theta_e_rad[j]) / (self.theta_e_rad[j + 1] - self.theta_e_rad[j])
+            return float(
+                (1 - u) * (1 - v) * table[i, j]
+                + u * (1 - v) * table[i + 1, j]
+                + (1 - u) * v * table[i, j + 1]
+                + u * v * table[i + 1, j + 1]
+            )
+
+        return ForcePI(
+            interp(self.kc_rad_per_nm),
+            interp(self.ac_per_s),
+            self.params.control.inner_time_constant_s,
+        )
+
+    def contact_candidates(self, w1_rad_s: float) -> ContactCandidates:
+        """The contact points whose model ``w1`` equals ``w1_rad_s``, one per branch."""
+        k = self.peak_index
+        rising_w, rising_lc = self.w1_rad_s[: k + 1], self.contact_nd[: k + 1]
+        falling_w, falling_lc = self.w1_rad_s[k:][::-1], self.contact_nd[k:][::-1]
+
+        def lookup(w: FloatArray, lc: FloatArray) -> float | None:
+            if not (w[0] <= w1_rad_s <= w[-1]):
+                return None
+            return float(np.interp(w1_rad_s, w, lc))
+
+        return ContactCandidates(lookup(rising_w, rising_lc), lookup(falling_w, falling_lc))
+
+    def save(self, path: str | Path) -> None:
+        """Write the tables and the TOML of their parameters to one ``.npz`` file."""
+        np.savez_compressed(
+            Path(path),
+            format=np.array(TABLES_FORMAT),
+            params_toml=np.array(tomli_w.dumps(params_to_dict(self.params))),
+            contact_nd=self.contact_nd,
+            theta_e_rad=self.theta_e_rad,
+            kc_rad_per_nm=self.kc_rad_per_nm,
+            ac_per_s=self.ac_per_s,
+            w1_rad_s=self.w1_rad_s,
+        )
+
+    @classmethod
+    def load(cls, path: str | Path, *, expected: SystemParams | None = None) -> DesignTables:
+        """Read tables saved by :meth:`save`; refuse them if made for other parameters."""
+        import tomllib
+
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                if int(data["format"]) != TABLES_FORMAT:
+                    raise ParameterError(
+                        f"{path}: tables format {int(data['format'])}, expected {TABLES_FORMAT}"
+                    )
+                params = params_from_dict(tomllib.loads(str(data["params_toml"])), source=str(path))
+                arrays = {
+                    k: np.array(data[k])
+                    for k in ("contact_nd", "theta_e_rad", "kc_rad_per_nm", "ac_per_s", "w1_rad_s")
+                }
+        except (OSError, KeyError, ValueError) as exc:
+            if isinstance(exc, ParameterError):
+                raise
+            raise ParameterError(f"cannot read design tables {str(path)!r}: {exc}") from exc
+        if expected is not None and params != expected:
+            raise ParameterError(
+                f"{path}: tables were computed for other parameters; recompute them"
+            )
+        return cls(params, **arrays)
