@@ -204,6 +204,23 @@ def _cmd_tables(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_twin_modes(args: argparse.Namespace) -> int:
+    from .beam.exact import exact_frequencies
+    from .twin.modes import twin_frequencies_nd
+
+    params = _params(args)
+    twin = twin_frequencies_nd(params, args.contact)
+    exact = exact_frequencies(args.contact)
+    if args.json:
+        _print_json({"contact": args.contact, "twin": twin.tolist(), "exact": exact.tolist()})
+    else:
+        where = "free" if args.contact is None else f"rigid object at lc={args.contact:g}"
+        print(f"twin rod, motor held, {where}; nondimensional w = omega T")
+        print("twin   " + "  ".join(f"{w:10.4f}" for w in twin))
+        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .experiments.design_report import write_design_figures
     from .experiments.model_report import write_model_report
@@ -290,6 +307,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truncation", choices=TRUNCATIONS, default="high_frequency")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.set_defaults(func=_cmd_tables)
+
+    p = sub.add_parser("twin", help="the digital twin")
+    twin_sub = p.add_subparsers(dest="twin_command", required=True, metavar="TWIN_COMMAND")
+    q = twin_sub.add_parser("modes", help="the twin rod's own natural frequencies (motor held)")
+    q.add_argument("--contact", type=_number, metavar="LC", help="rigid object at lc in (0, 1]")
+    q.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.set_defaults(func=_cmd_twin_modes)
 
     p = sub.add_parser(
         "report", help="model and design report: figures 4, 5, A1, A2, step responses"

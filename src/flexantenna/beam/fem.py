@@ -71,6 +71,8 @@ class BeamMesh:
     translation_load_kg : ndarray, shape (2 n_nodes - 2,)
         Consistent nodal load of a unit uniform transverse acceleration (kg, kg m): the
         full mass matrix times a rigid translation, taken before the clamp is removed.
+    mass_full : ndarray, shape (2 n_nodes, 2 n_nodes)
+        Mass matrix including the clamp node's DOFs (for base motion).
     """
 
     beam: BeamParams
@@ -78,6 +80,7 @@ class BeamMesh:
     stiffness: FloatArray
     mass: FloatArray
     translation_load_kg: FloatArray
+    mass_full: FloatArray
 
     @classmethod
     def build(cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()) -> BeamMesh:
@@ -103,7 +106,7 @@ class BeamMesh:
             M[sl, sl] += me
         translation = np.zeros(ndof)
         translation[0::2] = 1.0
-        return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:])
+        return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:], M)
 
     def node_index(self, x_m: float) -> int:
         """Index of the node at ``x_m`` (must be a mesh node)."""
@@ -111,6 +114,27 @@ class BeamMesh:
         if abs(self.nodes_m[i] - x_m) > 1e-9 * self.beam.length_m:
             raise ValueError(f"{x_m=} is not a mesh node; add it with extra_nodes_m")
         return i
+
+    def shape_vector(self, x_m: float) -> FloatArray:
+        """Row ``N`` with ``v(x) = N . q`` for the free DOFs ``q`` (Hermite interpolation)."""
+        L = self.beam.length_m
+        if not 0.0 <= x_m <= L * (1 + 1e-12):
+            raise ValueError(f"{x_m=} must lie on the rod [0, {L}]")
+        e = int(np.clip(np.searchsorted(self.nodes_m, x_m) - 1, 0, self.nodes_m.size - 2))
+        h = self.nodes_m[e + 1] - self.nodes_m[e]
+        xi = (x_m - self.nodes_m[e]) / h
+        n = np.array(
+            [
+                1 - 3 * xi**2 + 2 * xi**3,
+                h * (xi - 2 * xi**2 + xi**3),
+                3 * xi**2 - 2 * xi**3,
+                h * (xi**3 - xi**2),
+            ]
+        )
+        full = np.zeros(2 * self.nodes_m.size)
+        full[2 * e : 2 * e + 4] = n
+        out: FloatArray = full[2:]
+        return out
 
     def dof_v(self, node: int) -> int:
         """Index of the displacement DOF of ``node`` in the free-DOF vectors (node >= 1)."""

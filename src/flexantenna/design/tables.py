@@ -171,7 +171,7 @@ class DesignTables:
             if isinstance(exc, ParameterError):
                 raise
             raise ParameterError(f"cannot read design tables {str(path)!r}: {exc}") from exc
-        if expected is not None and params != expected:
+        if expected is not None and params.robot != expected.robot:
             raise ParameterError(
                 f"{path}: tables were computed for other parameters; recompute them"
             )

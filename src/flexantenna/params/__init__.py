@@ -9,14 +9,20 @@ from .core import (
     SystemParams,
 )
 from .toml_io import load_params, params_from_dict, params_to_dict, save_params
+from .twin import ContactParams, FrictionParams, RodParams, SensorParams, TwinParams
 
 __all__ = [
     "BeamParams",
+    "ContactParams",
     "ControlParams",
+    "FrictionParams",
     "LumpedLayout",
     "MotorParams",
     "ParameterError",
+    "RodParams",
+    "SensorParams",
     "SystemParams",
+    "TwinParams",
     "load_params",
     "params_from_dict",
     "params_to_dict",

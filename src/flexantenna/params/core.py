@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .twin import TwinParams
 
 from ..units import G_STANDARD_M_S2, Scales
 
@@ -164,6 +167,12 @@ class MotorParams:
         return self.gear_ratio * self.torque_constant_nm_per_v
 
 
+def _twin_params() -> Any:
+    from .twin import TwinParams
+
+    return TwinParams()
+
+
 def _elevation_motor() -> MotorParams:
     return MotorParams(inertia_kg_m2=1.85e-7, viscous_friction_nm_s=2.85e-6, dead_zone_v=0.45)
 
@@ -282,6 +291,8 @@ class SystemParams:
         The lumped-mass model used by the controller (default: the paper's three masses).
     gravity_m_s2 : float
         Gravitational acceleration (m/s^2), >= 0.
+    twin : TwinParams
+        The digital twin's own parameters (rod mesh, friction, sensor, contact).
     """
 
     beam: BeamParams = field(default_factory=BeamParams)
@@ -290,6 +301,7 @@ class SystemParams:
     control: ControlParams = field(default_factory=ControlParams)
     layout: LumpedLayout = field(default_factory=LumpedLayout)
     gravity_m_s2: float = G_STANDARD_M_S2
+    twin: TwinParams = field(default_factory=lambda: _twin_params())
 
     def __post_init__(self) -> None:
         _nonnegative("SystemParams", "gravity_m_s2", self.gravity_m_s2)
@@ -299,11 +311,19 @@ class SystemParams:
             ("elevation", MotorParams),
             ("control", ControlParams),
             ("layout", LumpedLayout),
+            ("twin", _twin_params().__class__),
         ):
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(
                     f"SystemParams: {name}={getattr(self, name)!r} must be a {kind.__name__}"
                 )
+
+    @property
+    def robot(self) -> SystemParams:
+        """These parameters without the twin's: what a controller design depends on."""
+        from dataclasses import replace
+
+        return replace(self, twin=_twin_params())
 
     @property
     def gravity_nd(self) -> float:

@@ -1,0 +1,83 @@
+"""The one interface between the controller and a robot: the twin or the hardware.
+
+A backend advances one sample at a time: motor voltages in; encoder counts, one six-axis
+force/torque sample and a timestamp out.  The controller cannot tell a twin from a real
+robot.
+
+F/T sensor frame (this project's convention; documented in ``docs/architecture.md``):
+``z`` along the rod, ``x`` perpendicular in the elevation (vertical) plane, positive up,
+``y`` perpendicular in the azimuth (horizontal) plane, positive in the direction of
+positive azimuth.  The sensor reports the load that holds the rod at its base, so pushing
+an object with positive force at ``l_c`` reads a positive bending torque ``F l_c``:
+``Ty`` is the elevation coupling torque, ``-Tx`` the azimuth coupling torque,
+``Fx``/``Fy`` the elevation/azimuth shear forces (on the rod, by the base), ``Fz`` the
+axial force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+__all__ = [
+    "AXES",
+    "Backend",
+    "Sample",
+    "coupling_torques_nm",
+    "shear_forces_n",
+]
+
+AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+"""Order of the six F/T channels (N, N, N, N m, N m, N m)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One sample of a backend.
+
+    Attributes
+    ----------
+    time_s : float
+        Timestamp (s) since the backend was reset.
+    encoder_counts : tuple of int, shape (2,)
+        Azimuth and elevation encoder counts (output side).
+    ft : tuple of float, shape (6,)
+        F/T sample in the order of :data:`AXES` (N, N m), sensor frame.
+    """
+
+    time_s: float
+    encoder_counts: tuple[int, int]
+    ft: tuple[float, float, float, float, float, float]
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """What the controller talks to (the twin and the hardware both satisfy it)."""
+
+    @property
+    def sample_time_s(self) -> float:
+        """Sampling time ``Ts`` (s)."""
+        ...
+
+    @property
+    def counts_per_rev(self) -> int:
+        """Encoder counts per output revolution."""
+        ...
+
+    def reset(self) -> Sample:
+        """Start a new run at time 0 and return the first sample."""
+        ...
+
+    def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
+        """Hold these motor voltages for one sample time; return the next sample."""
+        ...
+
+
+def coupling_torques_nm(sample: Sample) -> tuple[float, float]:
+    """``(Gamma_azimuth, Gamma_elevation)`` (N m) from a sample, in the paper's sign."""
+    return -sample.ft[3], sample.ft[4]
+
+
+def shear_forces_n(sample: Sample) -> tuple[float, float]:
+    """``(F_azimuth, F_elevation)`` (N): the transverse forces at the sensor."""
+    return sample.ft[1], sample.ft[0]

@@ -1,0 +1,189 @@
+"""Parameters of the digital twin: what the simulated robot has that the controller's model
+lacks (a distributed rod, friction, sensor imperfections, compliant contact).  SI units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .core import ParameterError, _finite, _nonnegative, _positive
+
+__all__ = ["ContactParams", "FrictionParams", "RodParams", "SensorParams", "TwinParams"]
+
+
+@dataclass(frozen=True)
+class RodParams:
+    """The distributed rod.
+
+    Parameters
+    ----------
+    n_elements : int
+        Hermite elements along the rod (16 gives the first three frequencies to < 3e-5).
+    damping_ratio : float
+        Modal damping ratio of every rod mode (clamped base), >= 0.
+    """
+
+    n_elements: int = 16
+    damping_ratio: float = 0.005
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_elements, bool) or not isinstance(self.n_elements, int):
+            raise ParameterError(f"RodParams: n_elements={self.n_elements!r} must be an integer")
+        if not 2 <= self.n_elements <= 200:
+            raise ParameterError(f"RodParams: n_elements={self.n_elements!r} must be in 2 ... 200")
+        _nonnegative("RodParams", "damping_ratio", self.damping_ratio)
+        if self.damping_ratio >= 1:
+            raise ParameterError(f"RodParams: damping_ratio={self.damping_ratio!r} must be < 1")
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Motor friction beyond the viscous term of Table 1.
+
+    The break-away (stiction) torque is the one the drive's dead zone reveals,
+    ``n Km V_f`` at the output (Table 1's dead zone); sliding (Coulomb) friction is a
+    fraction of it.
+
+    Parameters
+    ----------
+    coulomb_ratio : float
+        Coulomb torque / stiction torque, in [0, 1] (assumed; not in the paper).
+    """
+
+    coulomb_ratio: float = 0.8
+
+    def __post_init__(self) -> None:
+        v = _finite("FrictionParams", "coulomb_ratio", self.coulomb_ratio)
+        if not 0 <= v <= 1:
+            raise ParameterError(f"FrictionParams: coulomb_ratio={v!r} must lie in [0, 1]")
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The six-axis F/T sensor (ATI Mini40 SI-20-1 on a DAQ at 1 kHz; assumed defaults).
+
+    Parameters
+    ----------
+    noise_force_n : tuple of float, shape (3,)
+        Standard deviation of the white noise on Fx, Fy, Fz (N).
+    noise_torque_nm : float
+        Standard deviation on Tx, Ty, Tz (N m).
+    bias_force_n, bias_torque_nm : float
+        Standard deviation of the constant bias drawn at reset (N, N m).
+    drift_force_n_per_sqrt_s, drift_torque_nm_per_sqrt_s : float
+        Random-walk drift of the bias (per square root of a second).
+    resolution_force_n : tuple of float, shape (3,)
+        Quantisation step of Fx, Fy, Fz (N).
+    resolution_torque_nm : float
+        Quantisation step of the torques (N m).
+    range_force_n : tuple of float, shape (3,)
+        Saturation of Fx, Fy, Fz (N).
+    range_torque_nm : float
+        Saturation of the torques (N m).
+    latency_samples : int
+        Whole samples of delay, >= 0.
+    """
+
+    noise_force_n: tuple[float, float, float] = (0.015, 0.015, 0.03)
+    noise_torque_nm: float = 0.0005
+    bias_force_n: float = 0.02
+    bias_torque_nm: float = 0.0005
+    drift_force_n_per_sqrt_s: float = 0.001
+    drift_torque_nm_per_sqrt_s: float = 2e-5
+    resolution_force_n: tuple[float, float, float] = (1 / 200, 1 / 200, 1 / 100)
+    resolution_torque_nm: float = 1 / 8000
+    range_force_n: tuple[float, float, float] = (20.0, 20.0, 60.0)
+    range_torque_nm: float = 1.0
+    latency_samples: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_force_n", "resolution_force_n", "range_force_n"):
+            values = getattr(self, name)
+            if len(values) != 3:
+                raise ParameterError(f"SensorParams: {name}={values!r} must hold 3 values")
+            for i, v in enumerate(values):
+                _nonnegative("SensorParams", f"{name}[{i}]", v)
+            object.__setattr__(self, name, tuple(float(v) for v in values))
+        for name in (
+            "noise_torque_nm",
+            "bias_force_n",
+            "bias_torque_nm",
+            "drift_force_n_per_sqrt_s",
+            "drift_torque_nm_per_sqrt_s",
+            "resolution_torque_nm",
+        ):
+            _nonnegative("SensorParams", name, getattr(self, name))
+        _positive("SensorParams", "range_torque_nm", self.range_torque_nm)
+        for i, v in enumerate(self.range_force_n):
+            _positive("SensorParams", f"range_force_n[{i}]", v)
+        if (
+            isinstance(self.latency_samples, bool)
+            or not isinstance(self.latency_samples, int)
+            or self.latency_samples < 0
+        ):
+            raise ParameterError(
+                f"SensorParams: latency_samples={self.latency_samples!r} must be an integer >= 0"
+            )
+
+    @classmethod
+    def ideal(cls) -> SensorParams:
+        """A perfect sensor: no noise, bias, drift or quantisation (for validation)."""
+        return cls((0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), 0.0)
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    """Default contact law of a "rigid" object (a steel cylinder): a stiff damped spring.
+
+    Parameters
+    ----------
+    stiffness_n_m : float
+        Contact stiffness (N/m); 1e6 makes the pinned frequencies of the prototype exact
+        to < 3e-4 at lc >= 0.3.
+    damping_ratio : float
+        Damping of the contact spring against the rod's local mass (one element).
+    friction_coefficient : float
+        Coulomb friction along the rod, >= 0.
+    """
+
+    stiffness_n_m: float = 1e6
+    damping_ratio: float = 1.0
+    friction_coefficient: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("ContactParams", "stiffness_n_m", self.stiffness_n_m)
+        _nonnegative("ContactParams", "damping_ratio", self.damping_ratio)
+        _nonnegative("ContactParams", "friction_coefficient", self.friction_coefficient)
+
+
+@dataclass(frozen=True)
+class TwinParams:
+    """Everything the twin needs beyond :class:`~flexantenna.params.SystemParams`.
+
+    Parameters
+    ----------
+    rod : RodParams
+        The distributed rod.
+    friction : FrictionParams
+        Motor friction.
+    sensor : SensorParams
+        The F/T sensor.
+    contact : ContactParams
+        Default contact law of rigid objects.
+    counts_per_rev : int
+        Encoder counts per output revolution (assumed 400,000; not in the paper).
+    event_substeps : int
+        Substeps of a sample that holds an event (touch, release, stick, slip).
+    """
+
+    rod: RodParams = field(default_factory=RodParams)
+    friction: FrictionParams = field(default_factory=FrictionParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    contact: ContactParams = field(default_factory=ContactParams)
+    counts_per_rev: int = 400_000
+    event_substeps: int = 20
+
+    def __post_init__(self) -> None:
+        for name in ("counts_per_rev", "event_substeps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ParameterError(f"TwinParams: {name}={v!r} must be an integer >= 1")

@@ -1,0 +1,41 @@
+"""The twin's own natural frequencies, from the twin's matrices (``flexantenna twin modes``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from ..params import SystemParams
+from .plane import PlaneModel
+
+__all__ = ["twin_frequencies_nd"]
+
+FloatArray = NDArray[np.float64]
+
+
+def twin_frequencies_nd(
+    params: SystemParams, contact_nd: float | None = None, *, modes: int = 3
+) -> FloatArray:
+    """First ``modes`` frequencies ``w = omega T`` of the twin's rod, motor held still.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The rod (``params.beam``), its mesh and contact law (``params.twin``).
+    contact_nd : float or None
+        Contact point ``lc`` of a rigid object (the twin's contact spring), or None: free.
+    modes : int
+        How many frequencies.
+    """
+    if contact_nd is not None and not 0 < contact_nd <= 1:
+        raise ValueError(f"{contact_nd=} must lie in (0, 1]")
+    beam = params.beam
+    points = () if contact_nd is None else (contact_nd * beam.length_m,)
+    plane = PlaneModel(beam, params.azimuth, params.twin.rod, points)
+    K = plane.mesh.stiffness.copy()
+    if contact_nd is not None:
+        n_w = plane.mesh.shape_vector(contact_nd * beam.length_m)
+        K += params.twin.contact.stiffness_n_m * np.outer(n_w, n_w)
+    w2 = scipy.linalg.eigh(K, plane.mesh.mass, eigvals_only=True, subset_by_index=[0, modes - 1])
+    return np.asarray(beam.scales.to_nd(np.sqrt(w2), "frequency"), dtype=np.float64)

@@ -1,0 +1,250 @@
+"""One bending plane of the twin: a Hermite-FEM rod on a motor, discretised exactly.
+
+Generalised coordinates ``q = [theta_m, w]``: the motor (output-side) angle and the rod's
+free nodal DOFs in the frame that turns with the base (small deflections; centrifugal and
+Coriolis terms, of order ``theta_m'^2``, are neglected).  The absolute nodal displacements
+are ``r theta_m + P w`` with the rigid-rotation shape ``r = [x_i, 1]``, so
+
+    M = [[J + r'M r, r'M P], [P'M r, P'M P]],   K = diag(0, K_w),
+    C = diag(B_motor, C_w)  (C_w: modal damping of the clamped rod),
+
+with inputs ``u = [tau (N m), a_g (m/s^2), z_c (m)]``: the motor torque (drive, Coulomb
+friction), the transverse gravity acceleration ``g cos(theta_el)`` (elevation plane only),
+and the surface position of the contacted object at the contact point.  Contact is a
+damped spring ``k, c`` on the rod's absolute displacement ``n_c . q`` at the contact point
+``s_c`` (a mesh node).  A stuck motor (stiction) holds ``theta_m' = 0``.
+
+Each mode (free / contact, moving / stuck) is a linear system ``x' = A x + B u``, stepped
+by the exact zero-order-hold map ``x+ = Phi x + Gamma u`` (matrix exponential), so
+between events the integration is exact, unconditionally stable even for a stiff contact
+spring, and conserves energy to round-off when undamped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from ..beam.fem import BeamMesh
+from ..params import BeamParams, MotorParams, RodParams
+
+__all__ = ["ContactSpring", "Mode", "PlaneModel"]
+
+FloatArray = NDArray[np.float64]
+N_INPUTS = 3  # tau, a_g, z_c
+
+
+@dataclass(frozen=True)
+class ContactSpring:
+    """A contact spring on the rod.
+
+    Attributes
+    ----------
+    position_m : float
+        Contact point from the base (m); a node of the mesh.
+    stiffness_n_m : float
+        Spring stiffness (N/m).
+    damping_n_s_m : float
+        Spring damping (N s/m).
+    """
+
+    position_m: float
+    stiffness_n_m: float
+    damping_n_s_m: float
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One linear mode of a plane, discretised for one step length.
+
+    Attributes
+    ----------
+    step_s : float
+        Step length (s).
+    G : ndarray, shape (n_x, n_x + 3)
+        ``x+ = G @ [x, u]`` (``G = [Phi, Gamma]``).
+    out : ndarray, shape (3, n_x + 3)
+        ``[coupling torque (N m), base shear force (N), contact force on the rod (N)]`` as
+        linear functions of ``[x, u]`` (instantaneous, at the state given).
+    stick : ndarray, shape (n_x + 3,) or None
+        Stuck modes: the friction torque the motor must supply to stay stuck (N m).
+    """
+
+    step_s: float
+    G: FloatArray
+    out: FloatArray
+    stick: FloatArray | None
+
+
+class PlaneModel:
+    """The rod and motor of one plane.
+
+    Parameters
+    ----------
+    beam : BeamParams
+        The rod.
+    motor : MotorParams
+        The motor of this plane.
+    rod : RodParams
+        Mesh and damping.
+    contact_points_m : sequence of float
+        Where objects can touch (mesh nodes are added there).
+    """
+
+    def __init__(
+        self,
+        beam: BeamParams,
+        motor: MotorParams,
+        rod: RodParams,
+        contact_points_m: tuple[float, ...] = (),
+    ) -> None:
+        self.beam = beam
+        self.motor = motor
+        mesh = BeamMesh.build(beam, rod.n_elements, extra_nodes_m=list(contact_points_m))
+        self.mesh = mesh
+        n_full = 2 * mesh.nodes_m.size
+        r = np.zeros(n_full)
+        r[0::2] = mesh.nodes_m
+        r[1::2] = 1.0
+        t = np.zeros(n_full)
+        t[0::2] = 1.0
+        Mf = mesh.mass_full
+        nw = n_full - 2
+        self.nq = nq = nw + 1
+        M = np.zeros((nq, nq))
+        M[0, 0] = motor.inertia_output_kg_m2 + r @ Mf @ r
+        M[0, 1:] = r @ Mf[:, 2:]
+        M[1:, 0] = M[0, 1:]
+        M[1:, 1:] = Mf[2:, 2:]
+        K = np.zeros((nq, nq))
+        K[1:, 1:] = mesh.stiffness
+        # Modal damping of the clamped rod: C_w = M_w Phi diag(2 zeta w) Phi' M_w.
+        w2, modes = scipy.linalg.eigh(mesh.stiffness, mesh.mass)
+        Mw = mesh.mass
+        Cw = Mw @ modes @ np.diag(2 * rod.damping_ratio * np.sqrt(np.abs(w2))) @ modes.T @ Mw
+        C = np.zeros((nq, nq))
+        C[0, 0] = motor.viscous_friction_output_nm_s
+        C[1:, 1:] = Cw
+        self.M, self.K, self.C = M, K, C
+        self.r, self.t, self.Mf = r, t, Mf
+        # Generalised loads per unit input: motor torque, transverse gravity acceleration.
+        self.b_tau = np.zeros(nq)
+        self.b_tau[0] = 1.0
+        grav_full = -(Mf @ t)  # consistent load of a unit acceleration field, downward
+        self.b_g = np.concatenate([[r @ grav_full], grav_full[2:]])
+        self.grav_full = grav_full
+        self._cache: dict[tuple[float | None, bool, float], Mode] = {}
+
+    @property
+    def n_x(self) -> int:
+        """State size ``2 nq``: ``[q, q']``."""
+        return 2 * self.nq
+
+    def contact_vector(self, position_m: float) -> FloatArray:
+        """``n_c`` with ``n_c . q`` the absolute transverse displacement at ``position_m``."""
+        return np.concatenate([[position_m], self.mesh.shape_vector(position_m)])
+
+    def tip_vector(self) -> FloatArray:
+        """``n . q`` = rod deflection at the tip in the base frame (m)."""
+        return np.concatenate([[0.0], self.mesh.shape_vector(self.beam.length_m)])
+
+    def _matrices(self, spring: ContactSpring | None, stuck: bool) -> tuple[FloatArray, ...]:
+        nq = self.nq
+        M, K, C = self.M, self.K.copy(), self.C.copy()
+        B = np.zeros((nq, N_INPUTS))
+        B[:, 0] = self.b_tau
+        B[:, 1] = self.b_g
+        n_c = np.zeros(nq)
+        k = c = 0.0
+        if spring is not None:
+            n_c = self.contact_vector(spring.position_m)
+            k, c = spring.stiffness_n_m, spring.damping_n_s_m
+            K += k * np.outer(n_c, n_c)
+            C += c * np.outer(n_c, n_c)
+            B[:, 2] = k * n_c
+        Minv: FloatArray = np.zeros((nq, nq))
+        if stuck:
+            # theta_m' = theta_m'' = 0: only the rod equations, with theta_m as a constant.
+            Minv[1:, 1:] = np.linalg.inv(M[1:, 1:])
+        else:
+            Minv[:, :] = np.linalg.inv(M)
+        A = np.zeros((2 * nq, 2 * nq))
+        A[:nq, nq:] = np.eye(nq)
+        A[nq:, :nq] = -Minv @ K
+        A[nq:, nq:] = -Minv @ C
+        if stuck:
+            A[:nq, nq] = 0.0  # theta_m' does not integrate into theta_m
+        Bx = np.zeros((2 * nq, N_INPUTS))
+        Bx[nq:] = Minv @ B
+        return A, Bx, n_c, np.array([k, c])
+
+    def mode(self, spring: ContactSpring | None, stuck: bool, step_s: float) -> Mode:
+        """The discretised mode (cached)."""
+        key = (None if spring is None else spring.position_m, stuck, step_s)
+        if key in self._cache:
+            return self._cache[key]
+        A, Bx, n_c, (k, c) = self._matrices(spring, stuck)
+        nx = A.shape[0]
+        aug = np.zeros((nx + N_INPUTS, nx + N_INPUTS))
+        aug[:nx, :nx] = A
+        aug[:nx, nx:] = Bx
+        E = scipy.linalg.expm(aug * step_s)
+        G = E[:nx, :]
+        nq = self.nq
+        # Accelerations as a function of [x, u]: a = A[nq:] x + Bx[nq:] u.
+        acc = np.concatenate([A[nq:], Bx[nq:]], axis=1)  # (nq, nx + 3)
+        if stuck:
+            acc[0] = 0.0
+        # Absolute nodal accelerations of the full rod: r theta_m'' + P w''.
+        P_acc = np.zeros((self.r.size, nx + N_INPUTS))
+        P_acc += np.outer(self.r, acc[0])
+        P_acc[2:] += acc[1:]
+        grav = np.zeros(nx + N_INPUTS)
+        grav[nx + 1] = 1.0  # a_g input
+        contact_force = np.zeros(nx + N_INPUTS)
+        if k or c:
+            # Force of the object on the rod: -k (n_c . q - z_c) - c n_c . q'
+            contact_force[:nq] = -k * n_c
+            contact_force[nq:nx] = -c * n_c
+            contact_force[nx + 2] = k
+        # Coupling torque = r' M a_abs - r' f_ext ; base shear = t' M a_abs - t' f_ext.
+        s_c = 0.0 if k == 0 and c == 0 else float(n_c[0])
+        torque = self.r @ self.Mf @ P_acc - (self.r @ self.grav_full) * grav - s_c * contact_force
+        shear = self.t @ self.Mf @ P_acc - (self.t @ self.grav_full) * grav - contact_force
+        out = np.stack([torque, shear, contact_force])
+        stick = None
+        if stuck:
+            # Motor row with theta_m'' = 0: the friction needed to hold the motor still,
+            # tau_f = (M_0w w'' + C_0. q' + K_0. q) - tau - Q_0 (grav, contact input).
+            row = np.zeros(nx + N_INPUTS)
+            row[:nx] = 0.0
+            row += self.M[0, 1:] @ acc[1:]
+            row[:nq] += K_row(self, k, n_c)
+            row[nq:nx] += C_row(self, c, n_c)
+            row[nx] -= 1.0  # tau
+            row[nx + 1] -= self.b_g[0]
+            row[nx + 2] -= k * n_c[0]
+            stick = row
+        mode = Mode(step_s, G, out, stick)
+        self._cache[key] = mode
+        return mode
+
+    def energy_j(self, x: FloatArray) -> float:
+        """Kinetic plus elastic energy of state ``x`` (J), springs and gravity excluded."""
+        q, qd = x[: self.nq], x[self.nq :]
+        return float(0.5 * qd @ self.M @ qd + 0.5 * q @ self.K @ q)
+
+
+def K_row(plane: PlaneModel, k: float, n_c: FloatArray) -> FloatArray:
+    """Row 0 of the stiffness (motor equation), contact spring included."""
+    out: FloatArray = plane.K[0] + k * n_c[0] * n_c
+    return out
+
+
+def C_row(plane: PlaneModel, c: float, n_c: FloatArray) -> FloatArray:
+    """Row 0 of the damping (motor equation), contact damper included."""
+    out: FloatArray = plane.C[0] + c * n_c[0] * n_c
+    return out

@@ -1,0 +1,389 @@
+"""The digital twin: two bending planes on two motors, an F/T sensor, encoders, objects.
+
+It satisfies :class:`flexantenna.backend.Backend`: motor voltages in, encoder counts and
+a six-axis F/T sample out, one sample time per call.  Inside, each plane is stepped with
+the exact discretisation of :mod:`.plane`.  A sample that holds an event (the rod touching
+or leaving an object, the motor sticking or breaking away) is redone in
+``event_substeps`` substeps and switched at the substep where the event happens; the true
+contact instant is interpolated inside that substep (the paper's "analog impact
+detector").  Ground truth is recorded every sample (:meth:`DigitalTwin.ground_truth`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..backend import Sample
+from ..params import SystemParams
+from .objects import Axis, Cylinder
+from .plane import ContactSpring, Mode, PlaneModel
+from .sensor import FTSensor
+
+__all__ = ["DigitalTwin", "GroundTruth"]
+
+FloatArray = NDArray[np.float64]
+AXIS_ORDER: tuple[Axis, Axis] = ("azimuth", "elevation")
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What really happened, one row per sample.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (N,)
+        Sample times (s).
+    motor_angle_rad : ndarray, shape (N, 2)
+        True azimuth and elevation angles (rad, output side).
+    in_contact : ndarray of bool, shape (N, 2)
+        Rod touching an object in each plane.
+    contact_force_n : ndarray, shape (N, 2)
+        Normal force the rod exerts on the object (N, >= 0).
+    contact_point_m : ndarray, shape (N, 2)
+        Contact point from the base (m); NaN when not touching.
+    tip_deflection_m : ndarray, shape (N, 2)
+        Rod tip deflection in the base frame (m).
+    coupling_torque_nm : ndarray, shape (N, 2)
+        True coupling torque of each plane (N m, the paper's sign).
+    first_contact_s : tuple of float or None
+        True instant of the first touch in each plane (s), interpolated inside a substep.
+    """
+
+    time_s: FloatArray
+    motor_angle_rad: FloatArray
+    in_contact: NDArray[np.bool_]
+    contact_force_n: FloatArray
+    contact_point_m: FloatArray
+    tip_deflection_m: FloatArray
+    coupling_torque_nm: FloatArray
+    first_contact_s: tuple[float | None, float | None]
+
+
+class _Plane:
+    """Mutable state of one plane during a run."""
+
+    def __init__(
+        self, params: SystemParams, axis: Axis, obj: Cylinder | None, angle0_rad: float
+    ) -> None:
+        motor = params.azimuth if axis == "azimuth" else params.elevation
+        self.axis = axis
+        self.obj = obj
+        self.angle0 = angle0_rad
+        rod_r = params.beam.diameter_m / 2
+        self.spring: ContactSpring | None = None
+        self.side = 1
+        self.z_c = 0.0
+        self.s_c = 0.0
+        self.mu = 0.0
+        self.reach = 0.0
+        points: tuple[float, ...] = ()
+        if obj is not None:
+            self.s_c = obj.contact_point_m(rod_r)
+            if self.s_c > params.beam.length_m:
+                raise ValueError(
+                    f"{axis} object at {obj.center_m} is beyond the rod's reach "
+                    f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
+                )
+            points = (self.s_c,)
+        self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
+        if obj is not None:
+            c = params.twin.contact
+            k = obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
+            local_mass = (
+                params.beam.linear_density_kg_m * params.beam.length_m / params.twin.rod.n_elements
+            )
+            damping = (
+                obj.damping_n_s_m
+                if obj.damping_n_s_m is not None
+                else 2.0 * c.damping_ratio * math.sqrt(k * local_mass)
+            )
+            self.spring = ContactSpring(self.s_c, k, damping)
+            self.side = obj.side
+            # Surface position at s_c in the base frame, relative to the plane's zero angle.
+            self.z_c = self.s_c * (obj.touch_angle_rad(rod_r) - angle0_rad)
+            self.mu = (
+                c.friction_coefficient
+                if obj.friction_coefficient is None
+                else obj.friction_coefficient
+            )
+            self.reach = obj.reach_m(rod_r)
+            self.n_c = self.model.contact_vector(self.s_c)
+        self.tip = self.model.tip_vector()
+        self.gain = motor.torque_constant_output_nm_per_v
+        self.v_sat = motor.saturation_v
+        self.tau_s = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
+        self.tau_c = params.twin.friction.coulomb_ratio * self.tau_s
+        self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
+        self.nq = self.model.nq
+        self.reset()
+
+    def reset(self) -> None:
+        nx = self.model.n_x
+        self.x = np.zeros(nx)
+        if self.g:
+            # At rest: the rod hangs in its static sag, the motor held by stiction.
+            m = self.model
+            self.x[1 : self.nq] = np.linalg.solve(
+                m.K[1:, 1:], m.b_g[1:] * self.g * math.cos(self.angle0)
+            )
+        self.xu = np.zeros(nx + 3)
+        self.u = np.zeros(3)
+        self.in_contact = False
+        self.stuck = self.tau_s > 0
+        self.direction = 0.0
+        self.first_contact: float | None = None
+        self.out = np.zeros(3)
+
+    @property
+    def angle(self) -> float:
+        return self.angle0 + float(self.x[0])
+
+    def _penetration(self, x: FloatArray) -> float:
+        return self.side * (float(self.n_c @ x[: self.nq]) - self.z_c)
+
+    def _mode(self, step_s: float) -> Mode:
+        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+
+    def _inputs(self, voltage: float, step_s: float) -> Mode:
+        """Choose the mode for the next interval and fill ``u``; returns the mode."""
+        tau = self.gain * min(max(voltage, -self.v_sat), self.v_sat)
+        self.u[0] = tau
+        self.u[1] = self.g * math.cos(self.angle)
+        self.u[2] = self.z_c
+        if self.stuck:
+            mode = self._mode(step_s)
+            self.xu[: self.x.size] = self.x
+            self.xu[self.x.size :] = self.u
+            assert mode.stick is not None
+            needed = float(mode.stick @ self.xu)
+            if abs(needed) <= self.tau_s:
+                return mode
+            self.stuck = False
+            self.direction = -math.copysign(1.0, needed)
+        omega = float(self.x[self.nq])
+        if omega != 0.0:
+            self.direction = math.copysign(1.0, omega)
+        self.u[0] = tau - self.tau_c * self.direction
+        return self._mode(step_s)
+
+    def advance(self, voltage: float, step_s: float, t0: float) -> bool:
+        """Advance by ``step_s``; return False (state untouched) if an event happened."""
+        mode = self._inputs(voltage, step_s)
+        nx = self.x.size
+        self.xu[:nx] = self.x
+        self.xu[nx:] = self.u
+        x_new = mode.G @ self.xu
+        if self._event(x_new):
+            return False
+        self.x = x_new
+        self.xu[:nx] = x_new
+        self.out = mode.out @ self.xu
+        return True
+
+    def _event(self, x_new: FloatArray) -> bool:
+        if not self.stuck:
+            omega_old, omega_new = float(self.x[self.nq]), float(x_new[self.nq])
+            if self.direction != 0.0 and omega_new * self.direction < 0.0:
+                return True
+            if omega_old * omega_new < 0.0:
+                return True
+        if self.spring is None:
+            return False
+        if not self.in_contact:
+            return self._penetration(x_new) > 0.0
+        self.xu[: x_new.size] = x_new
+        force = float(self._mode(1.0).out[2] @ self.xu)  # instantaneous, step-independent row
+        return -self.side * force < 0.0
+
+    def advance_fine(self, voltage: float, step_s: float, n: int, t0: float) -> None:
+        """Advance by ``step_s`` in ``n`` substeps, switching modes at event substeps."""
+        h = step_s / n
+        nx = self.x.size
+        for i in range(n):
+            mode = self._inputs(voltage, h)
+            self.xu[:nx] = self.x
+            self.xu[nx:] = self.u
+            x_new = mode.G @ self.xu
+            if not self.stuck:
+                omega_new = float(x_new[self.nq])
+                if self.direction != 0.0 and omega_new * self.direction <= 0.0:
+                    # The motor stops inside this substep: stick if friction can hold it.
+                    x_new[self.nq] = 0.0
+                    self.x = x_new
+                    stuck_mode = self.model.mode(self.spring if self.in_contact else None, True, h)
+                    self.xu[:nx] = x_new
+                    assert stuck_mode.stick is not None
+                    if self.tau_s > 0 and abs(float(stuck_mode.stick @ self.xu)) <= self.tau_s:
+                        self.stuck = True
+                    self.direction = 0.0
+            if self.spring is not None:
+                if not self.in_contact:
+                    p_old, p_new = self._penetration(self.x), self._penetration(x_new)
+                    if p_new > 0.0:
+                        self.in_contact = True
+                        if self.first_contact is None:
+                            frac = p_old / (p_old - p_new) if p_old != p_new else 1.0
+                            self.first_contact = t0 + (i + min(max(frac, 0.0), 1.0)) * h
+                else:
+                    self.xu[:nx] = x_new
+                    force = float(self._mode(h).out[2] @ self.xu)
+                    if -self.side * force < 0.0:
+                        self.in_contact = False
+            self.x = x_new
+        self.xu[:nx] = self.x
+        self.xu[nx:] = self.u
+        self.out = self._mode(h).out @ self.xu
+
+    @property
+    def normal_force(self) -> float:
+        """Force of the rod on the object (N, >= 0)."""
+        return max(0.0, -self.side * float(self.out[2])) if self.in_contact else 0.0
+
+
+class DigitalTwin:
+    """The simulated robot; a :class:`~flexantenna.backend.Backend`.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The antenna and the twin's own parameters (``params.twin``).
+    objects : sequence of Cylinder
+        At most one object per plane.
+    seed : int
+        Seed of the sensor's noise, bias and drift.
+    initial_angles_rad : tuple of float
+        Azimuth and elevation angles at reset (rad); the elevation angle sets gravity.
+    """
+
+    def __init__(
+        self,
+        params: SystemParams,
+        objects: Sequence[Cylinder] = (),
+        *,
+        seed: int = 0,
+        initial_angles_rad: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        by_axis: dict[str, Cylinder] = {}
+        for obj in objects:
+            if obj.axis in by_axis:
+                raise ValueError(f"at most one object per plane; two in {obj.axis!r}")
+            by_axis[obj.axis] = obj
+        self.params = params
+        self.objects = tuple(objects)
+        self._seed = seed
+        self._planes = [
+            _Plane(params, axis, by_axis.get(axis), angle)
+            for axis, angle in zip(AXIS_ORDER, initial_angles_rad, strict=True)
+        ]
+        self._ts = params.control.sample_time_s
+        self._cpr = params.twin.counts_per_rev
+        self._mass = params.beam.mass_kg
+        self.reset()
+
+    @property
+    def sample_time_s(self) -> float:
+        """Sampling time ``Ts`` (s)."""
+        return self._ts
+
+    @property
+    def counts_per_rev(self) -> int:
+        """Encoder counts per output revolution."""
+        return int(self._cpr)
+
+    @property
+    def planes(self) -> tuple[PlaneModel, PlaneModel]:
+        """The two planes' models (azimuth, elevation)."""
+        return self._planes[0].model, self._planes[1].model
+
+    def reset(self) -> Sample:
+        """Back to rest at the initial angles, time 0; new sensor bias from the seed."""
+        for p in self._planes:
+            p.reset()
+        self._t = 0.0
+        self._k = 0
+        self._sensor = FTSensor(
+            self.params.twin.sensor, self._ts, np.random.default_rng(self._seed)
+        )
+        self._truth: list[tuple[float, ...]] = []
+        return self._sample()
+
+    def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
+        """Hold the voltages for one sample time and return the next sample."""
+        n_fine = self.params.twin.event_substeps
+        for plane, v in zip(self._planes, (voltage_azimuth_v, voltage_elevation_v), strict=True):
+            if not plane.advance(v, self._ts, self._t):
+                plane.advance_fine(v, self._ts, n_fine, self._t)
+        self._k += 1
+        self._t = self._k * self._ts
+        return self._sample()
+
+    def _true_load(self) -> FloatArray:
+        az, el = self._planes
+        theta_el = el.angle
+        axial = self._mass * self.params.gravity_m_s2 * math.sin(theta_el)
+        for p in self._planes:
+            if p.mu and p.in_contact:
+                slide = p.side * p.reach * float(p.x[p.nq])
+                axial -= p.mu * p.normal_force * math.tanh(slide / 1e-4)
+        return np.array([el.out[1], az.out[1], axial, -az.out[0], el.out[0], 0.0])
+
+    def _sample(self) -> Sample:
+        az, el = self._planes
+        ft = self._sensor.read(self._true_load())
+        self._truth.append(
+            (
+                self._t,
+                az.angle,
+                el.angle,
+                float(az.in_contact),
+                float(el.in_contact),
+                az.normal_force,
+                el.normal_force,
+                float(az.tip @ az.x[: az.nq]),
+                float(el.tip @ el.x[: el.nq]),
+                float(az.out[0]),
+                float(el.out[0]),
+            )
+        )
+        counts = (
+            math.floor(az.angle / (2 * math.pi) * self._cpr),
+            math.floor(el.angle / (2 * math.pi) * self._cpr),
+        )
+        f = ft.tolist()
+        return Sample(self._t, counts, (f[0], f[1], f[2], f[3], f[4], f[5]))
+
+    def ground_truth(self) -> GroundTruth:
+        """Everything recorded since :meth:`reset`."""
+        a = np.asarray(self._truth)
+        az, el = self._planes
+        in_contact = a[:, 3:5] > 0.5
+        points = np.where(in_contact, np.array([az.s_c, el.s_c])[None, :], np.nan)
+        return GroundTruth(
+            time_s=a[:, 0],
+            motor_angle_rad=a[:, 1:3],
+            in_contact=in_contact,
+            contact_force_n=a[:, 5:7],
+            contact_point_m=points,
+            tip_deflection_m=a[:, 7:9],
+            coupling_torque_nm=a[:, 9:11],
+            first_contact_s=(az.first_contact, el.first_contact),
+        )
+
+    def energy_j(self) -> tuple[float, float]:
+        """Kinetic + elastic energy of each plane (J), without gravity or contact springs."""
+        return self._planes[0].model.energy_j(self._planes[0].x), self._planes[1].model.energy_j(
+            self._planes[1].x
+        )
+
+    def set_state(self, axis: Axis, x: FloatArray) -> None:
+        """Overwrite one plane's state ``[q, q']`` (for validation experiments)."""
+        plane = self._planes[AXIS_ORDER.index(axis)]
+        if x.shape != plane.x.shape:
+            raise ValueError(f"state shape {x.shape} != {plane.x.shape}")
+        plane.x = np.array(x, dtype=float)
+        plane.stuck = False

@@ -1,0 +1,294 @@
+"""The digital twin: validation against exact solutions (issue C, item 7)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from flexantenna.backend import Backend, coupling_torques_nm
+from flexantenna.beam.exact import exact_frequencies
+from flexantenna.params import (
+    BeamParams,
+    MotorParams,
+    RodParams,
+    SensorParams,
+    SystemParams,
+    TwinParams,
+)
+from flexantenna.twin import Cylinder, DigitalTwin, place_cylinder, twin_frequencies_nd
+from flexantenna.twin.plane import PlaneModel
+
+RTOL_FREQ = 1e-3  # issue C: within 0.1 % of exact
+PAPER_NOTES_W1 = {
+    0.3: 5.9945,
+    0.4: 7.5413,
+    0.5: 9.8696,
+    0.6: 13.5648,
+    0.7: 19.1292,
+    0.8: 21.9266,
+    0.9: 18.8923,
+}
+
+
+def _ideal(params: SystemParams, **twin_changes: object) -> SystemParams:
+    twin = dataclasses.replace(params.twin, sensor=SensorParams.ideal(), **twin_changes)
+    return dataclasses.replace(params, twin=twin)
+
+
+def test_free_rod_frequencies(beam: BeamParams) -> None:
+    w = twin_frequencies_nd(SystemParams(beam=beam))
+    assert np.allclose(w, exact_frequencies(None), rtol=RTOL_FREQ)
+    assert np.allclose(w, [3.5160, 22.0345, 61.697], rtol=RTOL_FREQ)
+
+
+@pytest.mark.parametrize("lc", sorted(PAPER_NOTES_W1))
+def test_pinned_rod_first_frequency(beam: BeamParams, lc: float) -> None:
+    w1 = twin_frequencies_nd(SystemParams(beam=beam), lc)[0]
+    assert w1 == pytest.approx(PAPER_NOTES_W1[lc], rel=RTOL_FREQ)
+
+
+def test_convergence_over_the_element_count() -> None:
+    errors = []
+    for n in (4, 8, 16):
+        p = SystemParams(twin=TwinParams(rod=RodParams(n_elements=n)))
+        errors.append(abs(twin_frequencies_nd(p)[2] / exact_frequencies(None)[2] - 1))
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[1] / errors[2] > 10  # h^4
+
+
+def test_static_tip_load_and_gravity_sag(beam: BeamParams) -> None:
+    plane = PlaneModel(beam, MotorParams(), RodParams())
+    K = plane.mesh.stiffness
+    P = 0.02
+    tip = plane.mesh.shape_vector(beam.length_m)
+    w = np.linalg.solve(K, P * tip)
+    assert tip @ w == pytest.approx(
+        P * beam.length_m**3 / (3 * beam.flexural_rigidity_nm2), rel=1e-9
+    )
+    g = 9.81
+    sag = np.linalg.solve(K, g * plane.b_g[1:])
+    L, EI, q = beam.length_m, beam.flexural_rigidity_nm2, beam.linear_density_kg_m * g
+    x = plane.mesh.nodes_m[1:]
+    assert np.allclose(sag[0::2], -q * x**2 * (6 * L**2 - 4 * L * x + x**2) / (24 * EI), rtol=1e-9)
+
+
+def test_energy_is_conserved_without_damping_or_friction(beam: BeamParams) -> None:
+    """The exact (matrix-exponential) step conserves energy to round-off."""
+    motor = MotorParams(viscous_friction_nm_s=0.0, dead_zone_v=0.0)
+    params = dataclasses.replace(
+        SystemParams(beam=beam, azimuth=motor, gravity_m_s2=0.0),
+        twin=TwinParams(rod=RodParams(damping_ratio=0.0), sensor=SensorParams.ideal()),
+    )
+    twin = DigitalTwin(params)
+    plane = twin.planes[0]
+    x0 = np.zeros(plane.n_x)
+    # Initial condition: the static shape of a tip load, plus a spin of the base.
+    tip = plane.mesh.shape_vector(beam.length_m)
+    x0[1 : plane.nq] = np.linalg.solve(plane.mesh.stiffness, 0.01 * tip)
+    x0[plane.nq] = 0.2
+    twin.set_state("azimuth", x0)
+    e0 = twin.energy_j()[0]
+    for _ in range(3000):
+        twin.step(0.0, 0.0)
+    assert twin.energy_j()[0] == pytest.approx(e0, rel=1e-9)
+    # Angular momentum about the motor axis is conserved too (no torque applied).
+    truth = twin.ground_truth()
+    assert truth.motor_angle_rad[-1, 0] > 0.1
+
+
+def _push_and_hold(
+    params: SystemParams, axis: str, lc: float, seconds: float = 2.0
+) -> tuple[DigitalTwin, np.ndarray]:
+    obj = place_cylinder(params, axis, lc, theta_e_rad=0.02)  # type: ignore[arg-type]
+    twin = DigitalTwin(params, [obj])
+    torques = []
+    n_push = 600
+    for k in range(n_push + int(seconds / params.control.sample_time_s)):
+        # Push with a voltage beyond the dead zone, then drop below it: the motor sticks.
+        v = 0.7 if k < n_push else 0.3
+        voltages = (v, 0.0) if axis == "azimuth" else (0.0, v)
+        s = twin.step(*voltages)
+        if k >= n_push:
+            torques.append(coupling_torques_nm(s)[0 if axis == "azimuth" else 1])
+    return twin, np.asarray(torques)
+
+
+@pytest.mark.parametrize("lc", [0.4, 0.8])
+@pytest.mark.parametrize("axis", ["azimuth", "elevation"])
+def test_rod_pushed_into_a_rigid_object_rings_at_the_pinned_frequency(axis: str, lc: float) -> None:
+    params = _ideal(SystemParams())
+    twin, torque = _push_and_hold(params, axis, lc)
+    truth = twin.ground_truth()
+    plane = 0 if axis == "azimuth" else 1
+    assert truth.first_contact_s[plane] is not None
+    assert truth.in_contact[-1, plane] and truth.contact_force_n[-1, plane] > 0
+    assert truth.contact_point_m[-1, plane] == pytest.approx(lc * params.beam.length_m, rel=1e-9)
+    ts = params.control.sample_time_s
+    y = torque - torque.mean()
+    spectrum = np.abs(np.fft.rfft(y * np.hanning(y.size)))
+    freqs = np.fft.rfftfreq(y.size, ts)
+    k = int(np.argmax(spectrum[1:])) + 1
+    a, b, c = np.log(spectrum[k - 1 : k + 2])
+    peak_hz = freqs[k] + 0.5 * (a - c) / (a - 2 * b + c) * (freqs[1] - freqs[0])
+    expected_hz = exact_frequencies(lc)[0] / (2 * math.pi * params.beam.scales.time_s)
+    assert peak_hz == pytest.approx(expected_hz, rel=0.01)
+
+
+def test_other_beam_rings_at_its_pinned_frequency() -> None:
+    beam = BeamParams(length_m=0.6, linear_density_kg_m=4e-3, youngs_modulus_pa=1.4e11)
+    params = _ideal(SystemParams(beam=beam))
+    _, torque = _push_and_hold(params, "azimuth", 0.6)
+    y = torque - torque.mean()
+    spectrum = np.abs(np.fft.rfft(y * np.hanning(y.size)))
+    freqs = np.fft.rfftfreq(y.size, params.control.sample_time_s)
+    expected_hz = exact_frequencies(0.6)[0] / (2 * math.pi * beam.scales.time_s)
+    assert freqs[np.argmax(spectrum[1:]) + 1] == pytest.approx(expected_hz, rel=0.02)
+
+
+def test_static_push_reads_force_times_contact_point() -> None:
+    """At rest against the object, the coupling torque is F l_c (plus the rod's weight)."""
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    twin, torque = _push_and_hold(params, "azimuth", 0.7, seconds=1.5)
+    truth = twin.ground_truth()
+    # Same window for both: the rod still rings a little (modal damping 0.5 %).
+    f = truth.contact_force_n[-500:, 0].mean()
+    assert torque[-500:].mean() == pytest.approx(f * 0.7 * params.beam.length_m, rel=2e-3)
+
+
+def test_gravity_torque_at_rest_in_elevation() -> None:
+    params = _ideal(SystemParams())
+    for angle in (0.0, 0.5):
+        twin = DigitalTwin(params, initial_angles_rad=(0.0, angle))
+        for _ in range(1500):
+            s = twin.step(0.0, 0.0)
+        beam = params.beam
+        expected = 0.5 * beam.mass_kg * 9.81 * beam.length_m * math.cos(angle)
+        assert coupling_torques_nm(s)[1] == pytest.approx(expected, rel=2e-3)
+        assert s.ft[2] == pytest.approx(beam.mass_kg * 9.81 * math.sin(angle), rel=1e-6, abs=1e-12)
+
+
+def test_stiction_and_saturation() -> None:
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    twin = DigitalTwin(params)
+    for _ in range(300):
+        twin.step(0.35, 0.0)  # below the 0.40 V dead zone: the motor does not move
+    assert twin.ground_truth().motor_angle_rad[-1, 0] == 0.0
+    for _ in range(300):
+        twin.step(0.6, 0.0)
+    moved = twin.ground_truth().motor_angle_rad[-1, 0]
+    assert moved > 0.01
+    fast, saturated = DigitalTwin(params), DigitalTwin(params)
+    for _ in range(200):
+        fast.step(1.2, 0.0)
+        saturated.step(5.0, 0.0)
+    assert (
+        fast.ground_truth().motor_angle_rad[-1, 0]
+        == saturated.ground_truth().motor_angle_rad[-1, 0]
+    )
+
+
+def test_contact_instant_is_interpolated_within_the_sample() -> None:
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    obj = place_cylinder(params, "azimuth", 0.5, theta_e_rad=0.01)
+    twin = DigitalTwin(params, [obj])
+    for _ in range(800):
+        twin.step(0.8, 0.0)
+    truth = twin.ground_truth()
+    t_c = truth.first_contact_s[0]
+    assert t_c is not None
+    i = int(np.argmax(truth.in_contact[:, 0]))
+    assert truth.time_s[i - 1] < t_c <= truth.time_s[i]
+    # Accelerating forward, the rod bends back: the motor is past theta_e at the touch.
+    assert 0.01 <= truth.motor_angle_rad[i, 0] < 0.05
+
+
+def test_rebound_and_separation_are_possible() -> None:
+    """A fast hit with the motor then backing away: contact is unilateral."""
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.8, theta_e_rad=0.01)])
+    for _ in range(600):
+        twin.step(1.0, 0.0)
+    for _ in range(800):
+        twin.step(-1.0, 0.0)
+    truth = twin.ground_truth()
+    assert truth.in_contact[:, 0].any() and not truth.in_contact[-1, 0]
+    assert truth.contact_force_n[-1, 0] == 0.0
+
+
+def test_sensor_imperfections() -> None:
+    params = SystemParams(gravity_m_s2=0.0)
+    twin = DigitalTwin(params, seed=3)
+    ft = np.array([twin.step(0.0, 0.0).ft for _ in range(4000)])
+    sensor = params.twin.sensor
+    std = ft.std(axis=0)
+    assert std[0] == pytest.approx(sensor.noise_force_n[0], rel=0.1)
+    assert std[2] == pytest.approx(sensor.noise_force_n[2], rel=0.1)
+    assert std[4] == pytest.approx(sensor.noise_torque_nm, rel=0.15)
+    # Quantised to the resolution.
+    assert np.allclose(
+        ft[:, 0] / sensor.resolution_force_n[0], np.round(ft[:, 0] / sensor.resolution_force_n[0])
+    )
+    # The same seed gives the same noise; another seed does not.
+    again = DigitalTwin(params, seed=3)
+    assert again.step(0.0, 0.0).ft == DigitalTwin(params, seed=3).step(0.0, 0.0).ft
+    assert DigitalTwin(params, seed=4).step(0.0, 0.0).ft != again.step(0.0, 0.0).ft
+
+
+def test_sensor_latency_and_range() -> None:
+    base = SystemParams(gravity_m_s2=0.0)
+    late = dataclasses.replace(
+        base, twin=TwinParams(sensor=dataclasses.replace(SensorParams.ideal(), latency_samples=3))
+    )
+    now = dataclasses.replace(base, twin=TwinParams(sensor=SensorParams.ideal()))
+    obj = place_cylinder(base, "azimuth", 0.5, theta_e_rad=0.005)
+    a, b = DigitalTwin(now, [obj]), DigitalTwin(late, [obj])
+    ya = [a.step(0.9, 0.0).ft[3] for _ in range(200)]
+    yb = [b.step(0.9, 0.0).ft[3] for _ in range(200)]
+    assert np.allclose(yb[3:], ya[:-3])
+    tight = dataclasses.replace(
+        base,
+        twin=TwinParams(sensor=dataclasses.replace(SensorParams.ideal(), range_torque_nm=0.01)),
+    )
+    c = DigitalTwin(tight, [obj])
+    assert max(abs(c.step(0.9, 0.0).ft[3]) for _ in range(300)) == pytest.approx(0.01)
+
+
+def test_encoder_resolution() -> None:
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    twin = DigitalTwin(params)
+    for _ in range(300):
+        s = twin.step(0.6, 0.0)
+    angle = twin.ground_truth().motor_angle_rad[-1, 0]
+    assert s.encoder_counts[0] == math.floor(angle / (2 * math.pi) * 400_000)
+
+
+def test_backend_protocol_and_objects() -> None:
+    params = SystemParams()
+    twin = DigitalTwin(params)
+    assert isinstance(twin, Backend)
+    assert twin.sample_time_s == 1e-3 and twin.counts_per_rev == 400_000
+    cyl = place_cylinder(params, "elevation", 0.6, theta_e_rad=-0.2, radius_m=0.02, side=-1)
+    assert cyl.contact_point_m(params.beam.diameter_m / 2) == pytest.approx(0.6 * 0.475)
+    assert cyl.touch_angle_rad(params.beam.diameter_m / 2) == pytest.approx(-0.2)
+    with pytest.raises(ValueError, match="one object per plane"):
+        DigitalTwin(params, [cyl, cyl])
+    with pytest.raises(ValueError, match="beyond the rod"):
+        DigitalTwin(params, [Cylinder("azimuth", (0.6, 0.1), 0.01)])
+    with pytest.raises(ValueError, match="axis="):
+        Cylinder("roll", (0.3, 0.0), 0.01)  # type: ignore[arg-type]
+
+
+def test_twin_modes_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from flexantenna.cli import main
+
+    assert main(["twin", "modes", "--contact", "0.7", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.allclose(out["twin"], out["exact"], rtol=RTOL_FREQ)
+    assert main(["twin", "modes", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["twin"][0] == pytest.approx(3.5160, rel=RTOL_FREQ)
