@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import time
 from collections.abc import Callable
@@ -16,12 +17,14 @@ from pathlib import Path
 from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
 from flexantenna.design import DesignTables, sample_robustness
 from flexantenna.params import LumpedLayout, SystemParams
+from flexantenna.twin import DigitalTwin, place_cylinder
 
 Benchmark = Callable[[], dict[str, float]]
 
 GOALS = {
     "fit_n3_optimize_s": ("<=", 2.0),
     "fit_n3_grid_s": ("<=", 120.0),
+    "twin_realtime_factor": (">=", 100.0),
 }
 
 
@@ -67,7 +70,29 @@ def bench_design() -> dict[str, float]:
     return {"design_tables_s": time.perf_counter() - t0}
 
 
+def bench_twin() -> dict[str, float]:
+    """Real-time factor of the twin: 3 s, both planes moving, contact, sensor at 1 kHz."""
+    params = SystemParams()
+    obj = place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.1)
+    twin = DigitalTwin(params, [obj], seed=1)
+    n = 3000
+    best = float("inf")
+    for _ in range(3):
+        twin.reset()
+        t0 = time.perf_counter()
+        for k in range(n):
+            # Azimuth: sweep into the object and push; elevation: a slow oscillation.
+            twin.step(0.6 if k < 1500 else 0.45, 0.5 * math.sin(2 * math.pi * k / 1000))
+        best = min(best, time.perf_counter() - t0)
+    assert twin.ground_truth().first_contact_s[0] is not None
+    return {
+        "twin_realtime_factor": n * params.control.sample_time_s / best,
+        "twin_step_us": best / n * 1e6,
+    }
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "twin": bench_twin,
     "fit": bench_fit,
     "design": bench_design,
     "robustness": bench_robustness,

@@ -31,10 +31,12 @@ from numpy.typing import NDArray
 from ..beam.fem import BeamMesh
 from ..params import BeamParams, MotorParams, RodParams
 
-__all__ = ["ContactSpring", "Mode", "PlaneModel"]
+__all__ = ["OUT_ROWS", "ContactSpring", "Mode", "PlaneModel"]
 
 FloatArray = NDArray[np.float64]
 N_INPUTS = 3  # tau, a_g, z_c
+OUT_ROWS = ("torque", "shear", "contact_force", "gap", "omega", "tip", "stick", "stick_x")
+"""Rows of :attr:`Mode.out`."""
 
 
 @dataclass(frozen=True)
@@ -66,17 +68,23 @@ class Mode:
         Step length (s).
     G : ndarray, shape (n_x, n_x + 3)
         ``x+ = G @ [x, u]`` (``G = [Phi, Gamma]``).
-    out : ndarray, shape (3, n_x + 3)
-        ``[coupling torque (N m), base shear force (N), contact force on the rod (N)]`` as
-        linear functions of ``[x, u]`` (instantaneous, at the state given).
+    out : ndarray, shape (8, n_x + 3)
+        Linear functions of ``[x, u]`` (instantaneous, at the state given), rows
+        :data:`OUT_ROWS`: coupling torque (N m), base shear (N), contact force on the rod
+        (N, zero when not in contact), ``n_c . q - z_c`` (m), motor speed (rad/s), tip
+        deflection (m), the friction torque a stuck motor needs (N m; zero when moving),
+        and the same without the input terms.
     stick : ndarray, shape (n_x + 3,) or None
         Stuck modes: the friction torque the motor must supply to stay stuck (N m).
+    stick_u : tuple of float
+        The input columns of ``stick`` (zeros when moving).
     """
 
     step_s: float
     G: FloatArray
     out: FloatArray
     stick: FloatArray | None
+    stick_u: tuple[float, float, float]
 
 
 class PlaneModel:
@@ -105,6 +113,7 @@ class PlaneModel:
         self.motor = motor
         mesh = BeamMesh.build(beam, rod.n_elements, extra_nodes_m=list(contact_points_m))
         self.mesh = mesh
+        self.contact_point_m = contact_points_m[0] if contact_points_m else None
         n_full = 2 * mesh.nodes_m.size
         r = np.zeros(n_full)
         r[0::2] = mesh.nodes_m
@@ -214,7 +223,14 @@ class PlaneModel:
         s_c = 0.0 if k == 0 and c == 0 else float(n_c[0])
         torque = self.r @ self.Mf @ P_acc - (self.r @ self.grav_full) * grav - s_c * contact_force
         shear = self.t @ self.Mf @ P_acc - (self.t @ self.grav_full) * grav - contact_force
-        out = np.stack([torque, shear, contact_force])
+        gap = np.zeros(nx + N_INPUTS)
+        if self.contact_point_m is not None:
+            gap[:nq] = self.contact_vector(self.contact_point_m)
+            gap[nx + 2] = -1.0
+        omega = np.zeros(nx + N_INPUTS)
+        omega[nq] = 1.0
+        tip = np.zeros(nx + N_INPUTS)
+        tip[:nq] = self.tip_vector()
         stick = None
         if stuck:
             # Motor row with theta_m'' = 0: the friction needed to hold the motor still,
@@ -228,7 +244,12 @@ class PlaneModel:
             row[nx + 1] -= self.b_g[0]
             row[nx + 2] -= k * n_c[0]
             stick = row
-        mode = Mode(step_s, G, out, stick)
+        stick_row = stick if stick is not None else np.zeros(nx + N_INPUTS)
+        stick_x = stick_row.copy()
+        stick_x[nx:] = 0.0
+        out = np.stack([torque, shear, contact_force, gap, omega, tip, stick_row, stick_x])
+        su = stick_row[nx:]
+        mode = Mode(step_s, G, out, stick, (float(su[0]), float(su[1]), float(su[2])))
         self._cache[key] = mode
         return mode
 

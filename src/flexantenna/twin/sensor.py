@@ -5,14 +5,13 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..params import SensorParams
 
 __all__ = ["FTSensor"]
 
-FloatArray = NDArray[np.float64]
 _BLOCK = 2048
+Reading = tuple[float, float, float, float, float, float]
 
 
 class FTSensor:
@@ -38,35 +37,36 @@ class FTSensor:
         self._drift = np.array(
             [p.drift_force_n_per_sqrt_s] * 3 + [p.drift_torque_nm_per_sqrt_s] * 3
         ) * np.sqrt(sample_time_s)
-        self._res = np.array([*p.resolution_force_n, *([p.resolution_torque_nm] * 3)])
-        self._range = np.array([*p.range_force_n, *([p.range_torque_nm] * 3)])
-        self._quantise = bool(np.any(self._res > 0))
-        self._safe_res = np.where(self._res > 0, self._res, 1.0)
+        self._res = [*p.resolution_force_n, *([p.resolution_torque_nm] * 3)]
+        self._range = [*p.range_force_n, *([p.range_torque_nm] * 3)]
         bias_sigma = np.array([p.bias_force_n] * 3 + [p.bias_torque_nm] * 3)
         self.bias = rng.standard_normal(6) * bias_sigma
-        self._noise = np.zeros((0, 6))
+        self._noise: list[list[float]] = []
         self._k = 0
-        self._delay: deque[FloatArray] = deque()
+        self._delay: deque[Reading] = deque()
 
     def _refill(self) -> None:
         noise = self.rng.standard_normal((_BLOCK, 6)) * self._sigma
         walk = np.cumsum(self.rng.standard_normal((_BLOCK, 6)) * self._drift, axis=0)
-        self._noise = noise + walk + self.bias
+        self._noise = (noise + walk + self.bias).tolist()
         self.bias = self.bias + walk[-1]
         self._k = 0
 
-    def read(self, true_load: FloatArray) -> FloatArray:
-        """One sample (shape (6,)) of the true load ``[Fx, Fy, Fz, Tx, Ty, Tz]``."""
-        if self._k >= self._noise.shape[0]:
+    def read(self, true_load: tuple[float, ...]) -> Reading:
+        """One sample ``(Fx, Fy, Fz, Tx, Ty, Tz)`` of the true load (N, N m)."""
+        if self._k >= len(self._noise):
             self._refill()
-        y = true_load + self._noise[self._k]
+        noise = self._noise[self._k]
         self._k += 1
-        if self._quantise:
-            y = np.where(self._res > 0, np.round(y / self._safe_res) * self._safe_res, y)
-        y = np.clip(y, -self._range, self._range)
+        out = []
+        for v, n, res, lim in zip(true_load, noise, self._res, self._range, strict=True):
+            v += n
+            if res > 0.0:
+                v = round(v / res) * res
+            out.append(lim if v > lim else (-lim if v < -lim else v))
+        y: Reading = (out[0], out[1], out[2], out[3], out[4], out[5])
         lag = self.params.latency_samples
         if lag == 0:
             return y
         self._delay.append(y)
-        out: FloatArray = self._delay[0] if len(self._delay) <= lag else self._delay.popleft()
-        return out
+        return self._delay[0] if len(self._delay) <= lag else self._delay.popleft()

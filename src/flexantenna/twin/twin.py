@@ -65,7 +65,7 @@ class GroundTruth:
 
 
 class _Plane:
-    """Mutable state of one plane during a run."""
+    """Mutable state of one plane during a run (hot path: plain floats, one matvec)."""
 
     def __init__(
         self, params: SystemParams, axis: Axis, obj: Cylinder | None, angle0_rad: float
@@ -78,7 +78,7 @@ class _Plane:
         self.spring: ContactSpring | None = None
         self.side = 1
         self.z_c = 0.0
-        self.s_c = 0.0
+        self.s_c = math.nan
         self.mu = 0.0
         self.reach = 0.0
         points: tuple[float, ...] = ()
@@ -94,9 +94,8 @@ class _Plane:
         if obj is not None:
             c = params.twin.contact
             k = obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
-            local_mass = (
-                params.beam.linear_density_kg_m * params.beam.length_m / params.twin.rod.n_elements
-            )
+            beam = params.beam
+            local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
             damping = (
                 obj.damping_n_s_m
                 if obj.damping_n_s_m is not None
@@ -112,18 +111,20 @@ class _Plane:
                 else obj.friction_coefficient
             )
             self.reach = obj.reach_m(rod_r)
-            self.n_c = self.model.contact_vector(self.s_c)
-        self.tip = self.model.tip_vector()
         self.gain = motor.torque_constant_output_nm_per_v
         self.v_sat = motor.saturation_v
         self.tau_s = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
         self.tau_c = params.twin.friction.coulomb_ratio * self.tau_s
         self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
         self.nq = self.model.nq
+        self.nx = self.model.n_x
+        self.ts = params.control.sample_time_s
+        self.n_fine = params.twin.event_substeps
+        self._coarse: list[list[Mode | None]] = [[None, None], [None, None]]
         self.reset()
 
     def reset(self) -> None:
-        nx = self.model.n_x
+        nx = self.nx
         self.x = np.zeros(nx)
         if self.g:
             # At rest: the rod hangs in its static sag, the motor held by stiction.
@@ -132,117 +133,124 @@ class _Plane:
                 m.K[1:, 1:], m.b_g[1:] * self.g * math.cos(self.angle0)
             )
         self.xu = np.zeros(nx + 3)
-        self.u = np.zeros(3)
+        self.u = [0.0, 0.0, self.z_c]
         self.in_contact = False
         self.stuck = self.tau_s > 0
         self.direction = 0.0
         self.first_contact: float | None = None
-        self.out = np.zeros(3)
+        self.y = self._evaluate(self._mode(self.ts))
+
+    # -- helpers ---------------------------------------------------------------------
+    def _mode(self, step_s: float) -> Mode:
+        if step_s == self.ts:  # the four full-sample modes, looked up without hashing
+            row = self._coarse[self.in_contact]
+            mode = row[self.stuck]
+            if mode is None:
+                mode = self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+                row[self.stuck] = mode
+            return mode
+        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+
+    def _evaluate(self, mode: Mode) -> list[float]:
+        xu = self.xu
+        xu[: self.nx] = self.x
+        xu[self.nx] = self.u[0]
+        xu[self.nx + 1] = self.u[1]
+        xu[self.nx + 2] = self.u[2]
+        out: list[float] = (mode.out @ xu).tolist()
+        return out
 
     @property
     def angle(self) -> float:
         return self.angle0 + float(self.x[0])
 
-    def _penetration(self, x: FloatArray) -> float:
-        return self.side * (float(self.n_c @ x[: self.nq]) - self.z_c)
-
-    def _mode(self, step_s: float) -> Mode:
-        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
-
-    def _inputs(self, voltage: float, step_s: float) -> Mode:
-        """Choose the mode for the next interval and fill ``u``; returns the mode."""
+    def _choose(self, voltage: float, step_s: float) -> Mode:
+        """Set the inputs for the next interval, resolve stick/slip; return the mode."""
         tau = self.gain * min(max(voltage, -self.v_sat), self.v_sat)
-        self.u[0] = tau
-        self.u[1] = self.g * math.cos(self.angle)
-        self.u[2] = self.z_c
+        u = self.u
+        u[1] = self.g * math.cos(self.angle0 + float(self.x[0])) if self.g else 0.0
         if self.stuck:
             mode = self._mode(step_s)
-            self.xu[: self.x.size] = self.x
-            self.xu[self.x.size :] = self.u
-            assert mode.stick is not None
-            needed = float(mode.stick @ self.xu)
+            su = mode.stick_u
+            needed = self.y[7] + su[0] * tau + su[1] * u[1] + su[2] * u[2]
             if abs(needed) <= self.tau_s:
+                u[0] = tau
                 return mode
             self.stuck = False
             self.direction = -math.copysign(1.0, needed)
         omega = float(self.x[self.nq])
         if omega != 0.0:
             self.direction = math.copysign(1.0, omega)
-        self.u[0] = tau - self.tau_c * self.direction
+        u[0] = tau - self.tau_c * self.direction
         return self._mode(step_s)
 
-    def advance(self, voltage: float, step_s: float, t0: float) -> bool:
-        """Advance by ``step_s``; return False (state untouched) if an event happened."""
-        mode = self._inputs(voltage, step_s)
-        nx = self.x.size
-        self.xu[:nx] = self.x
-        self.xu[nx:] = self.u
-        x_new = mode.G @ self.xu
-        if self._event(x_new):
-            return False
-        self.x = x_new
-        self.xu[:nx] = x_new
-        self.out = mode.out @ self.xu
-        return True
-
-    def _event(self, x_new: FloatArray) -> bool:
-        if not self.stuck:
-            omega_old, omega_new = float(self.x[self.nq]), float(x_new[self.nq])
-            if self.direction != 0.0 and omega_new * self.direction < 0.0:
-                return True
-            if omega_old * omega_new < 0.0:
-                return True
+    def _events(self, y: list[float]) -> bool:
+        if not self.stuck and self.direction != 0.0 and y[4] * self.direction <= 0.0:
+            return True
         if self.spring is None:
             return False
-        if not self.in_contact:
-            return self._penetration(x_new) > 0.0
-        self.xu[: x_new.size] = x_new
-        force = float(self._mode(1.0).out[2] @ self.xu)  # instantaneous, step-independent row
-        return -self.side * force < 0.0
+        if self.in_contact:
+            return -self.side * y[2] < 0.0
+        return self.side * y[3] > 0.0
 
-    def advance_fine(self, voltage: float, step_s: float, n: int, t0: float) -> None:
-        """Advance by ``step_s`` in ``n`` substeps, switching modes at event substeps."""
-        h = step_s / n
-        nx = self.x.size
-        for i in range(n):
-            mode = self._inputs(voltage, h)
-            self.xu[:nx] = self.x
-            self.xu[nx:] = self.u
-            x_new = mode.G @ self.xu
-            if not self.stuck:
-                omega_new = float(x_new[self.nq])
-                if self.direction != 0.0 and omega_new * self.direction <= 0.0:
-                    # The motor stops inside this substep: stick if friction can hold it.
-                    x_new[self.nq] = 0.0
-                    self.x = x_new
-                    stuck_mode = self.model.mode(self.spring if self.in_contact else None, True, h)
-                    self.xu[:nx] = x_new
-                    assert stuck_mode.stick is not None
-                    if self.tau_s > 0 and abs(float(stuck_mode.stick @ self.xu)) <= self.tau_s:
-                        self.stuck = True
-                    self.direction = 0.0
+    # -- stepping --------------------------------------------------------------------
+    def advance(self, voltage: float, t0: float) -> None:
+        """Advance one sample: one exact step, or substeps if an event happens in it."""
+        mode = self._choose(voltage, self.ts)
+        x_old = self.x
+        self.xu[: self.nx] = x_old
+        self.xu[self.nx] = self.u[0]
+        self.xu[self.nx + 1] = self.u[1]
+        self.xu[self.nx + 2] = self.u[2]
+        self.x = mode.G @ self.xu
+        self.xu[: self.nx] = self.x
+        y: list[float] = (mode.out @ self.xu).tolist()
+        if not self._events(y):
+            self.y = y
+            return
+        self.x = x_old
+        self._advance_fine(voltage, t0)
+
+    def _advance_fine(self, voltage: float, t0: float) -> None:
+        h = self.ts / self.n_fine
+        for i in range(self.n_fine):
+            gap_old = self.side * self.y[3]
+            mode = self._choose(voltage, h)
+            self.xu[: self.nx] = self.x
+            self.xu[self.nx] = self.u[0]
+            self.xu[self.nx + 1] = self.u[1]
+            self.xu[self.nx + 2] = self.u[2]
+            self.x = mode.G @ self.xu
+            y = self._evaluate(mode)
+            if not self.stuck and self.direction != 0.0 and y[4] * self.direction <= 0.0:
+                # The motor stops inside this substep: stick if friction can hold it.
+                self.x[self.nq] = 0.0
+                self.direction = 0.0
+                if self.tau_s > 0:
+                    self.stuck = True
+                    y = self._evaluate(self._mode(h))
+                    if abs(y[6]) > self.tau_s:
+                        self.stuck = False
+                y = self._evaluate(self._mode(h))
             if self.spring is not None:
-                if not self.in_contact:
-                    p_old, p_new = self._penetration(self.x), self._penetration(x_new)
-                    if p_new > 0.0:
-                        self.in_contact = True
-                        if self.first_contact is None:
-                            frac = p_old / (p_old - p_new) if p_old != p_new else 1.0
-                            self.first_contact = t0 + (i + min(max(frac, 0.0), 1.0)) * h
-                else:
-                    self.xu[:nx] = x_new
-                    force = float(self._mode(h).out[2] @ self.xu)
-                    if -self.side * force < 0.0:
-                        self.in_contact = False
-            self.x = x_new
-        self.xu[:nx] = self.x
-        self.xu[nx:] = self.u
-        self.out = self._mode(h).out @ self.xu
+                if not self.in_contact and self.side * y[3] > 0.0:
+                    self.in_contact = True
+                    if self.first_contact is None:
+                        gap_new = self.side * y[3]
+                        frac = gap_old / (gap_old - gap_new) if gap_old < 0.0 else 0.0
+                        self.first_contact = t0 + (i + frac) * h
+                    y = self._evaluate(self._mode(h))
+                elif self.in_contact and -self.side * y[2] < 0.0:
+                    self.in_contact = False
+                    y = self._evaluate(self._mode(h))
+            self.y = y
+        # Leave y consistent with a full-sample mode for the next stick check.
+        self.y = self._evaluate(self._mode(self.ts))
 
     @property
     def normal_force(self) -> float:
         """Force of the rod on the object (N, >= 0)."""
-        return max(0.0, -self.side * float(self.out[2])) if self.in_contact else 0.0
+        return max(0.0, -self.side * self.y[2]) if self.in_contact else 0.0
 
 
 class DigitalTwin:
@@ -282,7 +290,7 @@ class DigitalTwin:
         ]
         self._ts = params.control.sample_time_s
         self._cpr = params.twin.counts_per_rev
-        self._mass = params.beam.mass_kg
+        self._weight = params.beam.mass_kg * params.gravity_m_s2
         self.reset()
 
     @property
@@ -314,48 +322,44 @@ class DigitalTwin:
 
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
         """Hold the voltages for one sample time and return the next sample."""
-        n_fine = self.params.twin.event_substeps
-        for plane, v in zip(self._planes, (voltage_azimuth_v, voltage_elevation_v), strict=True):
-            if not plane.advance(v, self._ts, self._t):
-                plane.advance_fine(v, self._ts, n_fine, self._t)
+        az, el = self._planes
+        az.advance(voltage_azimuth_v, self._t)
+        el.advance(voltage_elevation_v, self._t)
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
 
-    def _true_load(self) -> FloatArray:
-        az, el = self._planes
-        theta_el = el.angle
-        axial = self._mass * self.params.gravity_m_s2 * math.sin(theta_el)
-        for p in self._planes:
-            if p.mu and p.in_contact:
-                slide = p.side * p.reach * float(p.x[p.nq])
-                axial -= p.mu * p.normal_force * math.tanh(slide / 1e-4)
-        return np.array([el.out[1], az.out[1], axial, -az.out[0], el.out[0], 0.0])
-
     def _sample(self) -> Sample:
         az, el = self._planes
-        ft = self._sensor.read(self._true_load())
+        ya, ye = az.y, el.y
+        theta_el = el.angle
+        axial = self._weight * math.sin(theta_el)
+        for p in self._planes:
+            if p.mu and p.in_contact:
+                slide = p.side * p.reach * p.y[4]
+                axial -= p.mu * p.normal_force * math.tanh(slide / 1e-4)
+        ft = self._sensor.read((ye[1], ya[1], axial, -ya[0], ye[0], 0.0))
+        theta_az = az.angle
         self._truth.append(
             (
                 self._t,
-                az.angle,
-                el.angle,
+                theta_az,
+                theta_el,
                 float(az.in_contact),
                 float(el.in_contact),
                 az.normal_force,
                 el.normal_force,
-                float(az.tip @ az.x[: az.nq]),
-                float(el.tip @ el.x[: el.nq]),
-                float(az.out[0]),
-                float(el.out[0]),
+                ya[5],
+                ye[5],
+                ya[0],
+                ye[0],
             )
         )
         counts = (
-            math.floor(az.angle / (2 * math.pi) * self._cpr),
-            math.floor(el.angle / (2 * math.pi) * self._cpr),
+            math.floor(theta_az / (2 * math.pi) * self._cpr),
+            math.floor(theta_el / (2 * math.pi) * self._cpr),
         )
-        f = ft.tolist()
-        return Sample(self._t, counts, (f[0], f[1], f[2], f[3], f[4], f[5]))
+        return Sample(self._t, counts, ft)
 
     def ground_truth(self) -> GroundTruth:
         """Everything recorded since :meth:`reset`."""
@@ -376,9 +380,8 @@ class DigitalTwin:
 
     def energy_j(self) -> tuple[float, float]:
         """Kinetic + elastic energy of each plane (J), without gravity or contact springs."""
-        return self._planes[0].model.energy_j(self._planes[0].x), self._planes[1].model.energy_j(
-            self._planes[1].x
-        )
+        az, el = self._planes
+        return az.model.energy_j(az.x), el.model.energy_j(el.x)
 
     def set_state(self, axis: Axis, x: FloatArray) -> None:
         """Overwrite one plane's state ``[q, q']`` (for validation experiments)."""
@@ -387,3 +390,5 @@ class DigitalTwin:
             raise ValueError(f"state shape {x.shape} != {plane.x.shape}")
         plane.x = np.array(x, dtype=float)
         plane.stuck = False
+        plane.direction = 0.0
+        plane.y = plane._evaluate(plane._mode(plane.ts))
