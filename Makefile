@@ -19,7 +19,8 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
-	$(BIN)/flexantenna report --out $(OUT)
+	$(BIN)/flexantenna run --out $(OUT)
+	$(BIN)/flexantenna report --out $(OUT)/model
 
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks

@@ -15,7 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
+from flexantenna.control import ExperimentSettings, Supervisor
 from flexantenna.design import DesignTables, sample_robustness
+from flexantenna.experiments.run import calibrated_params
 from flexantenna.params import LumpedLayout, SystemParams
 from flexantenna.twin import DigitalTwin, place_cylinder
 
@@ -25,6 +27,8 @@ GOALS = {
     "fit_n3_optimize_s": ("<=", 2.0),
     "fit_n3_grid_s": ("<=", 120.0),
     "twin_realtime_factor": (">=", 100.0),
+    "tick_mean_us": ("<=", 50.0),
+    "tick_p99_us": ("<=", 100.0),
 }
 
 
@@ -91,7 +95,29 @@ def bench_twin() -> dict[str, float]:
     }
 
 
+def bench_tick() -> dict[str, float]:
+    """Cost of the full supervisor step (CPython) over a default experiment."""
+    params, _ = calibrated_params(SystemParams(), ExperimentSettings())
+    twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.08)], seed=0)
+    sup = Supervisor(params, ExperimentSettings())
+    costs: list[float] = []
+    sample = twin.reset()
+    sup.start(twin, sample)
+    while sup.stage != "done":
+        t0 = time.perf_counter()
+        volts = sup.tick(sample)
+        costs.append(time.perf_counter() - t0)
+        sample = twin.step(*volts)
+    us = sorted(c * 1e6 for c in costs)
+    return {
+        "tick_mean_us": sum(us) / len(us),
+        "tick_p99_us": us[int(0.99 * (len(us) - 1))],
+        "tick_max_us": us[-1],
+    }
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "tick": bench_tick,
     "twin": bench_twin,
     "fit": bench_fit,
     "design": bench_design,

@@ -221,6 +221,57 @@ def _cmd_twin_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .experiments.run import Scenario, run_scenario, write_run
+
+    scenario = Scenario(axis=args.axis, contact_nd=args.contact, force_n=args.force, seed=args.seed)
+    result = run_scenario(_params(args), scenario, progress=not args.json)
+    names = write_run(result, args.out)
+    if args.json:
+        _print_json(result.summary)
+        return 0
+    s = result.summary
+    print(f"wrote {', '.join(names)} to {args.out}")
+    print(f"final state       {s['final_state']}")
+    print(f"impact delay      {s['impact_delay_ms']:.2f} ms  (false impacts: {s['false_impacts']})")
+    print(
+        f"contact point     {s['contact_estimate_mm']:.1f} mm, true {s['contact_true_mm']:.1f} mm "
+        f"(error {s['contact_error_mm']:+.1f} mm)"
+    )
+    if math.isfinite(s.get("force_mean_n", math.nan)):
+        print(
+            f"force             {s['force_mean_n']:.4f} N, target {s['force_target_n']:g} N "
+            f"(error {s['force_error_pct']:+.2f} %)"
+        )
+        print(f"settling time     {s['settling_time_s']:.3f} s (5 % band, from stage 3)")
+    print("(scored on the twin's ground truth; summary.json also has the measured-signal metrics)")
+    return 0
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from .control.supervisor import ExperimentSettings
+    from .experiments.run import calibrated_params
+    from .params import save_params
+
+    params = _params(args)
+    calibrated, cal = calibrated_params(params, ExperimentSettings(axis=args.axis))
+    save_params(calibrated, args.out)
+    if args.json:
+        _print_json(
+            {
+                "threshold_nm_s": cal.threshold_nm_s,
+                "max_free_rate_nm_s": cal.max_free_rate_nm_s,
+                "margin": cal.margin,
+                "sweeps": cal.sweeps,
+            }
+        )
+    else:
+        print(f"largest |d|r|/dt| in {cal.sweeps} free sweeps: {cal.max_free_rate_nm_s:.3f} N m/s")
+        print(f"threshold = {cal.margin:g} x that = {cal.threshold_nm_s:.3f} N m/s")
+        print(f"saved to {args.out}")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .experiments.design_report import write_design_figures
     from .experiments.model_report import write_model_report
@@ -307,6 +358,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truncation", choices=TRUNCATIONS, default="high_frequency")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.set_defaults(func=_cmd_tables)
+
+    p = sub.add_parser("run", help="the complete three-stage experiment on the twin")
+    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument(
+        "--contact",
+        type=_number,
+        default=0.9,
+        metavar="LC",
+        help="where the object stands, as a contact point in [0.05, 1] (default 0.9)",
+    )
+    p.add_argument("--force", type=_number, default=0.15, metavar="N", help="force target (N)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "calibrate", help="calibrate the impact threshold on free sweeps; save params"
+    )
+    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("twin", help="the digital twin")
     twin_sub = p.add_subparsers(dest="twin_command", required=True, metavar="TWIN_COMMAND")

@@ -193,6 +193,9 @@ class ControlParams:
         Impact detector threshold on ``d|r|/dt`` (N m / s).
     window_s : float
         Contact-point estimator data window ``dt`` (s).
+    impact_threshold_calibrated : bool
+        Whether ``impact_threshold_nm_s`` was calibrated for this robot
+        (``flexantenna calibrate``); if not, ``flexantenna run`` calibrates first.
     """
 
     sample_time_s: float = 1e-3
@@ -200,8 +203,14 @@ class ControlParams:
     outer_pole_rad_s: float = -40.0
     impact_threshold_nm_s: float = 5.0
     window_s: float = 0.7
+    impact_threshold_calibrated: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.impact_threshold_calibrated, bool):
+            raise ParameterError(
+                f"ControlParams: impact_threshold_calibrated={self.impact_threshold_calibrated!r} "
+                "must be true or false"
+            )
         for name in ("sample_time_s", "impact_threshold_nm_s", "window_s"):
             _positive("ControlParams", name, getattr(self, name))
         for name in ("inner_pole_rad_s", "outer_pole_rad_s"):

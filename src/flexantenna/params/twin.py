@@ -41,7 +41,9 @@ class FrictionParams:
 
     The break-away (stiction) torque is the one the drive's dead zone reveals,
     ``n Km V_f`` at the output (Table 1's dead zone); sliding (Coulomb) friction is a
-    fraction of it.
+    fraction of it.  The default 1 is what the paper's dead-zone compensator assumes (a
+    constant friction ``V_f`` while moving); lower values make that compensator
+    over-compensate every slip.
 
     Parameters
     ----------
@@ -49,7 +51,7 @@ class FrictionParams:
         Coulomb torque / stiction torque, in [0, 1] (assumed; not in the paper).
     """
 
-    coulomb_ratio: float = 0.8
+    coulomb_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         v = _finite("FrictionParams", "coulomb_ratio", self.coulomb_ratio)

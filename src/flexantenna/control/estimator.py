@@ -1,0 +1,119 @@
+"""The contact-point estimator (Sec. 6.3).
+
+After the impact the antenna pushes on and holds for the window ``dt``; the F/T torque
+rings at the first contact frequency.  Its FFT gives ``w1``; the ``w1 -> lc`` table gives
+up to two candidates (one on each side of the peak of ``w1(lc)``); the static ratio
+torque / force chooses between them.
+
+Frequency resolution: the raw FFT bin is ``1/dt`` (1.43 Hz for 0.7 s, Sec. 7.2.2).  This
+estimator zero-pads and interpolates the peak (parabola through the log magnitudes of
+the three highest bins), which resolves a clean ringing to a small fraction of a bin;
+``interpolate=False`` gives the paper's plain bin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..design.tables import DesignTables
+
+__all__ = ["ContactEstimate", "estimate_contact", "peak_frequency_hz"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ContactEstimate:
+    """Result of the contact-point estimator.
+
+    Attributes
+    ----------
+    contact_m : float
+        The chosen estimate of ``l_c`` (m); NaN if none could be made.
+    frequency_hz : float
+        The measured first contact frequency (Hz).
+    candidates_m : tuple of float
+        The candidates from the frequency table (m), rising branch first.
+    static_m : float
+        The static estimate ``torque / force`` (m), over the second half of the window.
+    """
+
+    contact_m: float
+    frequency_hz: float
+    candidates_m: tuple[float, ...]
+    static_m: float
+
+
+def peak_frequency_hz(
+    signal: FloatArray,
+    sample_time_s: float,
+    *,
+    band_hz: tuple[float, float],
+    interpolate: bool = True,
+    pad: int = 8,
+) -> float:
+    """Frequency of the largest spectral peak of ``signal`` inside ``band_hz`` (Hz)."""
+    y = np.asarray(signal, dtype=float)
+    n = y.size
+    t = np.arange(n)
+    y = y - np.polyval(np.polyfit(t, y, 1), t)  # remove offset and drift
+    y = y * np.hanning(n)
+    n_fft = n * (pad if interpolate else 1)
+    spec = np.abs(np.fft.rfft(y, n_fft))
+    freqs = np.fft.rfftfreq(n_fft, sample_time_s)
+    inside = np.flatnonzero((freqs >= band_hz[0]) & (freqs <= band_hz[1]))
+    if inside.size == 0:
+        return math.nan
+    k = int(inside[np.argmax(spec[inside])])
+    if not interpolate or k == 0 or k >= spec.size - 1:
+        return float(freqs[k])
+    a, b, c = np.log(spec[k - 1 : k + 2] + 1e-300)
+    shift = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else 0.0
+    return float(freqs[k] + shift * (freqs[1] - freqs[0]))
+
+
+def estimate_contact(
+    tables: DesignTables,
+    torque_nm: FloatArray,
+    force_n: FloatArray,
+    sample_time_s: float,
+    *,
+    interpolate: bool = True,
+) -> ContactEstimate:
+    """Estimate ``l_c`` from the hold window's torque and force (gravity corrected, tared).
+
+    Parameters
+    ----------
+    tables : DesignTables
+        Holds ``w1(lc)`` of the controller's model.
+    torque_nm, force_n : ndarray, shape (n,)
+        Coupling torque (N m) and transverse force (N) over the hold window.
+    sample_time_s : float
+        Sampling time (s).
+    interpolate : bool
+        Interpolate the spectral peak (see the module docstring).
+    """
+    L = tables.params.beam.length_m
+    w = tables.w1_rad_s
+    band = (float(w.min()) / (2 * math.pi) * 0.8, float(w.max()) / (2 * math.pi) * 1.2)
+    f1 = peak_frequency_hz(torque_nm, sample_time_s, band_hz=band, interpolate=interpolate)
+    cand = tables.contact_candidates(2 * math.pi * f1) if math.isfinite(f1) else None
+    candidates = (
+        tuple(c * L for c in (cand.rising_nd, cand.falling_nd) if c is not None) if cand else ()
+    )
+    # The static ratio over the second half of the window: the impact and its rebounds,
+    # early in the window, would bias both means.
+    half = torque_nm.size // 2
+    force = float(np.mean(force_n[half:]))
+    static = abs(float(np.mean(torque_nm[half:])) / force) if force != 0 else math.nan
+    if not candidates:
+        chosen = static if math.isfinite(static) else math.nan
+    elif len(candidates) == 1 or not math.isfinite(static):
+        chosen = candidates[0] if len(candidates) == 1 else candidates[-1]
+    else:
+        chosen = min(candidates, key=lambda c: abs(c - static))
+    return ContactEstimate(chosen, f1, candidates, static)

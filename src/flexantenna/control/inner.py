@@ -1,0 +1,86 @@
+"""The motor position loop at Ts (Sec. 6.1), as it runs on the robot.
+
+The two-degree-of-freedom controller of :mod:`flexantenna.design.inner_loop`, sampled with
+Tustin, as a 2-state difference equation in plain floats.  Around it: the coupling-torque
+compensator (``+ Gamma / (n Km)``), the dead-zone (stiction) compensator
+(``+ sign(V) V_f``, smoothed), saturation at ``+-v_sat`` and anti-windup (the controller's
+state is not advanced while the output saturates).
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from ..design.inner_loop import InnerLoopDesign
+
+__all__ = ["DiscreteInnerLoop"]
+
+
+class DiscreteInnerLoop:
+    """One motor's discrete position controller.
+
+    Parameters
+    ----------
+    design : InnerLoopDesign
+        The continuous design.
+    sample_time_s : float
+        ``Ts`` (s).
+    dead_zone_band_v : float
+        Width of the linear ramp of the dead-zone compensation around zero (V).
+    """
+
+    def __init__(
+        self, design: InnerLoopDesign, sample_time_s: float, *, dead_zone_band_v: float = 0.02
+    ) -> None:
+        self.design = design
+        tau = design.tau_s
+        # V = [T(s) r - R(s) y] / (tau s^2 + s): both channels share the denominator, so
+        # the observable canonical form has one A and C and a B column per input.
+        a1, a0 = 1.0 / tau, 0.0
+        cols, feed = [], []
+        for num in (design.t_poly, -np.array([design.k2, design.k1, design.k0])):
+            b2, b1, b0 = np.asarray(num, dtype=float) / tau
+            cols.append([b0 - b2 * a0, b1 - b2 * a1])
+            feed.append(b2)
+        A = np.array([[0.0, -a0], [1.0, -a1]])
+        cont = ct.ss(A, np.array(cols).T, [[0.0, 1.0]], [feed])
+        d = ct.sample_system(cont, sample_time_s, method="tustin")
+        self._A = d.A.tolist()
+        self._B = d.B.tolist()
+        self._C = d.C[0].tolist()
+        self._D = d.D[0].tolist()
+        self._n = d.A.shape[0]
+        m = design.motor
+        self.gain = m.torque_constant_output_nm_per_v
+        self.dead_zone_v = m.dead_zone_v
+        self.v_sat = m.saturation_v
+        self.band = dead_zone_band_v
+        self.reset()
+
+    def reset(self, reference_rad: float = 0.0, measured_rad: float = 0.0) -> None:
+        """Zero the controller state (at rest, reference equal to the measurement)."""
+        self.x = [0.0] * self._n
+        self.saturated = False
+
+    def update(
+        self, reference_rad: float, measured_rad: float, coupling_torque_nm: float = 0.0
+    ) -> float:
+        """One sample: the voltage to apply (V), compensated and saturated."""
+        x, C, D = self.x, self._C, self._D
+        v = D[0] * reference_rad + D[1] * measured_rad
+        for i in range(self._n):
+            v += C[i] * x[i]
+        v += coupling_torque_nm / self.gain
+        v += self.dead_zone_v * max(-1.0, min(1.0, v / self.band))
+        out = max(-self.v_sat, min(self.v_sat, v))
+        self.saturated = out != v
+        if not self.saturated:  # anti-windup: hold the state while saturated
+            A, B = self._A, self._B
+            self.x = [
+                sum(A[i][j] * x[j] for j in range(self._n))
+                + B[i][0] * reference_rad
+                + B[i][1] * measured_rad
+                for i in range(self._n)
+            ]
+        return float(out)

@@ -1,0 +1,117 @@
+"""Figures of one experiment, equivalent to the paper's Figs. 8, 10, 12 and 14."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..control.supervisor import STAGES, Stage
+from ..experiments.run import RunResult
+
+__all__ = ["plot_run", "plot_run_figures"]
+
+_STAGE_COLORS = {
+    "tare": "0.92",
+    "sweep": "#dbe9f6",
+    "hold": "#fde7c8",
+    "force": "#dff2da",
+    "retract": "#f6d5d5",
+}
+
+
+def plot_run(
+    result: RunResult, *, window_s: tuple[float, float] | None = None, title: str = ""
+) -> Figure:
+    """Motor reference and angle, torque, and force against time, stages shaded."""
+    s = result.series
+    t = s["time_s"]
+    sel = (
+        np.ones(t.size, dtype=bool) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
+    )
+    fig, axes = plt.subplots(3, 1, figsize=(9.0, 8.0), sharex=True, layout="constrained")
+    ts = t[sel]
+    stage = s["stage"][sel]
+    for ax in axes:
+        start = 0
+        for i in range(1, ts.size + 1):
+            if i == ts.size or stage[i] != stage[start]:
+                name = STAGES[int(stage[start])]
+                if name in _STAGE_COLORS:
+                    ax.axvspan(ts[start], ts[i - 1], color=_STAGE_COLORS[name], zorder=0, lw=0)
+                start = i
+    axes[0].plot(
+        ts, np.degrees(s["reference_rad"][sel]), "k--", lw=1.2, label=r"reference $\theta_m^*$"
+    )
+    axes[0].plot(ts, np.degrees(s["angle_rad"][sel]), "C0-", lw=1.2, label=r"encoder $\theta_m$")
+    axes[0].set_ylabel("motor angle (deg)")
+    axes[1].plot(
+        ts, s["torque_measured_nm"][sel], "C0-", lw=0.8, label="measured (F/T, gravity corrected)"
+    )
+    axes[1].plot(
+        ts,
+        s["torque_predicted_nm"][sel],
+        "C3-",
+        lw=1.2,
+        label="predicted by the detector's free model",
+    )
+    axes[1].plot(
+        ts, s["torque_reference_nm"][sel], "k--", lw=1.0, label=r"reference $\Gamma^* = F^* l_c$"
+    )
+    axes[1].set_ylabel("torque (N m)")
+    est = result.summary.get("contact_estimate_mm")
+    lc = est / 1e3 if isinstance(est, float) and math.isfinite(est) and est > 0 else None
+    if lc is not None:
+        axes[2].plot(
+            ts,
+            s["torque_measured_nm"][sel] / lc,
+            "C0-",
+            lw=0.6,
+            alpha=0.8,
+            label=r"measured torque / estimated $l_c$",
+        )
+    axes[2].plot(
+        ts, s["true_contact_force_n"][sel], "C2-", lw=1.4, label="true contact force (twin)"
+    )
+    target = result.scenario.force_n
+    axes[2].axhline(target, color="k", ls="--", lw=1.0, label=rf"$F^*$ = {target:g} N")
+    axes[2].axhspan(0.95 * target, 1.05 * target, color="0.8", alpha=0.5, lw=0, label="5 % band")
+    axes[2].set_ylabel("force (N)")
+    axes[2].set_xlabel("time (s)")
+    true_t = result.truth.first_contact_s[0 if result.scenario.axis == "azimuth" else 1]
+    for ax in axes:
+        if true_t is not None:
+            ax.axvline(true_t, color="C2", lw=1.0, ls=":", label="true contact instant")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(
+        title or f"{result.scenario.axis}, lc = {result.scenario.contact_nd:g}, F* = {target:g} N"
+    )
+    return fig
+
+
+def plot_run_figures(result: RunResult) -> dict[str, Figure]:
+    """Fig. 8 (all stages), Fig. 10 (stage 1), Fig. 12 (stage 2), Fig. 14 (stage 3)."""
+    s = result.series
+    t, stage = s["time_s"], s["stage"]
+
+    def span(name: Stage, pad: float) -> tuple[float, float] | None:
+        idx = np.flatnonzero(stage == STAGES.index(name))
+        return (float(t[idx[0]]) - pad, float(t[idx[-1]]) + pad) if idx.size else None
+
+    figs = {"fig8_complete.png": plot_run(result, title="Complete experiment (Fig. 8)")}
+    views: tuple[tuple[str, Stage, str], ...] = (
+        ("fig10_stage1_free_motion.png", "sweep", "Stage 1: free motion and impact (Fig. 10)"),
+        ("fig12_stage2_post_impact.png", "hold", "Stage 2: post-impact hold (Fig. 12)"),
+        ("fig14_stage3_force_control.png", "force", "Stage 3: force control (Fig. 14)"),
+    )
+    for name, stage_name, label in views:
+        window = span(stage_name, 0.02)
+        if window is not None:
+            figs[name] = plot_run(result, window_s=window, title=label)
+    return figs

@@ -1,0 +1,334 @@
+"""The runtime (issue D): its parts, end-to-end runs on the twin, and every safety limit."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexantenna.control as control_pkg
+from flexantenna.cli import main
+from flexantenna.control import (
+    DiscreteForcePI,
+    DiscreteInnerLoop,
+    ExperimentSettings,
+    ImpactDetector,
+    Supervisor,
+    estimate_contact,
+    peak_frequency_hz,
+    run_on_backend,
+)
+from flexantenna.design import DesignTables, design_inner_loop
+from flexantenna.design.force_pi import ForcePI
+from flexantenna.experiments.run import Scenario, calibrated_params, run_scenario, settling_time
+from flexantenna.params import SensorParams, SystemParams
+from flexantenna.twin import DigitalTwin, place_cylinder
+
+ACCEPT_DELAY_MS = 3.0  # issue D acceptance
+ACCEPT_CONTACT_MM = 9.5  # 2 % of L
+ACCEPT_FORCE_PCT = 5.0
+ACCEPT_SETTLING_S = 0.5
+
+
+@pytest.fixture(scope="module")
+def params() -> SystemParams:
+    """The prototype with its impact threshold calibrated once (the paper's procedure)."""
+    p, _ = calibrated_params(SystemParams(), ExperimentSettings())
+    return p
+
+
+def test_the_runtime_never_imports_the_twin() -> None:
+    for path in Path(control_pkg.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                assert "twin" not in (node.module or ""), f"{path.name} imports {node.module}"
+            if isinstance(node, ast.Import):
+                assert all("twin" not in a.name for a in node.names), path.name
+
+
+def test_discrete_inner_loop_follows_the_design(params: SystemParams) -> None:
+    """A reference step on the twin (ideal sensor): the motor follows 1/(1 + eps s)^2."""
+    p = dataclasses.replace(
+        params, gravity_m_s2=0.0, twin=dataclasses.replace(params.twin, sensor=SensorParams.ideal())
+    )
+    twin = DigitalTwin(p)
+    loop = DiscreteInnerLoop(design_inner_loop(p.azimuth, p.control), p.control.sample_time_s)
+    step = math.radians(0.5)
+    s = twin.reset()
+    angles = []
+    for _ in range(300):
+        angle = s.encoder_counts[0] * 2 * math.pi / twin.counts_per_rev
+        angles.append(angle)
+        s = twin.step(loop.update(step, angle), 0.0)
+    eps = p.control.inner_time_constant_s
+    t = np.arange(300) * 1e-3
+    ideal = step * (1 - (1 + t / eps) * np.exp(-t / eps))
+    # Stiction stops the motor a little off the target (2.6 % here); the linear loop alone
+    # is checked exactly in tests/test_design.py.
+    assert abs(angles[-1] - step) < 0.05 * step
+    assert np.max(np.abs(np.asarray(angles) - ideal)) < 0.25 * step
+
+
+def test_force_pi_is_the_tustin_image_of_c() -> None:
+    pi = ForcePI(0.15, 53.3, 1 / 60)
+    d = DiscreteForcePI(pi, 1e-3)
+    e = np.ones(2000)
+    u = [d.update(float(v)) for v in e]
+    # Step response of K_c (s + a_c)/s: K_c + K_c a_c t.
+    t = np.arange(2000) * 1e-3
+    assert np.allclose(u, 0.15 + 0.15 * 53.3 * t + 0.15 * 53.3 * 0.5e-3, rtol=1e-9)
+
+
+def test_peak_frequency_resolves_below_a_bin() -> None:
+    rng = np.random.default_rng(0)
+    t = np.arange(700) * 1e-3
+    for f in (17.3, 55.45):
+        y = 0.01 * np.sin(2 * np.pi * f * t) * np.exp(-0.5 * t) + 0.001 * rng.standard_normal(
+            t.size
+        )
+        assert peak_frequency_hz(y, 1e-3, band_hz=(5, 100)) == pytest.approx(f, abs=0.1)
+        plain = peak_frequency_hz(y, 1e-3, band_hz=(5, 100), interpolate=False)
+        assert abs(plain - f) <= 1 / 0.7  # the paper's resolution, 1/dt
+
+
+def test_estimator_chooses_the_branch_by_the_static_ratio() -> None:
+    tables = DesignTables.compute(SystemParams(), theta_step_deg=90.0)
+    L = tables.params.beam.length_m
+    w = float(tables.w1_rad_s[np.searchsorted(tables.contact_nd, 0.9)])
+    t = np.arange(700) * 1e-3
+    ring = 0.002 * np.sin(w * t)
+    for lc in (0.9, None):
+        static = 0.9 * L if lc else 0.6 * L
+        torque = 0.01 + ring
+        force = np.full(t.size, 0.01 / static)
+        est = estimate_contact(tables, torque, force, 1e-3)
+        assert len(est.candidates_m) == 2
+        expected = max(est.candidates_m) if lc else min(est.candidates_m)
+        assert est.contact_m == expected
+
+
+def test_impact_detector_tracks_free_motion_and_fires_at_contact(params: SystemParams) -> None:
+    p = dataclasses.replace(
+        params, twin=dataclasses.replace(params.twin, sensor=SensorParams.ideal())
+    )
+    sup = Supervisor(p, ExperimentSettings())
+    sup.detector.threshold = math.inf
+    twin = DigitalTwin(p, [place_cylinder(p, "azimuth", 0.6, theta_e_rad=0.08)])
+    run_on_backend(twin, sup, max_time_s=1.0)
+    log = sup.log.arrays()
+    truth = twin.ground_truth()
+    t_c = truth.first_contact_s[0]
+    assert t_c is not None
+    free = (log["stage"] == 1) & (log["time_s"] < t_c - 0.002)
+    # The free three-mass model predicts the distributed rod's torque closely ...
+    assert np.max(np.abs(log["residual_rate_nm_s"][free])) < 0.5
+    # ... so the impact stands out by an order of magnitude.
+    after = (log["time_s"] > t_c) & (log["time_s"] < t_c + 0.003)
+    assert np.max(np.abs(log["residual_rate_nm_s"][after])) > 5 * np.max(
+        np.abs(log["residual_rate_nm_s"][free])
+    )
+
+
+def test_gravity_residual_in_elevation(params: SystemParams) -> None:
+    det = ImpactDetector(params, with_gravity=True)
+    det.reset(0.3)
+    m, g, L = params.beam.mass_kg, params.gravity_m_s2, params.beam.length_m
+    det.update(0.3, 0.5 * m * g * L * math.cos(0.3), elevation_rad=0.3)
+    assert det.residual_nm == pytest.approx(0.0, abs=1e-12)
+
+
+def test_settling_time_definition() -> None:
+    t = np.arange(3000) * 1e-3
+    y = 1 - np.exp(-t / 0.1)
+    ts, settled = settling_time(t, y, 0.0)
+    assert settled and ts == pytest.approx(0.1 * math.log(1 / 0.05), abs=2e-3)
+
+
+# ------------------------------------------------------------------ end to end
+def _check(summary: dict[str, object], *, settling: bool) -> None:
+    assert summary["final_state"] == "completed"
+    assert summary["false_impacts"] == 0
+    assert 0 <= float(summary["impact_delay_ms"]) <= ACCEPT_DELAY_MS  # type: ignore[arg-type]
+    assert abs(float(summary["contact_error_mm"])) <= ACCEPT_CONTACT_MM  # type: ignore[arg-type]
+    assert abs(float(summary["force_error_pct"])) <= ACCEPT_FORCE_PCT  # type: ignore[arg-type]
+    if settling:
+        assert float(summary["settling_time_s"]) <= ACCEPT_SETTLING_S  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_default_experiment_meets_the_acceptance(params: SystemParams, seed: int) -> None:
+    """Fig. 8's case (azimuth, lc = 0.9, F* = 0.15 N) with four seeds."""
+    result = run_scenario(params, Scenario(seed=seed))
+    _check(result.summary, settling=True)
+    truth = result.truth
+    # Stage by stage against the ground truth.
+    assert truth.in_contact[-1, 0] and not truth.in_contact[:, 1].any()
+    stage = result.series["stage"]
+    t = result.series["time_s"]
+    t_true = truth.first_contact_s[0]
+    assert t_true is not None
+    first_hold = t[np.argmax(stage == 2)]
+    assert t_true <= first_hold <= t_true + ACCEPT_DELAY_MS / 1e3
+    assert np.all(result.series["true_in_contact"][stage >= 3] > 0.5)
+
+
+@pytest.mark.parametrize(
+    ("axis", "lc", "force"),
+    [
+        ("elevation", 0.9, 0.15),
+        ("elevation", 0.6, 0.10),
+        ("azimuth", 0.5, 0.05),
+        ("azimuth", 0.7, 0.10),
+    ],
+)
+def test_experiments_at_other_contacts_forces_and_axes(
+    params: SystemParams, axis: str, lc: float, force: float
+) -> None:
+    """Every stage is checked; the settling criterion only at lc = 0.9, where the loop
+    settles: nearer the clamp a stick-slip limit cycle at the pinned mode keeps the force
+    rippling beyond the 5 % band (docs/reproduction.md)."""
+    result = run_scenario(params, Scenario(axis=axis, contact_nd=lc, force_n=force, seed=1))  # type: ignore[arg-type]
+    _check(result.summary, settling=lc >= 0.9)
+
+
+def test_second_acceptance_case_stages_one_and_two(params: SystemParams) -> None:
+    """elevation, lc = 0.3, F* = 0.05 N: impact, contact point and the run itself."""
+    s = run_scenario(
+        params, Scenario(axis="elevation", contact_nd=0.3, force_n=0.05, seed=0)
+    ).summary
+    assert s["final_state"] == "completed" and s["false_impacts"] == 0
+    assert 0 <= s["impact_delay_ms"] <= ACCEPT_DELAY_MS
+    assert abs(s["contact_error_mm"]) <= ACCEPT_CONTACT_MM
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="stick-slip limit cycle at the pinned mode near the clamp "
+    "(issue D stays open; docs/reproduction.md)",
+)
+def test_second_acceptance_case_force_and_settling(params: SystemParams) -> None:
+    s = run_scenario(
+        params, Scenario(axis="elevation", contact_nd=0.3, force_n=0.05, seed=0)
+    ).summary
+    assert abs(s["force_error_pct"]) <= ACCEPT_FORCE_PCT
+    assert s["settling_time_s"] <= ACCEPT_SETTLING_S
+
+
+# ------------------------------------------------------------------ safety limits
+def _run(
+    params: SystemParams, settings: ExperimentSettings, objects: bool = True, **twin_kw: object
+) -> tuple[Supervisor, DigitalTwin]:
+    obj = [place_cylinder(params, settings.axis, 0.6, theta_e_rad=0.08)] if objects else []
+    twin = DigitalTwin(params, obj, seed=0, **twin_kw)  # type: ignore[arg-type]
+    sup = Supervisor(params, settings)
+    run_on_backend(twin, sup, max_time_s=8.0)
+    return sup, twin
+
+
+def _retracted(sup: Supervisor, twin: DigitalTwin) -> None:
+    log = sup.log.arrays()
+    assert sup.stage == "done"
+    assert log["stage"][-1] == 5.0 and (log["stage"] == 4.0).any()
+    retract = log["stage"] == 4.0
+    ref = log["reference_rad"][retract]
+    assert ref[-1] < ref[0]  # backed away from the object (positive sweep direction)
+
+
+def test_force_limit_retracts(params: SystemParams) -> None:
+    sup, twin = _run(params, ExperimentSettings(force_limit_n=0.02))
+    assert sup.final_state == "force_limit"
+    _retracted(sup, twin)
+
+
+def test_contact_lost_retracts(params: SystemParams) -> None:
+    # A target that pulls away from the object: the torque falls and contact is lost.
+    sup, twin = _run(params, ExperimentSettings(force_n=-0.2))
+    assert sup.final_state == "contact_lost"
+    _retracted(sup, twin)
+
+
+def test_motor_limit_retracts(params: SystemParams) -> None:
+    sup, twin = _run(params, ExperimentSettings(angle_limit_rad=0.03))
+    assert sup.final_state == "motor_limit"
+    _retracted(sup, twin)
+    assert not twin.ground_truth().in_contact[:, 0].any()
+
+
+def test_invalid_sensor_data_retracts(params: SystemParams) -> None:
+    tight = dataclasses.replace(params.twin.sensor, range_torque_nm=0.004)
+    p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=tight))
+    sup, twin = _run(p, ExperimentSettings())
+    assert sup.final_state == "invalid_sensor"
+    _retracted(sup, twin)
+
+
+def test_no_contact_retracts(params: SystemParams) -> None:
+    sup, twin = _run(params, ExperimentSettings(sweep_timeout_s=0.3), objects=False)
+    assert sup.final_state == "no_contact"
+    _retracted(sup, twin)
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(ValueError, match="axis"):
+        ExperimentSettings(axis="roll")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="sweep_speed_rad_s"):
+        ExperimentSettings(sweep_speed_rad_s=0.0)
+    with pytest.raises(ValueError, match="contact_nd"):
+        Scenario(contact_nd=1.5)
+
+
+# ------------------------------------------------------------------ CLI and outputs
+def test_run_cli_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import pyarrow.parquet as pq
+
+    assert main(["run", "--out", str(tmp_path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    keys = {
+        "impact_delay_ms",
+        "false_impacts",
+        "contact_true_mm",
+        "contact_estimate_mm",
+        "contact_error_mm",
+        "force_target_n",
+        "force_mean_n",
+        "force_error_pct",
+        "settling_time_s",
+        "max_force_n",
+        "final_state",
+        "measured",
+        "scored_on",
+    }
+    assert keys <= set(summary)
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    table = pq.read_table(tmp_path / "timeseries.parquet")
+    assert {
+        "time_s",
+        "stage",
+        "reference_rad",
+        "angle_rad",
+        "torque_measured_nm",
+        "torque_predicted_nm",
+        "true_contact_force_n",
+    } <= set(table.column_names)
+    for name in (
+        "fig8_complete.png",
+        "fig10_stage1_free_motion.png",
+        "fig12_stage2_post_impact.png",
+        "fig14_stage3_force_control.png",
+    ):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_calibrate_cli(tmp_path: Path) -> None:
+    from flexantenna.params import load_params
+
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", "--out", str(out)]) == 0
+    p = load_params(out)
+    assert p.control.impact_threshold_calibrated and 0 < p.control.impact_threshold_nm_s < 10
