@@ -37,13 +37,30 @@ def plot_run(
     fig, axes = plt.subplots(3, 1, figsize=(9.0, 8.0), sharex=True, layout="constrained")
     ts = t[sel]
     stage = s["stage"][sel]
-    for ax in axes:
+    labels = {
+        "tare": "tare",
+        "sweep": "1: sweep",
+        "hold": "2: hold",
+        "force": "3: force",
+        "retract": "retract",
+    }
+    for j, ax in enumerate(axes):
         start = 0
         for i in range(1, ts.size + 1):
             if i == ts.size or stage[i] != stage[start]:
                 name = STAGES[int(stage[start])]
                 if name in _STAGE_COLORS:
                     ax.axvspan(ts[start], ts[i - 1], color=_STAGE_COLORS[name], zorder=0, lw=0)
+                    if j == 0 and ts[i - 1] - ts[start] > 0.08 * (ts[-1] - ts[0]):
+                        ax.text(
+                            0.5 * (ts[start] + ts[i - 1]),
+                            1.01,
+                            labels[name],
+                            ha="center",
+                            va="bottom",
+                            fontsize=8,
+                            transform=ax.get_xaxis_transform(),
+                        )
                 start = i
     axes[0].plot(
         ts, np.degrees(s["reference_rad"][sel]), "k--", lw=1.2, label=r"reference $\theta_m^*$"
@@ -85,7 +102,7 @@ def plot_run(
     axes[2].set_xlabel("time (s)")
     true_t = result.truth.first_contact_s[0 if result.scenario.axis == "azimuth" else 1]
     for ax in axes:
-        if true_t is not None:
+        if true_t is not None and (window_s is None or window_s[0] <= true_t <= window_s[1]):
             ax.axvline(true_t, color="C2", lw=1.0, ls=":", label="true contact instant")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
