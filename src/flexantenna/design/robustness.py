@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..linear.transfer import contact_transfer
+from ..linear.transfer import ContactTransfer, contact_transfer
 from ..params import BeamParams, SystemParams
 from .force_pi import ForcePI, characteristic_polynomial, design_force_pi
 
@@ -125,6 +125,19 @@ class RobustnessSample:
     worst_real_part: float
 
 
+def _largest_real_part(plant: ContactTransfer, pi: ForcePI, eps_s: float) -> float:
+    """Largest real part of the roots of ``Q(s)`` (eq. 90) for this plant and PI (1/s)."""
+    q = characteristic_polynomial(
+        plant.alpha_rad_s,
+        plant.beta_squared_rad2_s2,
+        plant.ka_nm_per_rad,
+        pi.kc_rad_per_nm,
+        pi.ac_per_s,
+        eps_s,
+    )
+    return float(np.max(np.roots(q).real))
+
+
 def _perturbed_beam(beam: BeamParams, rng: np.random.Generator, spread: float) -> BeamParams:
     f = rng.uniform(1.0 - spread, 1.0 + spread, size=3)
     return BeamParams(
@@ -181,15 +194,7 @@ def sample_robustness(
             true_params, random_contact(), theta_e_rad=float(rng.uniform(-math.pi / 2, math.pi / 2))
         )
         eps_true = eps0 * float(rng.uniform(1.0 - spread, 1.0 + spread))
-        q = characteristic_polynomial(
-            plant.alpha_rad_s,
-            plant.beta_squared_rad2_s2,
-            plant.ka_nm_per_rad,
-            pi.kc_rad_per_nm,
-            pi.ac_per_s,
-            eps_true,
-        )
-        max_real = float(np.max(np.roots(q).real))
+        max_real = _largest_real_part(plant, pi, eps_true)
         in_condition = (
             pi.kc_rad_per_nm > 0
             and 0.0 < pi.ac_per_s * eps_true < 2.0
@@ -214,12 +219,4 @@ def violating_example(params: SystemParams, contact_nd: float = 0.5) -> tuple[Fo
     plant = contact_transfer(params, contact_nd)
     eps = params.control.inner_time_constant_s
     pi = ForcePI(5.0 / plant.ka_nm_per_rad, 3.0 / eps, eps)
-    q = characteristic_polynomial(
-        plant.alpha_rad_s,
-        plant.beta_squared_rad2_s2,
-        plant.ka_nm_per_rad,
-        pi.kc_rad_per_nm,
-        pi.ac_per_s,
-        eps,
-    )
-    return pi, float(np.max(np.roots(q).real))
+    return pi, _largest_real_part(plant, pi, eps)
