@@ -112,7 +112,7 @@ def _push_and_hold(
         voltages = (v, 0.0) if axis == "azimuth" else (0.0, v)
         s = twin.step(*voltages)
         if k >= n_push:
-            torques.append(coupling_torques_nm(s)[0 if axis == "azimuth" else 1])
+            torques.append(coupling_torques_nm(s.ft)[0 if axis == "azimuth" else 1])
     return twin, np.asarray(torques)
 
 
@@ -166,7 +166,7 @@ def test_gravity_torque_at_rest_in_elevation() -> None:
             s = twin.step(0.0, 0.0)
         beam = params.beam
         expected = 0.5 * beam.mass_kg * 9.81 * beam.length_m * math.cos(angle)
-        assert coupling_torques_nm(s)[1] == pytest.approx(expected, rel=2e-3)
+        assert coupling_torques_nm(s.ft)[1] == pytest.approx(expected, rel=2e-3)
         assert s.ft[2] == pytest.approx(beam.mass_kg * 9.81 * math.sin(angle), rel=1e-6, abs=1e-12)
 
 

@@ -73,11 +73,11 @@ class Backend(Protocol):
         ...
 
 
-def coupling_torques_nm(sample: Sample) -> tuple[float, float]:
-    """``(Gamma_azimuth, Gamma_elevation)`` (N m) from a sample, in the paper's sign."""
-    return -sample.ft[3], sample.ft[4]
+def coupling_torques_nm(ft: tuple[float, ...]) -> tuple[float, float]:
+    """``(Gamma_azimuth, Gamma_elevation)`` (N m) from an F/T reading, in the paper's sign."""
+    return -ft[3], ft[4]
 
 
-def shear_forces_n(sample: Sample) -> tuple[float, float]:
-    """``(F_azimuth, F_elevation)`` (N): the transverse forces at the sensor."""
-    return sample.ft[1], sample.ft[0]
+def shear_forces_n(ft: tuple[float, ...]) -> tuple[float, float]:
+    """``(F_azimuth, F_elevation)`` (N): the transverse forces of an F/T reading."""
+    return ft[1], ft[0]

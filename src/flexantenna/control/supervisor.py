@@ -191,6 +191,11 @@ class Supervisor:
         self._hold_from = 0.0
         self._hold_target = 0.0
         self._cpr = 1
+        # The sensor's range, as the DAQ configuration knows it (a reading at it is invalid).
+        rng = params.twin.sensor
+        self._ranges = tuple(
+            r * (1 - 1e-9) for r in (*rng.range_force_n, *([rng.range_torque_nm] * 3))
+        )
 
     # ------------------------------------------------------------------ measurement
     def _angles(self, s: Sample) -> tuple[float, float]:
@@ -203,12 +208,10 @@ class Supervisor:
         tg = gravity_torque_nm(self.params, elevation)
         return (m * g * math.cos(elevation), 0.0, m * g * math.sin(elevation), 0.0, tg, 0.0)
 
-    def _axis_signals(self, s: Sample, elevation: float) -> tuple[float, float, float]:
-        """Coupling torque (tared), and gravity-corrected torque and force of the axis."""
-        ft = tuple(v - o for v, o in zip(s.ft, self._offset, strict=True))
-        tared = Sample(s.time_s, s.encoder_counts, ft)  # type: ignore[arg-type]
-        torque = coupling_torques_nm(tared)[self.k_axis]
-        force = shear_forces_n(tared)[self.k_axis]
+    def _axis_signals(self, ft: tuple[float, ...], elevation: float) -> tuple[float, float, float]:
+        """Coupling torque, and gravity-corrected torque and force of the axis (tared ``ft``)."""
+        torque = coupling_torques_nm(ft)[self.k_axis]
+        force = shear_forces_n(ft)[self.k_axis]
         if self.k_axis == 1:  # eq. (85)-(86): remove the rod's weight
             torque_c = torque - gravity_torque_nm(self.params, elevation)
             force_c = force - self.params.beam.mass_kg * self.params.gravity_m_s2 * math.cos(
@@ -251,7 +254,8 @@ class Supervisor:
         elevation = angles[1]
         k = self.k_axis
         sigma = st.direction
-        torque, torque_c, force_c = self._axis_signals(s, elevation)
+        ft = tuple(v - o for v, o in zip(s.ft, self._offset, strict=True))  # tared
+        torque, torque_c, force_c = self._axis_signals(ft, elevation)
         tau_stage = t - self._t_stage
         detected = False
         if self.stage == "tare":
@@ -264,13 +268,7 @@ class Supervisor:
                 tau_stage = 0.0
         elif self.stage != "done":
             valid = all(math.isfinite(v) for v in s.ft)
-            limits = self.params.twin.sensor  # the sensor's range, as the DAQ knows it
-            saturated = any(
-                abs(v) >= r * (1 - 1e-9)
-                for v, r in zip(
-                    s.ft, (*limits.range_force_n, *([limits.range_torque_nm] * 3)), strict=True
-                )
-            )
+            saturated = any(abs(v) >= r for v, r in zip(s.ft, self._ranges, strict=True))
             if self.stage != "retract":
                 if not valid or saturated:
                     self._retract("invalid_sensor", t)
@@ -347,15 +345,7 @@ class Supervisor:
             if x >= 1.0:
                 self._enter("done", t)
         # Inner loops: both axes, each compensating its own measured coupling torque.
-        tq = coupling_torques_nm(
-            Sample(
-                t,
-                s.encoder_counts,
-                tuple(  # type: ignore[arg-type]
-                    v - o for v, o in zip(s.ft, self._offset, strict=True)
-                ),
-            )
-        )
+        tq = coupling_torques_nm(ft)
         volts = (
             self.inner[0].update(self._ref[0], angles[0], tq[0]),
             self.inner[1].update(self._ref[1], angles[1], tq[1]),
