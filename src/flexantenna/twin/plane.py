@@ -78,6 +78,8 @@ class Mode:
         Stuck modes: the friction torque the motor must supply to stay stuck (N m).
     stick_u : tuple of float
         The input columns of ``stick`` (zeros when moving).
+    fused : ndarray, shape (n_x + 8, n_x + 3)
+        ``[G; out @ [G; 0 I]]``: the next state and its outputs from one product.
     """
 
     step_s: float
@@ -85,6 +87,7 @@ class Mode:
     out: FloatArray
     stick: FloatArray | None
     stick_u: tuple[float, float, float]
+    fused: FloatArray
 
 
 class PlaneModel:
@@ -249,7 +252,10 @@ class PlaneModel:
         stick_x[nx:] = 0.0
         out = np.stack([torque, shear, contact_force, gap, omega, tip, stick_row, stick_x])
         su = stick_row[nx:]
-        mode = Mode(step_s, G, out, stick, (float(su[0]), float(su[1]), float(su[2])))
+        fused = np.vstack(
+            [G, out[:, :nx] @ G + np.hstack([np.zeros((out.shape[0], nx)), out[:, nx:]])]
+        )
+        mode = Mode(step_s, G, out, stick, (float(su[0]), float(su[1]), float(su[2])), fused)
         self._cache[key] = mode
         return mode
 

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from ..backend import Sample
@@ -194,23 +195,6 @@ class _Plane:
         return self.side * y[3] > 0.0
 
     # -- stepping --------------------------------------------------------------------
-    def advance(self, voltage: float, t0: float) -> None:
-        """Advance one sample: one exact step, or substeps if an event happens in it."""
-        mode = self._choose(voltage, self.ts)
-        x_old = self.x
-        self.xu[: self.nx] = x_old
-        self.xu[self.nx] = self.u[0]
-        self.xu[self.nx + 1] = self.u[1]
-        self.xu[self.nx + 2] = self.u[2]
-        self.x = mode.G @ self.xu
-        self.xu[: self.nx] = self.x
-        y: list[float] = (mode.out @ self.xu).tolist()
-        if not self._events(y):
-            self.y = y
-            return
-        self.x = x_old
-        self._advance_fine(voltage, t0)
-
     def _advance_fine(self, voltage: float, t0: float) -> None:
         h = self.ts / self.n_fine
         for i in range(self.n_fine):
@@ -291,6 +275,8 @@ class DigitalTwin:
         self._ts = params.control.sample_time_s
         self._cpr = params.twin.counts_per_rev
         self._weight = params.beam.mass_kg * params.gravity_m_s2
+        self._joint: dict[tuple[int, int], FloatArray] = {}
+        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
         self.reset()
 
     @property
@@ -323,8 +309,32 @@ class DigitalTwin:
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
         """Hold the voltages for one sample time and return the next sample."""
         az, el = self._planes
-        az.advance(voltage_azimuth_v, self._t)
-        el.advance(voltage_elevation_v, self._t)
+        # Both planes in one product: block-diag([G; out G]) maps [x_az, u_az, x_el, u_el]
+        # to [x_az+, y_az+, x_el+, y_el+]; a plane with an event is redone in substeps.
+        ma = az._choose(voltage_azimuth_v, self._ts)
+        me = el._choose(voltage_elevation_v, self._ts)
+        key = (id(ma), id(me))
+        joint = self._joint.get(key)
+        if joint is None:
+            joint = scipy.linalg.block_diag(ma.fused, me.fused)
+            self._joint[key] = joint
+        xu = self._xu
+        na, ne = az.nx, el.nx
+        xu[:na] = az.x
+        xu[na : na + 3] = az.u
+        xu[na + 3 : na + 3 + ne] = el.x
+        xu[na + 3 + ne :] = el.u
+        z = joint @ xu
+        for plane, lo, n, voltage in (
+            (az, 0, na, voltage_azimuth_v),
+            (el, na + 8, ne, voltage_elevation_v),
+        ):
+            y = z[lo + n : lo + n + 8].tolist()
+            if plane._events(y):
+                plane._advance_fine(voltage, self._t)
+            else:
+                plane.x = z[lo : lo + n]
+                plane.y = y
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
