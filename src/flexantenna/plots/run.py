@@ -77,9 +77,20 @@ def plot_run(
         lw=1.2,
         label="predicted by the detector's free model",
     )
-    axes[1].plot(
-        ts, s["torque_reference_nm"][sel], "k--", lw=1.0, label=r"reference $\Gamma^* = F^* l_c$"
-    )
+    ref_t = s["torque_reference_nm"][sel]
+    axes[1].plot(ts, ref_t, "k--", lw=1.0, label=r"reference $\Gamma^* = F^* l_c$")
+    in_force = ref_t != 0
+    if in_force.any():  # the 5 % band around the reference, next to the sensor noise
+        axes[1].fill_between(
+            ts,
+            0.95 * ref_t,
+            1.05 * ref_t,
+            where=in_force,
+            color="0.6",
+            alpha=0.4,
+            lw=0,
+            label=r"5 % band of $\Gamma^*$",
+        )
     axes[1].set_ylabel("torque (N m)")
     est = result.summary.get("contact_estimate_mm")
     lc = est / 1e3 if isinstance(est, float) and math.isfinite(est) and est > 0 else None
@@ -98,7 +109,12 @@ def plot_run(
     target = result.scenario.force_n
     axes[2].axhline(target, color="k", ls="--", lw=1.0, label=rf"$F^*$ = {target:g} N")
     axes[2].axhspan(0.95 * target, 1.05 * target, color="0.8", alpha=0.5, lw=0, label="5 % band")
-    axes[2].set_ylabel("force (N)")
+    # Scale to the bulk of the force: impact spikes (true height in summary.json,
+    # max_force_n) would flatten the target and its 5 % band.
+    bulk = float(np.percentile(s["true_contact_force_n"][sel], 99.5)) if sel.any() else target
+    top = max(3.0 * target, 1.2 * bulk)
+    axes[2].set_ylim(-0.1 * top, top)
+    axes[2].set_ylabel("force (N), spikes clipped")
     axes[2].set_xlabel("time (s)")
     true_t = result.truth.first_contact_s[0 if result.scenario.axis == "azimuth" else 1]
     for ax in axes:
