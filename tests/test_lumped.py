@@ -78,7 +78,8 @@ def test_compliant_tends_to_rigid(name: str, lc: float) -> None:
         for k, tol in [(1e6, 1e-3), (1e9, 1e-6)]:
             w = beam.contact(lc, stiffness_nd=k * local).frequencies_nd
             assert np.allclose(w[: rigid.order], w_rigid, rtol=tol)
-            assert w[-1] > 10 * w_rigid[-1] if rigid.order else True
+            if rigid.order:
+                assert w[-1] > 10 * w_rigid[-1]
         return
     errors = []
     for k in [1e5, 1e7, 1e9]:

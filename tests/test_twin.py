@@ -91,12 +91,14 @@ def test_energy_is_conserved_without_damping_or_friction(beam: BeamParams) -> No
     x0[plane.nq] = 0.2
     twin.set_state("azimuth", x0)
     e0 = twin.energy_j()[0]
+    h0 = twin.angular_momentum_nms()[0]
     for _ in range(3000):
         twin.step(0.0, 0.0)
     assert twin.energy_j()[0] == pytest.approx(e0, rel=1e-9)
-    # Angular momentum about the motor axis is conserved too (no torque applied).
-    truth = twin.ground_truth()
-    assert truth.motor_angle_rad[-1, 0] > 0.1
+    # No torque acts about the motor axis: its angular momentum is conserved too, while
+    # the base keeps turning and the rod keeps vibrating.
+    assert twin.angular_momentum_nms()[0] == pytest.approx(h0, rel=1e-9)
+    assert abs(h0) > 0 and twin.ground_truth().motor_angle_rad[-1, 0] > 0.1
 
 
 def _push_and_hold(

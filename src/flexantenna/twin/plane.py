@@ -74,10 +74,8 @@ class Mode:
         (N, zero when not in contact), ``n_c . q - z_c`` (m), motor speed (rad/s), tip
         deflection (m), the friction torque a stuck motor needs (N m; zero when moving),
         and the same without the input terms.
-    stick : ndarray, shape (n_x + 3,) or None
-        Stuck modes: the friction torque the motor must supply to stay stuck (N m).
     stick_u : tuple of float
-        The input columns of ``stick`` (zeros when moving).
+        The input columns of the ``stick`` row of ``out`` (zeros when moving).
     fused : ndarray, shape (n_x + 8, n_x + 3)
         ``[G; out @ [G; 0 I]]``: the next state and its outputs from one product.
     """
@@ -85,7 +83,6 @@ class Mode:
     step_s: float
     G: FloatArray
     out: FloatArray
-    stick: FloatArray | None
     stick_u: tuple[float, float, float]
     fused: FloatArray
 
@@ -191,14 +188,14 @@ class PlaneModel:
             A[:nq, nq] = 0.0  # theta_m' does not integrate into theta_m
         Bx = np.zeros((2 * nq, N_INPUTS))
         Bx[nq:] = Minv @ B
-        return A, Bx, n_c, np.array([k, c])
+        return A, Bx, n_c, np.array([k, c]), K, C
 
     def mode(self, spring: ContactSpring | None, stuck: bool, step_s: float) -> Mode:
         """The discretised mode (cached)."""
         key = (None if spring is None else spring.position_m, stuck, step_s)
         if key in self._cache:
             return self._cache[key]
-        A, Bx, n_c, (k, c) = self._matrices(spring, stuck)
+        A, Bx, n_c, (k, c), K, C = self._matrices(spring, stuck)
         nx = A.shape[0]
         aug = np.zeros((nx + N_INPUTS, nx + N_INPUTS))
         aug[:nx, :nx] = A
@@ -234,20 +231,17 @@ class PlaneModel:
         omega[nq] = 1.0
         tip = np.zeros(nx + N_INPUTS)
         tip[:nq] = self.tip_vector()
-        stick = None
+        stick_row = np.zeros(nx + N_INPUTS)
         if stuck:
             # Motor row with theta_m'' = 0: the friction needed to hold the motor still,
-            # tau_f = (M_0w w'' + C_0. q' + K_0. q) - tau - Q_0 (grav, contact input).
-            row = np.zeros(nx + N_INPUTS)
-            row[:nx] = 0.0
-            row += self.M[0, 1:] @ acc[1:]
-            row[:nq] += K_row(self, k, n_c)
-            row[nq:nx] += C_row(self, c, n_c)
-            row[nx] -= 1.0  # tau
-            row[nx + 1] -= self.b_g[0]
-            row[nx + 2] -= k * n_c[0]
-            stick = row
-        stick_row = stick if stick is not None else np.zeros(nx + N_INPUTS)
+            # tau_f = (M_0w w'' + C_0. q' + K_0. q) - tau - Q_0 (grav, contact input);
+            # K and C include the contact spring and damper.
+            stick_row += self.M[0, 1:] @ acc[1:]
+            stick_row[:nq] += K[0]
+            stick_row[nq:nx] += C[0]
+            stick_row[nx] -= 1.0  # tau
+            stick_row[nx + 1] -= self.b_g[0]
+            stick_row[nx + 2] -= k * n_c[0]
         stick_x = stick_row.copy()
         stick_x[nx:] = 0.0
         out = np.stack([torque, shear, contact_force, gap, omega, tip, stick_row, stick_x])
@@ -255,7 +249,7 @@ class PlaneModel:
         fused = np.vstack(
             [G, out[:, :nx] @ G + np.hstack([np.zeros((out.shape[0], nx)), out[:, nx:]])]
         )
-        mode = Mode(step_s, G, out, stick, (float(su[0]), float(su[1]), float(su[2])), fused)
+        mode = Mode(step_s, G, out, (float(su[0]), float(su[1]), float(su[2])), fused)
         self._cache[key] = mode
         return mode
 
@@ -263,15 +257,3 @@ class PlaneModel:
         """Kinetic plus elastic energy of state ``x`` (J), springs and gravity excluded."""
         q, qd = x[: self.nq], x[self.nq :]
         return float(0.5 * qd @ self.M @ qd + 0.5 * q @ self.K @ q)
-
-
-def K_row(plane: PlaneModel, k: float, n_c: FloatArray) -> FloatArray:
-    """Row 0 of the stiffness (motor equation), contact spring included."""
-    out: FloatArray = plane.K[0] + k * n_c[0] * n_c
-    return out
-
-
-def C_row(plane: PlaneModel, c: float, n_c: FloatArray) -> FloatArray:
-    """Row 0 of the damping (motor equation), contact damper included."""
-    out: FloatArray = plane.C[0] + c * n_c[0] * n_c
-    return out

@@ -73,7 +73,6 @@ class _Plane:
     ) -> None:
         motor = params.azimuth if axis == "azimuth" else params.elevation
         self.axis = axis
-        self.obj = obj
         self.angle0 = angle0_rad
         rod_r = params.beam.diameter_m / 2
         self.spring: ContactSpring | None = None
@@ -392,6 +391,14 @@ class DigitalTwin:
         """Kinetic + elastic energy of each plane (J), without gravity or contact springs."""
         az, el = self._planes
         return az.model.energy_j(az.x), el.model.energy_j(el.x)
+
+    def angular_momentum_nms(self) -> tuple[float, float]:
+        """Angular momentum of motor and rod about each motor axis (N m s)."""
+        az, el = self._planes
+        return (
+            float(az.model.M[0] @ az.x[az.nq :]),
+            float(el.model.M[0] @ el.x[el.nq :]),
+        )
 
     def set_state(self, axis: Axis, x: FloatArray) -> None:
         """Overwrite one plane's state ``[q, q']`` (for validation experiments)."""
