@@ -272,6 +272,99 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from .experiments.campaign import load_campaign, run_campaign
+    from .experiments.store import ResultStore
+
+    campaign = load_campaign(args.file, params=_params(args))
+    out = args.out if args.out is not None else Path("out") / campaign.name
+    try:
+        report = run_campaign(
+            campaign, out, workers=args.workers, scheduler=args.scheduler, progress=not args.json
+        )
+    except KeyboardInterrupt:
+        n = len(ResultStore(out).keys() & {e.key for e in campaign.experiments()})
+        print(
+            f"flexantenna: interrupted; {n} experiments of {campaign.name!r} are stored in "
+            f"{out}; run the same command again to finish the rest",
+            file=sys.stderr,
+        )
+        return 130
+    store = ResultStore(out)
+    keys = [e.key for e in campaign.experiments() if e.key not in report.failed]
+    csv = store.write_csv(out / "results.csv", keys)
+    if args.json:
+        _print_json(report.as_dict())
+    else:
+        print(
+            f"{campaign.name}: {report.total} experiments; {report.done_before} were done, "
+            f"{report.ran} ran now ({report.executor}), {len(report.failed)} failed; "
+            f"{report.wall_time_s:.1f} s"
+        )
+        print(f"results: {store.results} (Parquet dataset), {csv}")
+    if report.failed:
+        for key, why in report.failed.items():
+            print(f"flexantenna: failed: {key}: {why}", file=sys.stderr)
+        print(
+            f"flexantenna: {len(report.failed)} failed (listed in {out / 'failures.jsonl'}); "
+            "the same command runs them again",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments.reproduce import reproduce
+
+    argv = ["flexantenna reproduce", f"--repeats {args.repeats}", f"--out {args.out}"]
+    if args.scheduler:
+        argv.append(f"--scheduler {args.scheduler}")
+    if args.workers:
+        argv.append(f"--workers {args.workers}")
+    if args.params:
+        argv.append(f"--params {args.params}")
+    try:
+        summary = reproduce(
+            args.out,
+            repeats=args.repeats,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            params=_params(args),
+            progress=not args.json,
+            command=" ".join(argv),
+        )
+    except KeyboardInterrupt:
+        print(
+            f"flexantenna: interrupted; the finished experiments are stored in "
+            f"{args.out / 'campaign'}; run the same command again to finish the rest",
+            file=sys.stderr,
+        )
+        return 130
+    if args.json:
+        _print_json(summary)
+    else:
+        camp = summary["campaign"]
+        print(
+            f"{camp['total']} experiments ({camp['done_before']} were done, {camp['ran']} ran "
+            f"now on {camp['executor']}, {len(camp['failed'])} failed) in "
+            f"{camp['wall_time_s']:.1f} s"
+        )
+        for axis, h in summary["headline"].items():
+            d, c, t = h["impact_delay_ms"], h["contact_abs_error_mm"], h["settling_time_s"]
+
+            def f(x: Any, fmt: str) -> str:
+                return "-" if x is None else format(x, fmt)
+
+            print(
+                f"{axis:9s}  delay {f(d['ours'], '.2f')} ms (paper {d['paper']:.2f})  "
+                f"|contact error| {f(c['ours'], '.2f')} mm (paper {c['paper']:.2f})  "
+                f"settling {f(t['ours'], '.3f')} s (paper {t['paper']:.2f})"
+            )
+        print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, tables/ and figures/")
+    return 1 if summary["campaign"]["failed"] else 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .experiments.design_report import write_design_figures
     from .experiments.model_report import write_model_report
@@ -286,6 +379,24 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(f"paper's 3-mass model: MSE {paper['mse']:.5f} (fine {paper['mse_fine']:.5f})")
     print(f"fitted 3-mass model:  MSE {fitted['mse']:.5f} (fine {fitted['mse_fine']:.5f})")
     return 0
+
+
+def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help=f"results directory (default {out_default})"
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="local worker processes (default: the cores; 1 runs in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: the scheduler's address, e.g. tcp://10.0.0.5:8786",
+    )
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file (the robot)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -393,6 +504,25 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_twin_modes)
 
     p = sub.add_parser(
+        "campaign", help="run a campaign file's grids of experiments (locally or on Dask)"
+    )
+    p.add_argument("file", type=Path, metavar="FILE", help="campaign file (TOML)")
+    _campaign_options(p, "out/<campaign name>")
+    p.add_argument("--json", action="store_true", help="print one JSON object at the end")
+    p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's grid on the twin: Tables 4-6, Figs. 4, 5, 11, 13, 15, 16, A1, A2, report",
+    )
+    p.add_argument(
+        "--repeats", type=_positive_int, default=1, metavar="N", help="repetitions per cell"
+    )
+    _campaign_options(p, "out/reproduce")
+    p.add_argument("--json", action="store_true", help="print summary.json at the end")
+    p.set_defaults(func=_cmd_reproduce, out_default=Path("out/reproduce"))
+
+    p = sub.add_parser(
         "report", help="model and design report: figures 4, 5, A1, A2, step responses"
     )
     p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")
@@ -405,6 +535,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "out", "") is None and hasattr(args, "out_default"):
+        args.out = args.out_default
     try:
         status: int = args.func(args)
     except (UserError, ParameterError, ValueError, OSError) as exc:

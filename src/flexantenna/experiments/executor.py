@@ -1,0 +1,230 @@
+"""Where a campaign's tasks run: this process, a local process pool, or a Dask cluster.
+
+All three take the same tasks (a module-level function and its arguments, which are plain
+frozen dataclasses) and yield ``(args, result, error)`` as tasks finish, in whatever order
+they finish.  A task that raises yields its error message and does not stop the others.
+The functions and arguments travel by reference to the installed ``flexantenna``, so the
+workers of a cluster must have the same version installed: :meth:`DaskExecutor.start`
+checks that before it submits anything.
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing
+import os
+import traceback
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from typing import Any, Protocol
+
+from .. import __version__
+
+__all__ = [
+    "DaskExecutor",
+    "Executor",
+    "PoolExecutor",
+    "SerialExecutor",
+    "default_workers",
+    "make_executor",
+]
+
+Task = Callable[..., Any]
+Outcome = tuple[tuple[Any, ...], Any, str | None]
+
+
+def _error(exc: BaseException) -> str:
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    return f"{type(exc).__name__}: {exc}{where}"
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Executor(Protocol):
+    """What :func:`~.campaign.run_campaign` needs of a place to run tasks."""
+
+    description: str
+
+    def start(self) -> None:
+        """Get ready (start processes, connect); may raise CampaignError."""
+
+    def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
+        """Run ``fn(*a)`` for each ``a``; yield ``(a, result, error)`` as each finishes."""
+        ...
+
+    def close(self) -> None:
+        """Stop; tasks not yet finished are cancelled."""
+
+
+class SerialExecutor:
+    """One task after the other, in this process (``--workers 1``)."""
+
+    description = "in this process"
+
+    def start(self) -> None:
+        """Nothing to start."""
+
+    def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
+        """Run the tasks in order."""
+        for a in args:
+            try:
+                result = fn(*a)
+            except Exception as exc:
+                yield a, None, _error(exc)
+            else:
+                yield a, result, None
+
+    def close(self) -> None:
+        """Nothing to stop."""
+
+
+class PoolExecutor:
+    """A pool of ``workers`` fresh processes on this machine (started with ``spawn``)."""
+
+    def __init__(self, workers: int) -> None:
+        if workers < 1:
+            raise ValueError(f"workers={workers!r} must be >= 1")
+        self.workers = workers
+        self.description = f"local process pool, {workers} workers"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def start(self) -> None:
+        """Start the pool."""
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
+            )
+
+    def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
+        """Submit all, yield as they finish."""
+        if not args:
+            return
+        self.start()
+        assert self._pool is not None
+        futures: dict[Future[Any], tuple[Any, ...]] = {self._pool.submit(fn, *a): a for a in args}
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                if exc is not None:
+                    yield futures[fut], None, _error(exc)
+                else:
+                    yield futures[fut], fut.result(), None
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+    def close(self) -> None:
+        """Cancel what has not started; wait for the running tasks' processes to end."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def _worker_version() -> str:
+    import flexantenna
+
+    return flexantenna.__version__
+
+
+class DaskExecutor:
+    """The workers of a running Dask distributed scheduler."""
+
+    def __init__(self, address: str, *, connect_timeout_s: float = 10.0) -> None:
+        self.address = address
+        self.connect_timeout_s = connect_timeout_s
+        self.description = f"dask scheduler {address}"
+        self._client: Any = None
+
+    def start(self) -> None:
+        """Connect; check that workers are there and run this version of flexantenna."""
+        from .campaign import CampaignError
+
+        if self._client is not None:
+            return
+        try:
+            dist: Any = importlib.import_module("distributed")
+        except ImportError as exc:  # pragma: no cover - a dependency
+            raise CampaignError(f"--scheduler needs the 'distributed' package: {exc}") from exc
+        try:
+            client: Any = dist.Client(self.address, timeout=f"{self.connect_timeout_s}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CampaignError(
+                f"cannot reach the Dask scheduler at {self.address!r}: {exc}"
+            ) from exc
+        try:
+            client.wait_for_workers(1, timeout=self.connect_timeout_s)
+        except TimeoutError as exc:
+            client.close()
+            raise CampaignError(
+                f"the Dask scheduler at {self.address} has no workers "
+                f"(waited {self.connect_timeout_s:g} s); start some with "
+                f"'dask worker {self.address}'"
+            ) from exc
+        try:
+            versions: dict[str, str] = client.run(_worker_version)
+        except Exception as exc:
+            client.close()
+            raise CampaignError(
+                f"the workers of {self.address} cannot run flexantenna "
+                f"(install it in their environment): {_error(exc)}"
+            ) from exc
+        wrong = {w: v for w, v in versions.items() if v != __version__}
+        if wrong:
+            client.close()
+            raise CampaignError(
+                f"workers of {self.address} run another flexantenna than this one "
+                f"({__version__}): {wrong}"
+            )
+        self.description = f"dask scheduler {self.address}, {len(versions)} workers"
+        self._client = client
+
+    def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
+        """Submit all to the cluster, yield as they finish."""
+        dask_completed: Any = importlib.import_module("distributed").as_completed
+        if not args:
+            return
+        self.start()
+        client = self._client
+        batch = uuid.uuid4().hex[:8]
+        futures = {
+            client.submit(fn, *a, key=f"flexantenna-{fn.__name__}-{batch}-{i}", pure=False): a
+            for i, a in enumerate(args)
+        }
+        try:
+            for fut in dask_completed(list(futures)):
+                a = futures[fut]
+                if fut.status == "finished":
+                    yield a, fut.result(), None
+                else:
+                    try:
+                        exc = fut.exception()
+                    except Exception as other:  # cancelled, lost
+                        exc = other
+                    yield a, None, _error(exc) if exc is not None else str(fut.status)
+                fut.release()
+        finally:
+            client.cancel(list(futures))
+
+    def close(self) -> None:
+        """Disconnect (the cluster keeps running)."""
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+
+def make_executor(*, workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """A Dask executor if ``scheduler`` is given, else a pool (or this process, for 1)."""
+    if scheduler is not None:
+        return DaskExecutor(scheduler)
+    n = default_workers() if workers is None else workers
+    if n < 1:
+        raise ValueError(f"workers={n!r} must be >= 1")
+    return SerialExecutor() if n == 1 else PoolExecutor(n)

@@ -1,0 +1,215 @@
+"""Where a campaign keeps its results: a Parquet dataset, one file per finished experiment.
+
+Layout of a results directory::
+
+    DIR/results/<key>.parquet   one row each (ROW_SCHEMA); together one Parquet dataset
+    DIR/calibrations.json       impact thresholds, by calibration key
+    DIR/failures.jsonl          experiments that raised (retried on the next run)
+    DIR/campaign.json           the definition last run here
+    DIR/.lock                   held while a campaign runs
+
+A row is written to a hidden temporary file and renamed into place, so a killed campaign
+leaves only whole rows: it loses at most the experiments in flight, and the next run skips
+every key that has a file.  Read the dataset with ``pyarrow.dataset.dataset(DIR/results)``
+or :meth:`ResultStore.table`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import json
+import math
+import os
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+if TYPE_CHECKING:
+    from .campaign import Campaign, Experiment
+
+__all__ = ["ROW_SCHEMA", "ResultStore", "StoreLockedError"]
+
+_F = pa.float64()
+ROW_SCHEMA = pa.schema(
+    [
+        ("key", pa.string()),
+        ("campaign", pa.string()),
+        ("grid", pa.string()),
+        ("axis", pa.string()),
+        ("contact_nd", _F),
+        ("force_n", _F),
+        ("touch_angle_rad", _F),
+        ("repetition", pa.int64()),
+        ("seed", pa.int64()),
+        ("final_state", pa.string()),
+        ("impact_threshold_nm_s", _F),
+        ("impact_delay_ms", _F),
+        ("false_impacts", pa.int64()),
+        ("contact_true_mm", _F),
+        ("contact_estimate_mm", _F),
+        ("contact_error_mm", _F),
+        ("frequency_hz", _F),
+        ("contact_candidates_mm", pa.list_(_F)),
+        ("contact_static_mm", _F),
+        ("mode_frequency_hz", _F),
+        ("max_force_n", _F),
+        ("force_mean_n", _F),
+        ("force_error_pct", _F),
+        ("settling_time_s", _F),
+        ("settled", pa.bool_()),
+        ("settling_time_instant_s", _F),
+        ("settled_instant", pa.bool_()),
+        ("ripple_n", _F),
+        ("contact_lost_pct", _F),
+        ("measured_force_mean_n", _F),
+        ("measured_force_std_n", _F),
+        ("measured_force_error_pct", _F),
+        ("measured_settling_time_s", _F),
+        ("measured_settled", pa.bool_()),
+        ("version", pa.string()),
+        ("wall_time_s", _F),
+        ("worker", pa.string()),
+    ]
+)
+"""One experiment's row (the columns of :func:`~.campaign.run_experiment`)."""
+
+
+class StoreLockedError(OSError):
+    """Another campaign is running in the same directory."""
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _none_for_nan(x: Any) -> Any:
+    return None if isinstance(x, float) and not math.isfinite(x) else x
+
+
+class ResultStore:
+    """The results directory of a campaign (see the module docstring)."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.results = self.root / "results"
+        self.results.mkdir(parents=True, exist_ok=True)
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[ResultStore]:
+        """Hold the directory's lock (one campaign at a time writes here)."""
+        lock = open(self.root / ".lock", "a+")  # held for the block
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            raise StoreLockedError(
+                f"another campaign is writing to {self.root} (it holds {self.root / '.lock'})"
+            ) from None
+        try:
+            for tmp in self.results.glob(".*.tmp"):
+                tmp.unlink(missing_ok=True)
+            yield self
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+            lock.close()
+
+    # -- results ---------------------------------------------------------------------------
+    def keys(self) -> set[str]:
+        """Keys of the experiments with a stored row."""
+        return {p.stem for p in self.results.glob("*.parquet")}
+
+    def append(self, row: dict[str, Any]) -> Path:
+        """Store one experiment's row (atomically); return its file."""
+        clean = {name: [_none_for_nan(row.get(name))] for name in ROW_SCHEMA.names}
+        table = pa.Table.from_pydict(clean, schema=ROW_SCHEMA)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink)
+        path = self.results / f"{row['key']}.parquet"
+        _write_atomic(path, sink.getvalue().to_pybytes())
+        return path
+
+    def write_csv(self, path: str | Path, keys: Iterable[str]) -> Path:
+        """Write the rows of ``keys`` (in that order) as CSV, for a spreadsheet."""
+        import pyarrow.csv as pcsv
+
+        table = self.table(keys)
+        flat = table.set_column(
+            table.schema.get_field_index("contact_candidates_mm"),
+            "contact_candidates_mm",
+            pa.array(
+                [
+                    ";".join(f"{v:.3f}" for v in c or [])
+                    for c in table["contact_candidates_mm"].to_pylist()
+                ],
+                pa.string(),
+            ),
+        )
+        path = Path(path)
+        pcsv.write_csv(flat, path)
+        return path
+
+    def table(self, keys: Iterable[str] | None = None) -> pa.Table:
+        """The stored rows (only ``keys``, in that order, if given)."""
+        wanted = list(keys) if keys is not None else sorted(self.keys())
+        files = [self.results / f"{k}.parquet" for k in wanted]
+        files = [f for f in files if f.exists()]
+        if not files:
+            return ROW_SCHEMA.empty_table()
+        return pa.concat_tables([pq.read_table(f, schema=ROW_SCHEMA) for f in files])
+
+    # -- calibrations, failures, definition ----------------------------------------------------
+    def calibrations(self) -> dict[str, dict[str, Any]]:
+        """Stored calibrations by key."""
+        path = self.root / "calibrations.json"
+        if not path.exists():
+            return {}
+        data: dict[str, dict[str, Any]] = json.loads(path.read_text())
+        return data
+
+    def add_calibration(self, record: dict[str, Any]) -> None:
+        """Store one calibration (atomically)."""
+        data = self.calibrations()
+        data[record["key"]] = record
+        _write_atomic(self.root / "calibrations.json", (json.dumps(data, indent=2) + "\n").encode())
+
+    def add_failure(self, exp: Experiment, error: str) -> None:
+        """Append a failed experiment to ``failures.jsonl``."""
+        line = {
+            "key": exp.key,
+            "grid": exp.grid,
+            "scenario": dataclasses.asdict(exp.scenario),
+            "error": error,
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        with open(self.root / "failures.jsonl", "a", encoding="utf-8") as f:
+            f.write(json.dumps(line) + "\n")
+
+    def write_definition(self, campaign: Campaign) -> None:
+        """Record the campaign last run here (``campaign.json``)."""
+        data = {
+            "name": campaign.name,
+            "description": campaign.description,
+            "source": campaign.source,
+            "grids": [
+                {
+                    **{
+                        k: v
+                        for k, v in dataclasses.asdict(g).items()
+                        if k not in ("params_json", "settings_json")
+                    },
+                    "params": json.loads(g.params_json),
+                    "settings": json.loads(g.settings_json),
+                }
+                for g in campaign.grids
+            ],
+            "keys": [e.key for e in campaign.experiments()],
+        }
+        _write_atomic(self.root / "campaign.json", (json.dumps(data, indent=2) + "\n").encode())
