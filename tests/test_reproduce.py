@@ -1,0 +1,240 @@
+"""``flexantenna reproduce``: the paper's tables beside ours, the figures, the report."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from flexantenna.cli import main
+from flexantenna.experiments import paper_data
+from flexantenna.experiments.reproduce import paper_campaign, render_html, table4, table5, table6
+from flexantenna.params import BeamParams
+
+FIGURES = {
+    "fig4_w1_vs_contact.png",
+    "fig5_alpha_beta.png",
+    "fig11_impact_delay.png",
+    "fig13_contact_points.png",
+    "fig15_settling_time.png",
+    "fig16_force_error.png",
+    "figA1_frequencies.png",
+    "figA2_truncation_coefficients.png",
+}
+
+
+def test_paper_tables_are_transcribed_consistently() -> None:
+    """The printed mean rows are the means of the printed rows (a check on the transcription)."""
+    for axis in ("azimuth", "elevation"):
+        rows4 = np.array([paper_data.TABLE4_MS[lc][axis] for lc in paper_data.CONTACTS])
+        assert rows4.mean(axis=0) == pytest.approx(paper_data.TABLE4_MEAN[axis], abs=0.006)
+        rows5 = np.array([paper_data.TABLE5_MM[lc][axis] for lc in paper_data.CONTACTS])
+        assert np.abs(rows5[:, 1]).mean() == pytest.approx(
+            paper_data.TABLE5_MEAN[axis][0], abs=0.006
+        )
+        assert rows5[:, 2].mean() == pytest.approx(paper_data.TABLE5_MEAN[axis][1], abs=0.006)
+        # Table 5's |error| / L is the error's percentage, in every row.
+        for lc in paper_data.CONTACTS:
+            _, err, pct = paper_data.TABLE5_MM[lc][axis]
+            assert 100 * abs(err) / paper_data.LENGTH_MM == pytest.approx(pct, abs=0.01)
+        # The error is the mean estimate minus lc* = lc L, except at lc = 0.9, where the
+        # printed estimates (409.89, 409.82 mm) do not match the printed errors (-17.51,
+        # -18.64 mm): a typo in the paper, kept as printed (docs/reproduction.md).
+        for lc in paper_data.CONTACTS:
+            est, err, _ = paper_data.TABLE5_MM[lc][axis]
+            consistent = abs(est - lc * paper_data.LENGTH_MM - err) <= 0.011
+            assert consistent == (lc != 0.9), (lc, axis)
+        rows6 = np.array([paper_data.TABLE6_S[lc][axis] for lc in paper_data.CONTACTS])
+        assert rows6.mean() == pytest.approx(paper_data.TABLE6_MEAN_S[axis], abs=0.006)
+
+
+def _row(axis: str, lc: float, force: float, **values: Any) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "axis": axis,
+        "contact_nd": lc,
+        "force_n": force,
+        "false_impacts": 0,
+        "settled": True,
+        "final_state": "completed",
+        "impact_delay_ms": None,
+        "contact_estimate_mm": None,
+        "contact_error_mm": None,
+        "settling_time_s": None,
+    }
+    row.update(values)
+    return row
+
+
+@pytest.mark.parametrize("beam", [BeamParams(), BeamParams(length_m=1.3)], ids=["L0.475", "L1.3"])
+def test_tables_aggregate_as_the_paper_does(beam: BeamParams) -> None:
+    L_mm = beam.length_m * 1e3
+    rows = [
+        _row(
+            "azimuth",
+            0.3,
+            0.05,
+            impact_delay_ms=1.0,
+            contact_estimate_mm=0.3 * L_mm + 2,
+            contact_error_mm=2.0,
+            settling_time_s=0.2,
+        ),
+        _row(
+            "azimuth",
+            0.3,
+            0.15,
+            impact_delay_ms=3.0,
+            contact_estimate_mm=0.3 * L_mm + 4,
+            contact_error_mm=4.0,
+            settling_time_s=0.4,
+        ),
+        _row(
+            "azimuth",
+            0.6,
+            0.05,
+            impact_delay_ms=2.0,
+            contact_estimate_mm=0.6 * L_mm - 6,
+            contact_error_mm=-6.0,
+            settling_time_s=0.3,
+        ),
+        _row("azimuth", 0.6, 0.15, impact_delay_ms=math.nan, settled=False, settling_time_s=1.4),
+        _row(
+            "elevation",
+            0.3,
+            0.05,
+            impact_delay_ms=0.5,
+            contact_estimate_mm=0.3 * L_mm,
+            contact_error_mm=0.0,
+            settling_time_s=0.1,
+        ),
+    ]
+    t4 = table4(rows)
+    assert t4.column("az_delay_mean_ms") == [2.0, 2.0, 2.0]  # rows, then the mean of rows
+    assert t4.column("az_delay_sigma_ms")[0] == pytest.approx(math.sqrt(2.0))  # sample sigma
+    assert t4.column("az_delay_sigma_ms")[1] is None  # one delay only (the NaN is left out)
+    assert t4.column("az_n") == [2, 1, 3]
+    assert t4.column("az_delay_mean_ms_paper") == [1.73, 1.84, 2.63]
+    assert t4.column("el_delay_mean_ms")[:2] == [0.5, None]
+    t5 = table5(rows, beam.length_m)
+    assert t5.column("lc_star_mm")[:2] == pytest.approx([0.3 * L_mm, 0.6 * L_mm])
+    assert t5.column("az_error_mm") == [3.0, -6.0, 4.5]  # the mean row: mean |error|
+    assert t5.column("az_error_pct_L")[1] == pytest.approx(600.0 / L_mm)
+    assert t5.column("az_estimate_mm_paper")[0] == 153.90
+    t6 = table6(rows)
+    assert t6.column("az_F0.05_s") == [0.2, 0.3, 0.25]
+    assert t6.column("az_F0.15_s") == [0.4, None, 0.4]  # the unsettled run is not averaged
+    assert t6.column("az_F0.15_s_paper")[:2] == [0.27, 0.24]
+    assert "1 experiments did not settle" in t6.notes
+    md = t4.to_markdown()
+    assert "| 0.30 | 2.00 | 1.73 |" in md and md.count("\n|") == 2 + 3
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("reproduce")
+    argv = ["reproduce", "--repeats", "1", "--out", str(out), "--workers", "2", "--json"]
+    assert main(argv) == 0
+    return out
+
+
+def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
+    out = reproduced
+    for t in ("table4", "table5", "table6"):
+        assert (out / "tables" / f"{t}.csv").stat().st_size > 0
+        assert (out / "tables" / f"{t}.md").read_text().startswith(f"**Table {t[-1]}.")
+    assert {p.name for p in (out / "figures").glob("*.png")} == FIGURES
+    assert all((out / "figures" / f).stat().st_size > 20_000 for f in FIGURES)
+    md = (out / "report.md").read_text()
+    for f in FIGURES:
+        assert f"](figures/{f})" in md
+    assert "Table 4." in md and "Table 5." in md and "Table 6." in md
+    assert "flexantenna 0." in md and "numpy" in md and "[beam]" in md
+    html = (out / "report.html").read_text()
+    assert html.count('src="data:image/png;base64,') == len(FIGURES)
+    assert "<table>" in html and 'src="figures/' not in html
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["campaign"]["total"] == 42 and summary["campaign"]["failed"] == {}
+
+
+def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
+    """Recompute cells of Tables 4-6 straight from results.csv, a second route."""
+    with open(reproduced / "campaign" / "results.csv", newline="") as f:
+        raw = list(csv.DictReader(f))
+    assert len(raw) == 42
+    assert {(r["axis"], float(r["contact_nd"]), float(r["force_n"])) for r in raw} == {
+        (a, lc, f)
+        for a in ("azimuth", "elevation")
+        for lc in paper_data.CONTACTS
+        for f in paper_data.FORCES_N
+    }
+    assert {r["final_state"] for r in raw} == {"completed"}
+
+    def table(name: str) -> list[dict[str, str]]:
+        with open(reproduced / "tables" / f"{name}.csv", newline="") as f:
+            return list(csv.DictReader(f))
+
+    t4, t5, t6 = table("table4"), table("table5"), table("table6")
+    for lc in (0.3, 0.9):
+        sel = [r for r in raw if r["axis"] == "elevation" and float(r["contact_nd"]) == lc]
+        row4 = next(r for r in t4 if r["lambda_c"] == str(lc))
+        assert float(row4["el_delay_mean_ms"]) == pytest.approx(
+            np.mean([float(r["impact_delay_ms"]) for r in sel])
+        )
+        assert float(row4["el_delay_mean_ms_paper"]) == paper_data.TABLE4_MS[lc]["elevation"][0]
+        row5 = next(r for r in t5 if r["lambda_c"] == str(lc))
+        assert float(row5["el_estimate_mm"]) == pytest.approx(
+            np.mean([float(r["contact_estimate_mm"]) for r in sel])
+        )
+        cell = [r for r in sel if float(r["force_n"]) == 0.1]
+        row6 = next(r for r in t6 if r["lambda_c"] == str(lc))
+        assert float(row6["el_F0.1_s"]) == pytest.approx(float(cell[0]["settling_time_s"]))
+        assert float(row6["el_F0.1_s_paper"]) == paper_data.TABLE6_S[lc]["elevation"][1]
+    # Issue D's bounds on force, settling and contact, on every experiment of the grid.
+    for r in raw:
+        assert r["settled"] == "true" and float(r["settling_time_s"]) <= 0.5
+        assert abs(float(r["force_error_pct"])) <= 5
+        # No false impact; the detector fires within a few samples (Table 4 has them all).
+        assert 0 < float(r["impact_delay_ms"]) <= 5
+        est, true = float(r["contact_estimate_mm"]), float(r["contact_true_mm"])
+        if float(r["contact_nd"]) != 0.8:
+            assert abs(est - true) <= 9.5  # 2 % of L
+        else:
+            # At lc = 0.8, beside the peak of w1(lc) (0.78), one frequency gives two
+            # candidates 10-30 mm apart on either side of the contact, and the estimate is
+            # one of them (Table 5 shows the error this leaves, as the paper's does); or,
+            # measured above the table's peak, none, and the static estimate is used.
+            cands = [float(c) for c in r["contact_candidates_mm"].split(";") if c]
+            if cands:
+                assert len(cands) == 2 and min(cands) < true < max(cands)
+                assert min(abs(est - c) for c in cands) < 2e-3
+            else:
+                assert est == pytest.approx(float(r["contact_static_mm"]))
+
+
+def test_reproduce_again_reuses_every_experiment(
+    reproduced: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    before = (reproduced / "tables" / "table4.csv").read_text()
+    assert main(["reproduce", "--out", str(reproduced), "--workers", "2", "--json"]) == 0
+    camp = json.loads(capsys.readouterr().out)["campaign"]
+    assert (camp["done_before"], camp["ran"]) == (42, 0)
+    assert (reproduced / "tables" / "table4.csv").read_text() == before
+
+
+def test_paper_campaign_is_the_papers_grid() -> None:
+    c = paper_campaign(3)
+    exps = c.experiments()
+    assert len(exps) == 7 * 3 * 2 * 3
+    assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)
+    assert {e.scenario.force_n for e in exps} == set(paper_data.FORCES_N)
+
+
+def test_html_embeds_figures_and_keeps_missing_links(tmp_path: Path) -> None:
+    (tmp_path / "a.png").write_bytes(b"\x89PNG fake")
+    html = render_html("# T\n\n![a](a.png)\n\n![b](b.png)\n\n| x |\n|---|\n| 1 |\n", tmp_path)
+    assert 'src="data:image/png;base64,iVBORyBmYWtl"' in html
+    assert 'src="b.png"' in html and "<table>" in html and "<h1>T</h1>" in html
