@@ -17,6 +17,7 @@ from pathlib import Path
 from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
 from flexantenna.control import ExperimentSettings, Supervisor
 from flexantenna.design import DesignTables, sample_robustness
+from flexantenna.experiments.campaign import run_campaign
 from flexantenna.experiments.run import calibrated_params
 from flexantenna.params import LumpedLayout, SystemParams
 from flexantenna.twin import DigitalTwin, place_cylinder
@@ -29,6 +30,7 @@ GOALS = {
     "twin_realtime_factor": (">=", 100.0),
     "tick_mean_us": ("<=", 50.0),
     "tick_p99_us": ("<=", 100.0),
+    "campaign_paper_grid_s": ("<=", 60.0),
 }
 
 
@@ -116,7 +118,49 @@ def bench_tick() -> dict[str, float]:
     }
 
 
+def bench_campaign() -> dict[str, float]:
+    """Wall time of the paper's grid (42 experiments, one repetition), 2 workers and 1.
+
+    Each run starts from an empty directory, so it includes the two threshold
+    calibrations and, with 2 workers, starting the process pool.
+    """
+    import tempfile
+
+    from flexantenna.experiments.executor import default_workers
+    from flexantenna.experiments.reproduce import paper_campaign
+    from flexantenna.experiments.store import ResultStore
+
+    campaign = paper_campaign(1)
+    cores = default_workers()
+    out: dict[str, float] = {"campaign_cores": float(cores)}
+    steady: dict[int, float] = {}
+    for workers, key in ((cores, "campaign_paper_grid_s"), (1, "campaign_paper_grid_1worker_s")):
+        with tempfile.TemporaryDirectory() as tmp:
+            done: list[float] = []
+            t0 = time.perf_counter()
+            report = run_campaign(
+                campaign,
+                tmp,
+                workers=workers,
+                progress=False,
+                on_result=lambda _, done=done: done.append(time.perf_counter()),
+            )
+            out[key] = time.perf_counter() - t0
+            assert not report.failed, report.failed
+            # Experiments per second once running (first to last result): the start-up
+            # (spawning and importing, calibrating) is left out.
+            steady[workers] = (len(done) - 1) / (done[-1] - done[0])
+            if workers == 1:
+                rows = ResultStore(tmp).table().column("wall_time_s").to_pylist()
+                out["campaign_experiment_mean_s"] = sum(rows) / len(rows)
+    out["campaign_speedup"] = out["campaign_paper_grid_1worker_s"] / out["campaign_paper_grid_s"]
+    out["campaign_speedup_steady"] = steady[cores] / steady[1]
+    out["campaign_parallel_efficiency_steady"] = out["campaign_speedup_steady"] / cores
+    return out
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "campaign": bench_campaign,
     "tick": bench_tick,
     "twin": bench_twin,
     "fit": bench_fit,

@@ -17,6 +17,7 @@ import traceback
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from .. import __version__
@@ -86,8 +87,19 @@ class SerialExecutor:
         """Nothing to stop."""
 
 
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 for the pool's processes (unless already set), as Dask's nanny does: one
+process per core, each with one BLAS thread, instead of every process contending for all
+cores.  The experiments' matrices are small; more threads only cost."""
+
+
 class PoolExecutor:
-    """A pool of ``workers`` fresh processes on this machine (started with ``spawn``)."""
+    """A pool of ``workers`` fresh processes on this machine (started with ``spawn``).
+
+    ``spawn`` starts clean interpreters (no state forked from the caller, no threads
+    inherited), the same on every platform.  As with any spawning pool, a script that
+    calls :func:`~.campaign.run_campaign` must do so under ``if __name__ == "__main__":``.
+    """
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
@@ -95,10 +107,15 @@ class PoolExecutor:
         self.workers = workers
         self.description = f"local process pool, {workers} workers"
         self._pool: ProcessPoolExecutor | None = None
+        self._saved_env: dict[str, str | None] = {}
 
     def start(self) -> None:
         """Start the pool."""
         if self._pool is None:
+            for var in THREAD_VARIABLES:
+                if var not in os.environ:
+                    self._saved_env[var] = None
+                    os.environ[var] = "1"
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
             )
@@ -113,6 +130,14 @@ class PoolExecutor:
         try:
             for fut in as_completed(futures):
                 exc = fut.exception()
+                if isinstance(exc, BrokenProcessPool):
+                    from .campaign import CampaignError
+
+                    raise CampaignError(
+                        "the local worker processes died (a process was killed, or ran out "
+                        "of memory; from a script, call run_campaign under "
+                        "'if __name__ == \"__main__\":', which spawned processes need)"
+                    ) from exc
                 if exc is not None:
                     yield futures[fut], None, _error(exc)
                 else:
@@ -126,6 +151,9 @@ class PoolExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        for var in self._saved_env:
+            os.environ.pop(var, None)
+        self._saved_env.clear()
 
 
 def _worker_version() -> str:
