@@ -14,12 +14,14 @@ import pytest
 import flexantenna.control as control_pkg
 from flexantenna.cli import main
 from flexantenna.control import (
+    ContactEstimate,
     DiscreteForcePI,
     DiscreteInnerLoop,
     ExperimentSettings,
     ImpactDetector,
     Supervisor,
     estimate_contact,
+    is_consistent,
     peak_frequency_hz,
     run_on_backend,
 )
@@ -145,6 +147,36 @@ def test_estimator_chooses_the_branch_by_the_static_ratio() -> None:
         assert len(est.candidates_m) == 2
         expected = max(est.candidates_m) if lc else min(est.candidates_m)
         assert est.contact_m == expected
+
+
+@pytest.mark.parametrize("length_m", [0.475, 1.3])
+def test_estimates_far_from_the_lever_arm_are_inconsistent(length_m: float) -> None:
+    est = ContactEstimate(0.4 * length_m, 20.0, (0.4 * length_m,), 0.8 * length_m)
+    assert not is_consistent(est, length_m, 0.2)
+    assert is_consistent(est, length_m, 0.5)
+    near = dataclasses.replace(est, static_m=0.55 * length_m)
+    assert is_consistent(near, length_m, 0.2)
+    # Nothing to contradict: no frequency candidate, or no static estimate.
+    assert is_consistent(dataclasses.replace(est, candidates_m=()), length_m, 0.2)
+    assert is_consistent(dataclasses.replace(est, static_m=math.nan), length_m, 0.2)
+
+
+def test_a_rod_that_bounces_off_is_placed_by_its_lever_arm(params: SystemParams) -> None:
+    """Found by the paper's grid with three repetitions (docs/reproduction.md): at lc = 0.8
+    and 0.05 N the 1 deg push holds the rod on with only 0.03 N, the impact throws it off,
+    and for 0.15 s of the window it bounces. The torque then peaks at 22 Hz, not at the
+    pinned 64 Hz, and the table places the contact at 188 mm instead of 380 mm; the static
+    ratio (387 mm) contradicts it. The paper's procedure pushes with half the force;
+    the consistency check falls back to the lever arm."""
+    scenario = Scenario(axis="azimuth", contact_nd=0.8, force_n=0.05, seed=152049970)
+    paper = ExperimentSettings(axis="azimuth", force_n=0.05, consistency_fraction=None)
+    s = run_scenario(params, scenario, settings=paper).summary
+    assert s["estimate_source"] == "frequency"
+    assert s["contact_error_mm"] < -150 and s["force_error_pct"] > 40
+    s = run_scenario(params, scenario).summary
+    assert s["estimate_source"] == "static (frequency inconsistent)"
+    assert abs(s["contact_error_mm"]) < 0.05 * 475 and abs(s["force_error_pct"]) < 5
+    assert s["frequency_hz"] < 0.5 * s["mode_frequency_hz"]
 
 
 def test_impact_detector_tracks_free_motion_and_fires_at_contact(params: SystemParams) -> None:
@@ -341,6 +373,8 @@ def test_settings_are_validated() -> None:
         ExperimentSettings(sweep_speed_rad_s=0.0)
     with pytest.raises(ValueError, match="contact_nd"):
         Scenario(contact_nd=1.5)
+    with pytest.raises(ValueError, match="consistency_fraction"):
+        ExperimentSettings(consistency_fraction=0.0)
 
 
 # ------------------------------------------------------------------ CLI and outputs

@@ -206,14 +206,15 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
             # At lc = 0.8, beside the peak of w1(lc) (0.78), one frequency gives two
             # candidates 10-30 mm apart on either side of the contact, and the estimate is
             # one of them (Table 5 shows the error this leaves, as the paper's does); or,
-            # measured above the table's peak, none, and the static estimate is used.
+            # with no candidate or one the lever arm contradicts, the static estimate.
             cands = [float(c) for c in r["contact_candidates_mm"].split(";") if c]
-            if cands:
+            if r["estimate_source"] == "frequency":
                 assert len(cands) == 2 and min(cands) < true < max(cands)
                 assert min(abs(est - c) for c in cands) < 2e-3
             else:
+                assert r["estimate_source"].startswith("static")
                 assert est == pytest.approx(float(r["contact_static_mm"]))
-
+                assert abs(est - true) <= 0.05 * 475
 
 def test_reproduce_again_reuses_every_experiment(
     reproduced: Path, capsys: pytest.CaptureFixture[str]

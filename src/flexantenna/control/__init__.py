@@ -3,7 +3,7 @@
 It talks only to :class:`flexantenna.backend.Backend`; it never imports the twin.
 """
 
-from .estimator import ContactEstimate, estimate_contact, peak_frequency_hz
+from .estimator import ContactEstimate, estimate_contact, is_consistent, peak_frequency_hz
 from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
@@ -20,6 +20,7 @@ __all__ = [
     "Supervisor",
     "estimate_contact",
     "gravity_torque_nm",
+    "is_consistent",
     "peak_frequency_hz",
     "run_on_backend",
 ]

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
 
-__all__ = ["ContactEstimate", "estimate_contact", "peak_frequency_hz"]
+__all__ = ["ContactEstimate", "estimate_contact", "is_consistent", "peak_frequency_hz"]
 
 FloatArray = NDArray[np.float64]
 
@@ -117,3 +117,18 @@ def estimate_contact(
     else:
         chosen = min(candidates, key=lambda c: abs(c - static))
     return ContactEstimate(chosen, f1, candidates, static)
+
+
+def is_consistent(estimate: ContactEstimate, length_m: float, fraction: float) -> bool:
+    """Whether the frequency estimate agrees with the static one within ``fraction * L``.
+
+    The two estimators measure different things: the frequency of the rod pinned at the
+    contact, and the lever arm torque / force.  When the rod does not stay on the object
+    through the window (it bounced off after the impact), the torque rings at some other
+    frequency and the table returns a point far from the lever arm.  An estimate with no
+    frequency candidate, or no finite static estimate, is not contradicted: it is
+    consistent.
+    """
+    if not estimate.candidates_m or not math.isfinite(estimate.static_m):
+        return True
+    return abs(estimate.contact_m - estimate.static_m) <= fraction * length_m

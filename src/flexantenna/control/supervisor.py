@@ -11,6 +11,7 @@ the object.  This module never imports the twin: it sees only :class:`~flexanten
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,7 +25,7 @@ from ..design.inner_loop import design_inner_loop, smooth_ramp
 from ..design.tables import DesignTables
 from ..params import SystemParams
 from ..units import DEG
-from .estimator import ContactEstimate, estimate_contact
+from .estimator import ContactEstimate, estimate_contact, is_consistent
 from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
@@ -78,6 +79,13 @@ class ExperimentSettings:
         The retract: how far back, and how fast.
     interpolate_fft : bool
         Interpolate the FFT peak in the estimator.
+    consistency_fraction : float or None
+        The frequency estimate is trusted only within this fraction of ``L`` of the static
+        one (:func:`~.estimator.is_consistent`); beyond it, the static estimate is used.
+        A rod that bounced off the object after the impact rings, early in the window, at
+        another frequency than the pinned one, and the table then returns a point far from
+        the lever arm.  0.2 is about three times the largest static error over the paper's
+        grid (33 mm).  Not in the paper; None gives the paper's procedure.
     """
 
     axis: Literal["azimuth", "elevation"] = "azimuth"
@@ -99,6 +107,7 @@ class ExperimentSettings:
     retract_rad: float = 3.0 * DEG
     retract_s: float = 0.3
     interpolate_fft: bool = True
+    consistency_fraction: float | None = 0.2
 
     def __post_init__(self) -> None:
         if self.axis not in ("azimuth", "elevation"):
@@ -121,6 +130,9 @@ class ExperimentSettings:
                 raise ValueError(f"ExperimentSettings: {name}={v!r} must be > 0")
         if not math.isfinite(self.force_n):
             raise ValueError(f"{self.force_n=} must be finite")
+        frac = self.consistency_fraction
+        if frac is not None and not (math.isfinite(frac) and frac > 0):
+            raise ValueError(f"ExperimentSettings: consistency_fraction={frac!r} must be > 0")
 
 
 @dataclass
@@ -175,6 +187,7 @@ class Supervisor:
         self.log = RunLog()
         self.impact_time_s: float | None = None
         self.estimate: ContactEstimate | None = None
+        self.estimate_source = ""
         self.force_start_s: float | None = None
         self.torque_reference_nm = 0.0
         self._t_stage = 0.0
@@ -245,6 +258,22 @@ class Supervisor:
         self._retract_from = self._ref[self.k_axis]
         self._enter("retract", t)
 
+    def _start_force(self, t: float, angles: tuple[float, float], k: int, sigma: int) -> None:
+        """Stage 2 ends: take the estimate, schedule the gains, start the force loop."""
+        st = self.settings
+        assert self.estimate is not None
+        lc_m = self.estimate.contact_m
+        if not (math.isfinite(lc_m) and 0 < lc_m <= self.params.beam.length_m * 1.05):
+            self._retract("estimation_failed", t)
+        else:
+            lc_nd = min(lc_m / self.params.beam.length_m, 1.0)
+            pi = self.tables.gains(lc_nd, angles[k] if k == 1 else 0.0)
+            self._force_pi = DiscreteForcePI(pi, self.ts)
+            self.torque_reference_nm = sigma * st.force_n * lc_m
+            self._hold_from = self._ref[k]
+            self.force_start_s = t
+            self._enter("force", t)
+
     def tick(self, s: Sample) -> tuple[float, float]:
         """One controller step: a sample in, the two motor voltages out."""
         assert self._start is not None, "call start() first"
@@ -303,24 +332,24 @@ class Supervisor:
             self._window_t.append(torque_c)
             self._window_f.append(force_c)
             if tau_stage >= self.params.control.window_s:
-                self.estimate = estimate_contact(
+                est = estimate_contact(
                     self.tables,
                     np.asarray(self._window_t),
                     np.asarray(self._window_f),
                     self.ts,
                     interpolate=st.interpolate_fft,
                 )
-                lc_m = self.estimate.contact_m
-                if not (math.isfinite(lc_m) and 0 < lc_m <= self.params.beam.length_m * 1.05):
-                    self._retract("estimation_failed", t)
+                frac = st.consistency_fraction
+                L = self.params.beam.length_m
+                if not est.candidates_m:
+                    self.estimate_source = "static (no frequency candidate)"
+                elif frac is not None and not is_consistent(est, L, frac):
+                    est = dataclasses.replace(est, contact_m=est.static_m)
+                    self.estimate_source = "static (frequency inconsistent)"
                 else:
-                    lc_nd = min(lc_m / self.params.beam.length_m, 1.0)
-                    pi = self.tables.gains(lc_nd, angles[k] if k == 1 else 0.0)
-                    self._force_pi = DiscreteForcePI(pi, self.ts)
-                    self.torque_reference_nm = sigma * st.force_n * lc_m
-                    self._hold_from = self._ref[k]
-                    self.force_start_s = t
-                    self._enter("force", t)
+                    self.estimate_source = "frequency"
+                self.estimate = est
+                self._start_force(t, angles, k, sigma)
         elif self.stage == "force":
             assert self._force_pi is not None
             error = self.torque_reference_nm - torque_c

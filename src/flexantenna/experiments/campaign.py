@@ -269,6 +269,7 @@ RESULT_COLUMNS = (
     "frequency_hz",
     "contact_candidates_mm",
     "contact_static_mm",
+    "estimate_source",
     "mode_frequency_hz",
     "max_force_n",
     "force_mean_n",

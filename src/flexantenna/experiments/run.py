@@ -243,6 +243,7 @@ def _summary(
         "frequency_hz": est.frequency_hz if est is not None else math.nan,
         "contact_candidates_mm": [c * 1e3 for c in est.candidates_m] if est is not None else [],
         "contact_static_mm": est.static_m * 1e3 if est is not None else math.nan,
+        "estimate_source": sup.estimate_source,
         "mode_frequency_hz": mode_hz,
         "force_target_n": scenario.force_n,
         "max_force_n": float(np.max(force)) if force.size else math.nan,

@@ -57,6 +57,7 @@ ROW_SCHEMA = pa.schema(
         ("frequency_hz", _F),
         ("contact_candidates_mm", pa.list_(_F)),
         ("contact_static_mm", _F),
+        ("estimate_source", pa.string()),
         ("mode_frequency_hz", _F),
         ("max_force_n", _F),
         ("force_mean_n", _F),
