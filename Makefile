@@ -21,6 +21,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/flexantenna run --out $(OUT)
 	$(BIN)/flexantenna report --out $(OUT)/model
+	$(BIN)/flexantenna reproduce --repeats 1 --out $(OUT)/reproduce
 
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks
