@@ -216,6 +216,7 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
                 assert est == pytest.approx(float(r["contact_static_mm"]))
                 assert abs(est - true) <= 0.05 * 475
 
+
 def test_reproduce_again_reuses_every_experiment(
     reproduced: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .jsonutil import jsonable
 from .params import LumpedLayout, ParameterError, SystemParams, load_params
 
 __all__ = ["main"]
@@ -56,18 +57,8 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _json_value(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, list | tuple):
-        return [_json_value(v) for v in x]
-    if isinstance(x, dict):
-        return {k: _json_value(v) for k, v in x.items()}
-    return x
-
-
 def _print_json(obj: dict[str, Any]) -> None:
-    print(json.dumps(_json_value(obj), allow_nan=False))
+    print(json.dumps(jsonable(obj), allow_nan=False))
 
 
 def _params(args: argparse.Namespace) -> SystemParams:

@@ -39,7 +39,6 @@ import math
 import os
 import socket
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,7 +49,7 @@ from tqdm import tqdm
 from .. import __version__
 from ..control.supervisor import ExperimentSettings
 from ..params import ParameterError, SystemParams, params_from_dict, params_to_dict
-from ..params.toml_io import load_params
+from ..params.toml_io import load_params, read_toml
 from .run import Scenario, run_scenario
 
 if TYPE_CHECKING:
@@ -533,14 +532,7 @@ def load_campaign(path: str | Path, *, params: SystemParams | None = None) -> Ca
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CampaignError(f"cannot read campaign file {str(path)!r}: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{path}: not valid TOML: {exc}") from exc
-    try:
+        data = read_toml(path, "campaign")
         return Campaign.from_dict(data, source=str(path), base_dir=path.parent, params=params)
     except ParameterError as exc:
         raise CampaignError(str(exc)) from exc

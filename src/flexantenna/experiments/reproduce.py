@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import base64
 import csv
-import dataclasses
 import datetime as _dt
 import html
 import importlib.metadata
@@ -35,6 +34,7 @@ import numpy as np
 import tomli_w
 
 from .. import __version__
+from ..jsonutil import jsonable
 from ..params import LumpedLayout, SystemParams, params_to_dict
 from . import paper_data
 from .campaign import Campaign, CampaignReport, load_campaign, run_campaign
@@ -634,17 +634,5 @@ def reproduce(
         "figures": [f"figures/{n}" for n in captions],
         "report": ["report.md", "report.html"],
     }
-    (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=2) + "\n")
     return summary
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if dataclasses.is_dataclass(x):  # pragma: no cover - not expected in the summary
-        return str(x)
-    return x

@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from ..control.calibrate import Calibration, calibrate_threshold
 from ..control.supervisor import ExperimentSettings, Supervisor, run_on_backend
+from ..jsonutil import jsonable
 from ..params import SystemParams
 from ..twin import DigitalTwin, GroundTruth, place_cylinder, twin_frequencies_nd
 
@@ -293,16 +294,6 @@ def _summary(
     return out
 
 
-def _clean(x: Any) -> Any:
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    return x
-
-
 def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
     """Write ``timeseries.parquet``, ``summary.json`` and Figs. 8, 10, 12, 14; return names."""
     import pyarrow as pa
@@ -315,7 +306,7 @@ def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
     pq.write_table(
         pa.table({k: pa.array(v) for k, v in result.series.items()}), out / "timeseries.parquet"
     )
-    (out / "summary.json").write_text(json.dumps(_clean(result.summary), indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(jsonable(result.summary), indent=2) + "\n")
     names = ["timeseries.parquet", "summary.json"]
     for name, fig in plot_run_figures(result).items():
         fig.savefig(out / name, dpi=110)

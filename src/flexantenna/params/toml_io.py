@@ -24,7 +24,7 @@ import tomli_w
 
 from .core import ParameterError, SystemParams
 
-__all__ = ["load_params", "params_from_dict", "params_to_dict", "save_params"]
+__all__ = ["load_params", "params_from_dict", "params_to_dict", "read_toml", "save_params"]
 
 
 def _build(cls: type[Any], data: Any, where: str) -> Any:
@@ -72,6 +72,25 @@ def params_to_dict(params: SystemParams) -> dict[str, Any]:
     return out
 
 
+def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
+    """Read a TOML file into a dict.
+
+    Raises
+    ------
+    ParameterError
+        If it cannot be read (``cannot read <kind> file ...``) or is not valid TOML.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"cannot read {kind} file {str(path)!r}: {exc.strerror}") from exc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+
+
 def load_params(path: str | Path) -> SystemParams:
     """Read :class:`SystemParams` from a TOML file.
 
@@ -82,14 +101,7 @@ def load_params(path: str | Path) -> SystemParams:
         the message names the file, the key and the value.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError(f"cannot read parameter file {str(path)!r}: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+    data = read_toml(path, "parameter")
     return params_from_dict(data, source=str(path))
 
 
