@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -156,6 +157,13 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
     html = (out / "report.html").read_text()
     assert html.count('src="data:image/png;base64,') == len(FIGURES)
     assert "<table>" in html and 'src="figures/' not in html
+    # Every row of every table has as many cells as its header (a stray pipe would split one).
+    for table in re.findall(r"<table>(.*?)</table>", html, re.S):
+        widths = {
+            len(re.findall(r"<t[hd][ >]", row))
+            for row in re.findall(r"<tr>(.*?)</tr>", table, re.S)
+        }
+        assert len(widths) == 1, widths
     summary = json.loads((out / "summary.json").read_text())
     assert summary["campaign"]["total"] == 42 and summary["campaign"]["failed"] == {}
 

@@ -102,13 +102,15 @@ class ResultTable:
 
         def cell(v: Any) -> str:
             if v is None:
-                return "-"
-            if isinstance(v, float):
-                return f"{v:.{digits}f}"
-            return str(v)
+                text = "-"
+            elif isinstance(v, float):
+                text = f"{v:.{digits}f}"
+            else:
+                text = str(v)
+            return text.replace("|", "\\|")  # a pipe in a cell would split it
 
         lines = [f"**{self.title}**", ""]
-        lines.append("| " + " | ".join(self.labels) + " |")
+        lines.append("| " + " | ".join(cell(v) for v in self.labels) + " |")
         lines.append("|" + "|".join("---:" for _ in self.labels) + "|")
         for row in self.rows:
             lines.append("| " + " | ".join(cell(v) for v in row) + " |")
