@@ -97,6 +97,7 @@ contact = 0.5
 stiffness_n_m = 2e5
 [grid.settings]
 force_s = 1.0
+consistency_fraction = inf
 """,
         )
     )
@@ -106,6 +107,8 @@ force_s = 1.0
     assert soft.params().twin.contact.stiffness_n_m == 2e5
     assert base.params().twin.contact.stiffness_n_m == SystemParams().twin.contact.stiffness_n_m
     assert base.settings().force_s == 1.2 and soft.settings().force_s == 1.0
+    assert base.settings().consistency_fraction == 0.2
+    assert soft.settings().consistency_fraction == math.inf  # the paper's procedure
     assert base.key != soft.key
     assert base.calibration() is not None and base.calibration() != soft.calibration()
 
@@ -136,6 +139,16 @@ def test_bad_campaign_files_are_refused_with_where_and_why(
         load_campaign(_write(tmp_path, text))
     assert message in str(info.value)
     assert "c.toml" in str(info.value)
+
+
+def test_workers_and_scheduler_together_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, SMALL)
+    argv = ["campaign", str(path), "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"]
+    assert main(argv) == 2
+    assert "not both" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_missing_file_is_a_one_line_cli_error(

@@ -375,6 +375,9 @@ def test_settings_are_validated() -> None:
         Scenario(contact_nd=1.5)
     with pytest.raises(ValueError, match="consistency_fraction"):
         ExperimentSettings(consistency_fraction=0.0)
+    with pytest.raises(ValueError, match="consistency_fraction"):
+        ExperimentSettings(consistency_fraction=math.nan)
+    ExperimentSettings(consistency_fraction=math.inf)  # the paper's procedure, from TOML
 
 
 # ------------------------------------------------------------------ CLI and outputs

@@ -263,10 +263,19 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _one_executor(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.scheduler is not None:
+        raise UserError(
+            "give --workers (this machine) or --scheduler (a Dask cluster), not both; "
+            "a cluster's size is set by its workers"
+        )
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from .experiments.campaign import load_campaign, run_campaign
     from .experiments.store import ResultStore
 
+    _one_executor(args)
     campaign = load_campaign(args.file, params=_params(args))
     out = args.out if args.out is not None else Path("out") / campaign.name
     try:
@@ -308,6 +317,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments.reproduce import reproduce
 
+    _one_executor(args)
     argv = ["flexantenna reproduce", f"--repeats {args.repeats}", f"--out {args.out}"]
     if args.scheduler:
         argv.append(f"--scheduler {args.scheduler}")

@@ -85,7 +85,8 @@ class ExperimentSettings:
         A rod that bounced off the object after the impact rings, early in the window, at
         another frequency than the pinned one, and the table then returns a point far from
         the lever arm.  0.2 is about three times the largest static error over the paper's
-        grid (33 mm).  Not in the paper; None gives the paper's procedure.
+        grid (33 mm).  Not in the paper; None (or ``inf``, in a TOML file) gives the
+        paper's procedure.
     """
 
     axis: Literal["azimuth", "elevation"] = "azimuth"
@@ -131,7 +132,7 @@ class ExperimentSettings:
         if not math.isfinite(self.force_n):
             raise ValueError(f"{self.force_n=} must be finite")
         frac = self.consistency_fraction
-        if frac is not None and not (math.isfinite(frac) and frac > 0):
+        if frac is not None and not frac > 0:
             raise ValueError(f"ExperimentSettings: consistency_fraction={frac!r} must be > 0")
 
 

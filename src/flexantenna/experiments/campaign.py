@@ -93,7 +93,8 @@ class CampaignError(ValueError):
 
 
 def _canonical(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    # Infinity is allowed (e.g. ``consistency_fraction = inf``); json reads it back.
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
 def _digest(obj: Any) -> str:
