@@ -10,7 +10,9 @@ Layout of a results directory::
 
 A row is written to a hidden temporary file and renamed into place, so a killed campaign
 leaves only whole rows: it loses at most the experiments in flight, and the next run skips
-every key that has a file.  Read the dataset with ``pyarrow.dataset.dataset(DIR/results)``
+every key that has a file.  Keys hash what an experiment depends on, not the campaign's
+name: another campaign with the same experiment in the same directory reuses its row
+(whose ``campaign`` and ``grid`` columns say who wrote it).  Read the dataset with ``pyarrow.dataset.dataset(DIR/results)``
 or :meth:`ResultStore.table`.
 """
 
