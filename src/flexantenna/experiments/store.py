@@ -12,8 +12,8 @@ A row is written to a hidden temporary file and renamed into place, so a killed 
 leaves only whole rows: it loses at most the experiments in flight, and the next run skips
 every key that has a file.  Keys hash what an experiment depends on, not the campaign's
 name: another campaign with the same experiment in the same directory reuses its row
-(whose ``campaign`` and ``grid`` columns say who wrote it).  Read the dataset with ``pyarrow.dataset.dataset(DIR/results)``
-or :meth:`ResultStore.table`.
+(whose ``campaign`` and ``grid`` columns say who wrote it).  Read the dataset with
+``pyarrow.dataset.dataset(DIR/results)`` or :meth:`ResultStore.table`.
 """
 
 from __future__ import annotations
