@@ -119,7 +119,8 @@ def bench_tick() -> dict[str, float]:
 
 
 def bench_campaign() -> dict[str, float]:
-    """Wall time of the paper's grid (42 experiments, one repetition), 2 workers and 1.
+    """Wall time of the paper's grid (42 experiments, one repetition): all cores, one core,
+    and a local Dask cluster.
 
     Each run starts from an empty directory, so it includes the two threshold
     calibrations and, with 2 workers, starting the process pool.
@@ -153,6 +154,20 @@ def bench_campaign() -> dict[str, float]:
             if workers == 1:
                 rows = ResultStore(tmp).table().column("wall_time_s").to_pylist()
                 out["campaign_experiment_mean_s"] = sum(rows) / len(rows)
+    # The same grid on a Dask cluster of as many single-threaded workers (started before
+    # the clock; the workers import flexantenna at their first task, inside it).
+    from distributed import LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        tempfile.TemporaryDirectory() as tmp,
+    ):
+        t0 = time.perf_counter()
+        report = run_campaign(campaign, tmp, scheduler=cluster.scheduler_address, progress=False)
+        out["campaign_paper_grid_dask_s"] = time.perf_counter() - t0
+        assert not report.failed, report.failed
     out["campaign_speedup"] = out["campaign_paper_grid_1worker_s"] / out["campaign_paper_grid_s"]
     out["campaign_speedup_steady"] = steady[cores] / steady[1]
     out["campaign_parallel_efficiency_steady"] = out["campaign_speedup_steady"] / cores
