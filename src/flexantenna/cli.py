@@ -397,7 +397,11 @@ def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
         metavar="ADDRESS",
         help="run on a Dask cluster: the scheduler's address, e.g. tcp://10.0.0.5:8786",
     )
-    p.add_argument("--params", metavar="FILE", help="TOML parameter file (the robot)")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="TOML parameter file (the robot; a campaign file's own params_file comes first)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
