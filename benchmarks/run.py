@@ -127,9 +127,9 @@ def bench_campaign() -> dict[str, float]:
     """
     import tempfile
 
-    from flexantenna.experiments.executor import default_workers
-    from flexantenna.experiments.reproduce import paper_campaign
-    from flexantenna.experiments.store import ResultStore
+    from flexantenna.experiments.campaign import ResultStore
+    from flexantenna.experiments.campaign.executors import default_workers
+    from flexantenna.experiments.paper_tables import paper_campaign
 
     campaign = paper_campaign(1)
     cores = default_workers()

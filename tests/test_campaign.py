@@ -20,12 +20,16 @@ import pytest
 from flexantenna.cli import main
 from flexantenna.experiments.campaign import (
     PLACE_COLUMNS,
+    ROW_SCHEMA,
     CampaignError,
+    DaskExecutor,
+    PoolExecutor,
+    ResultStore,
+    SerialExecutor,
+    StoreLockedError,
     load_campaign,
     run_campaign,
 )
-from flexantenna.experiments.executor import DaskExecutor, PoolExecutor, SerialExecutor
-from flexantenna.experiments.store import ROW_SCHEMA, ResultStore, StoreLockedError
 from flexantenna.params import SystemParams
 
 SMALL = """
@@ -124,7 +128,8 @@ consistency_fraction = inf
         ("[[grid]]\nforce_n = [0.1, 0.1]\n", "repeats a value"),
         ("[[grid]]\ncontact = 'tip'\n", "contact holds 'tip'"),
         ("[[grid]]\nrepetitions = 0\n", "repetitions=0"),
-        ("[[grid]]\n[grid.settings]\naxis = 'elevation'\n", "come from the grid"),
+        ("[[grid]]\n[grid.settings]\nforce_n = 0.1\n", "force_n comes from the grid"),
+        ("[[grid]]\n[grid.settings]\naxis = 'elevation'\n", "unknown key(s) 'axis'"),
         ("[[grid]]\n[grid.settings]\nforce_sec = 1\n", "unknown key(s) 'force_sec'"),
         ("[[grid]]\n[grid.params.beam]\nlength_m = -1\n", "length_m"),
         ("[[grid]]\n[grid.params.twin.rod]\ndamping = 1\n", "unknown key(s) 'damping'"),

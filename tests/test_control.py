@@ -27,9 +27,10 @@ from flexantenna.control import (
 )
 from flexantenna.design import DesignTables, design_inner_loop
 from flexantenna.design.force_pi import ForcePI
-from flexantenna.experiments.run import (
+from flexantenna.experiments import (
     Scenario,
     calibrated_params,
+    controller_config,
     period_mean,
     run_scenario,
     settling_time,
@@ -168,12 +169,12 @@ def test_a_rod_that_bounces_off_is_placed_by_its_lever_arm(params: SystemParams)
     pinned 64 Hz, and the table places the contact at 188 mm instead of 380 mm; the static
     ratio (387 mm) contradicts it. The paper's procedure pushes with half the force;
     the consistency check falls back to the lever arm."""
-    scenario = Scenario(axis="azimuth", contact_nd=0.8, force_n=0.05, seed=152049970)
-    paper = ExperimentSettings(axis="azimuth", force_n=0.05, consistency_fraction=None)
+    scenario = Scenario(axis="azimuth", contact_nd=0.8, seed=152049970)
+    paper = ExperimentSettings(force_n=0.05, consistency_fraction=None)
     s = run_scenario(params, scenario, settings=paper).summary
     assert s["estimate_source"] == "frequency"
     assert s["contact_error_mm"] < -150 and s["force_error_pct"] > 40
-    s = run_scenario(params, scenario).summary
+    s = run_scenario(params, scenario, settings=ExperimentSettings(force_n=0.05)).summary
     assert s["estimate_source"] == "static (frequency inconsistent)"
     assert abs(s["contact_error_mm"]) < 0.05 * 475 and abs(s["force_error_pct"]) < 5
     assert s["frequency_hz"] < 0.5 * s["mode_frequency_hz"]
@@ -183,8 +184,8 @@ def test_impact_detector_tracks_free_motion_and_fires_at_contact(params: SystemP
     p = dataclasses.replace(
         params, twin=dataclasses.replace(params.twin, sensor=SensorParams.ideal())
     )
-    sup = Supervisor(p, ExperimentSettings())
-    sup.detector.threshold = math.inf
+    sup = Supervisor(controller_config(p), ExperimentSettings(), axis="azimuth")
+    sup.detector.threshold_nm_s = math.inf
     twin = DigitalTwin(p, [place_cylinder(p, "azimuth", 0.6, theta_e_rad=0.08)])
     run_on_backend(twin, sup, max_time_s=1.0)
     log = sup.log.arrays()
@@ -278,7 +279,11 @@ def test_experiments_at_other_contacts_forces_and_axes(
     params: SystemParams, axis: str, lc: float, force: float
 ) -> None:
     """Every stage is checked against the acceptance, settling included."""
-    result = run_scenario(params, Scenario(axis=axis, contact_nd=lc, force_n=force, seed=1))  # type: ignore[arg-type]
+    result = run_scenario(
+        params,
+        Scenario(axis=axis, contact_nd=lc, seed=1),  # type: ignore[arg-type]
+        settings=ExperimentSettings(force_n=force),
+    )
     _check(result.summary, settling=True)
     assert result.summary["contact_lost_pct"] == 0.0
 
@@ -288,7 +293,9 @@ def test_second_acceptance_case(params: SystemParams, seed: int) -> None:
     """elevation, lc = 0.3, F* = 0.05 N, four seeds: the hardest case (stiffest contact,
     smallest force, the 5 % band is 0.19 mrad of motor travel)."""
     result = run_scenario(
-        params, Scenario(axis="elevation", contact_nd=0.3, force_n=0.05, seed=seed)
+        params,
+        Scenario(axis="elevation", contact_nd=0.3, seed=seed),
+        settings=ExperimentSettings(force_n=0.05),
     )
     s = result.summary
     _check(s, settling=True)
@@ -305,7 +312,11 @@ def test_near_the_clamp_a_lightly_damped_rod_bounces(params: SystemParams) -> No
     every cycle; the torque loop cannot damp that mode (its pole and zero nearly cancel)."""
     rod = dataclasses.replace(params.twin.rod, damping_ratio=0.005)
     p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, rod=rod))
-    s = run_scenario(p, Scenario(axis="elevation", contact_nd=0.3, force_n=0.05, seed=0)).summary
+    s = run_scenario(
+        p,
+        Scenario(axis="elevation", contact_nd=0.3, seed=0),
+        settings=ExperimentSettings(force_n=0.05),
+    ).summary
     assert s["final_state"] == "completed"
     assert s["contact_lost_pct"] > 1.0
     # A ripple of the order of the target itself (0.044 N here, against 0.006 N at 2 %).
@@ -316,9 +327,9 @@ def test_near_the_clamp_a_lightly_damped_rod_bounces(params: SystemParams) -> No
 def _run(
     params: SystemParams, settings: ExperimentSettings, objects: bool = True, **twin_kw: object
 ) -> tuple[Supervisor, DigitalTwin]:
-    obj = [place_cylinder(params, settings.axis, 0.6, theta_e_rad=0.08)] if objects else []
+    obj = [place_cylinder(params, "azimuth", 0.6, theta_e_rad=0.08)] if objects else []
     twin = DigitalTwin(params, obj, seed=0, **twin_kw)  # type: ignore[arg-type]
-    sup = Supervisor(params, settings)
+    sup = Supervisor(controller_config(params), settings, axis="azimuth")
     run_on_backend(twin, sup, max_time_s=8.0)
     return sup, twin
 
@@ -368,7 +379,7 @@ def test_no_contact_retracts(params: SystemParams) -> None:
 
 def test_settings_are_validated() -> None:
     with pytest.raises(ValueError, match="axis"):
-        ExperimentSettings(axis="roll")  # type: ignore[arg-type]
+        Scenario(axis="roll")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="sweep_speed_rad_s"):
         ExperimentSettings(sweep_speed_rad_s=0.0)
     with pytest.raises(ValueError, match="contact_nd"):

@@ -25,7 +25,8 @@ from flexantenna.design import (
     violating_example,
 )
 from flexantenna.design.force_pi import characteristic_polynomial, closed_torque_loop
-from flexantenna.experiments.design_report import design_point, write_design_figures
+from flexantenna.design.point import design_point
+from flexantenna.reports.design import write_design_figures
 from flexantenna.linear.transfer import contact_transfer
 from flexantenna.params import ControlParams, MotorParams, ParameterError, SystemParams
 
@@ -208,7 +209,7 @@ def test_tables_round_trip_without_recomputation(
 
     monkeypatch.setattr("flexantenna.design.tables.truncation_coefficients", forbidden)
     loaded = DesignTables.load(path, expected=params)
-    assert loaded.params == params
+    assert loaded.params == params.robot  # the tables carry the robot, not the twin
     assert np.array_equal(loaded.kc_rad_per_nm, tables.kc_rad_per_nm)
     with pytest.raises(ParameterError, match="other parameters"):
         DesignTables.load(path, expected=SystemParams(gravity_m_s2=1.62))
@@ -255,7 +256,7 @@ def test_design_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
         "alpha_rad_s",
         "beta_rad_s",
         "Ka_nm_per_rad",
-        "Kc",
+        "Kc_rad_per_nm",
         "ac_per_s",
         "ac_eps",
         "robust",

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexantenna.experiments.model_report import frequency_curves, write_model_report
+from flexantenna.beam.curves import frequency_curves
+from flexantenna.reports.model import write_model_report
 from flexantenna.params import LumpedLayout
 from flexantenna.plots.model import plot_fig4, plot_fig_a1
 

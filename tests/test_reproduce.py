@@ -14,7 +14,8 @@ import pytest
 
 from flexantenna.cli import main
 from flexantenna.experiments import paper_data
-from flexantenna.experiments.reproduce import paper_campaign, render_html, table4, table5, table6
+from flexantenna.experiments.paper_tables import paper_campaign, table4, table5, table6
+from flexantenna.reports.render import render_html
 from flexantenna.params import BeamParams
 
 FIGURES = {
@@ -240,7 +241,7 @@ def test_paper_campaign_is_the_papers_grid() -> None:
     exps = c.experiments()
     assert len(exps) == 7 * 3 * 2 * 3
     assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)
-    assert {e.scenario.force_n for e in exps} == set(paper_data.FORCES_N)
+    assert {e.settings().force_n for e in exps} == set(paper_data.FORCES_N)
 
 
 def test_html_embeds_figures_and_keeps_missing_links(tmp_path: Path) -> None:

@@ -4,6 +4,11 @@ A backend advances one sample at a time: motor voltages in; encoder counts, one 
 force/torque sample and a timestamp out.  The controller cannot tell a twin from a real
 robot.
 
+Lifecycle (the shape of ros2_control's hardware interface): the constructor configures,
+:meth:`Backend.reset` activates and returns the first sample, :meth:`Backend.step` writes
+the voltages and reads the next sample, :meth:`Backend.close` deactivates (both motors at
+zero volts, the hardware released).  ``with backend:`` closes it on every way out.
+
 F/T sensor frame (this project's convention; documented in ``docs/architecture.md``):
 ``z`` along the rod, ``x`` perpendicular in the elevation (vertical) plane, positive up,
 ``y`` perpendicular in the azimuth (horizontal) plane, positive in the direction of
@@ -17,6 +22,7 @@ axial force.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import TracebackType
 from typing import Protocol, runtime_checkable
 
 __all__ = [
@@ -52,7 +58,10 @@ class Sample:
 
 @runtime_checkable
 class Backend(Protocol):
-    """What the controller talks to (the twin and the hardware both satisfy it)."""
+    """What the controller talks to (the twin and the hardware both satisfy it).
+
+    A class may subclass it to inherit the context-manager methods.
+    """
 
     @property
     def sample_time_s(self) -> float:
@@ -69,8 +78,34 @@ class Backend(Protocol):
         ...
 
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
-        """Hold these motor voltages for one sample time; return the next sample."""
+        """Hold these motor voltages for one sample time; return the next sample.
+
+        Parameters
+        ----------
+        voltage_azimuth_v, voltage_elevation_v : float
+            The two motor voltages (V), held until the next call.
+        """
         ...
+
+    def close(self) -> None:
+        """Stop: both motors at zero volts, the hardware released; idempotent.
+
+        ``step`` on a closed backend raises; ``reset`` activates it again.
+        """
+        ...
+
+    def __enter__(self) -> Backend:
+        """Use as a context manager: ``with backend: ...`` closes it at the end."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Close the backend, whatever ended the block."""
+        self.close()
 
 
 def coupling_torques_nm(ft: tuple[float, ...]) -> tuple[float, float]:

@@ -24,6 +24,8 @@ from typing import Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from .errors import UserError
+
 __all__ = ["DEG", "G_STANDARD_M_S2", "MM", "Quantity", "Scales"]
 
 MM: float = 1e-3
@@ -45,6 +47,7 @@ Quantity = Literal[
     "inertia",
     "velocity",
     "angular_velocity",
+    "angular_velocity_squared",
 ]
 
 _ArrayOrFloat = TypeVar("_ArrayOrFloat", float, NDArray[np.float64])
@@ -72,7 +75,7 @@ class Scales:
         for name in ("length_m", "linear_density_kg_m", "flexural_rigidity_nm2"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"Scales: {name}={value!r} must be a finite number > 0")
+                raise UserError(f"Scales: {name}={value!r} must be a finite number > 0")
 
     @property
     def time_s(self) -> float:
@@ -86,6 +89,7 @@ class Scales:
             "time": T,
             "frequency": 1.0 / T,
             "angular_velocity": 1.0 / T,
+            "angular_velocity_squared": 1.0 / T**2,
             "length": L,
             "velocity": L / T,
             "force": rho * L**2 / T**2,
@@ -98,9 +102,7 @@ class Scales:
         try:
             return factors[quantity]
         except KeyError:
-            raise ValueError(
-                f"Scales.factor: {quantity=} is not one of {sorted(factors)}"
-            ) from None
+            raise UserError(f"Scales.factor: {quantity=} is not one of {sorted(factors)}") from None
 
     def to_nd(self, value_si: _ArrayOrFloat, quantity: Quantity) -> _ArrayOrFloat:
         """Convert an SI value (float or array) of ``quantity`` to nondimensional."""

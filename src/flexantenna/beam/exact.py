@@ -23,6 +23,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import UserError
+
 __all__ = [
     "CANTILEVER_BETA",
     "count_below",
@@ -217,14 +219,14 @@ def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) ->
     ndarray, shape (*contact_nd.shape, modes)
     """
     if modes < 1:
-        raise ValueError(f"{modes=} must be >= 1")
+        raise UserError(f"{modes=} must be >= 1")
     if contact_nd is None:
         lc = None
         shape: tuple[int, ...] = ()
     else:
         lc_arr = np.asarray(contact_nd, dtype=float)
         if np.any(~np.isfinite(lc_arr)) or np.any(lc_arr <= 0) or np.any(lc_arr > 1):
-            raise ValueError(f"contact_nd={contact_nd!r} must lie in (0, 1]")
+            raise UserError(f"contact_nd={contact_nd!r} must lie in (0, 1]")
         lc = lc_arr
         shape = lc_arr.shape
     out = np.empty((*shape, modes))
@@ -260,7 +262,7 @@ def exact_w1_table(step: float = 0.01) -> tuple[FloatArray, FloatArray]:
     """
     n_points = round(1.0 / step)
     if n_points < 1 or abs(n_points * step - 1.0) > 1e-9:
-        raise ValueError(f"{step=} must divide 1 into a whole number of steps")
+        raise UserError(f"{step=} must divide 1 into a whole number of steps")
     lc: FloatArray = np.arange(1, n_points + 1, dtype=np.float64) / n_points
     w1: FloatArray = np.asarray(_w1_table_cached(1.0 / n_points, n_points), dtype=np.float64)
     return lc, w1

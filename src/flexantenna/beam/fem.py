@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ..params import BeamParams
+from ..params.robot import BeamParams
 
 __all__ = ["BeamMesh", "element_matrices"]
 

@@ -30,7 +30,8 @@ import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
-from ..params import LumpedLayout
+from ..errors import UserError
+from ..params.robot import LumpedLayout
 from .exact import exact_w1_table
 from .flexibility import influence, influence_matrix
 
@@ -158,7 +159,7 @@ def _grid_masses(n: int) -> FloatArray:
     elif n == 3:  # mu_1 in (0, 0.99), mu_2 in (0, mu_1), mu_3 = 1 - mu_1 - mu_2 > 0
         rows = [[a, b, u - a - b] for a in range(1, u - 1) for b in range(1, a) if a + b < u]
     else:
-        raise ValueError(f"grid search is defined for n <= 3 masses, got n={n}")
+        raise UserError(f"grid search is defined for n <= 3 masses, got n={n}")
     return np.asarray(rows, dtype=float) / u
 
 
@@ -166,7 +167,7 @@ def _grid_positions(n: int) -> FloatArray:
     """Position grid: lambda_n = 1 and 0 < lambda_1 < ... < lambda_{n-1} < 1 at step 0.01."""
     u = _GRID_UNITS
     if n > 3:
-        raise ValueError(f"grid search is defined for n <= 3 masses, got n={n}")
+        raise UserError(f"grid search is defined for n <= 3 masses, got n={n}")
     combos = itertools.combinations(range(1, u), n - 1)
     rows = [[*c, u] for c in combos]
     return np.asarray(rows, dtype=float) / u
@@ -368,14 +369,14 @@ def fit_layout(
         Show a progress bar on stderr.
     """
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise ValueError(f"number of masses {n=} must be an integer >= 1")
+        raise UserError(f"number of masses {n=} must be an integer >= 1")
     t0 = time.perf_counter()
     if method == "grid":
         layout, evaluations = grid_search(_grid_masses(n), _grid_positions(n), progress=progress)
     elif method == "optimize":
         layout, evaluations = _optimize(n, seed=seed, progress=progress)
     else:
-        raise ValueError(f"{method=} must be 'optimize' or 'grid'")
+        raise UserError(f"{method=} must be 'optimize' or 'grid'")
     wall = time.perf_counter() - t0
     return FitResult(
         layout=layout,

@@ -34,7 +34,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..params import LumpedLayout
+from ..errors import UserError
+from ..params.robot import LumpedLayout
 from .flexibility import influence, influence_matrix
 
 __all__ = [
@@ -137,7 +138,7 @@ class MotorBeamModel:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.inertia_ratio) and self.inertia_ratio > 0):
-            raise ValueError(f"MotorBeamModel: inertia_ratio={self.inertia_ratio!r} must be > 0")
+            raise UserError(f"MotorBeamModel: inertia_ratio={self.inertia_ratio!r} must be > 0")
 
     def derivatives(
         self, x: FloatArray, torque_motor_nd: float, *, g_nd: float, theta_e_rad: float = 0.0
@@ -204,7 +205,7 @@ class LumpedBeam:
     @staticmethod
     def _check_contact(contact_nd: float) -> None:
         if not (np.isfinite(contact_nd) and 0.0 < contact_nd <= 1.0 + AT_MASS_TOL):
-            raise ValueError(f"contact point {contact_nd=} must lie in (0, 1]")
+            raise UserError(f"contact point {contact_nd=} must lie in (0, 1]")
 
     def free(self) -> LinearBeamModel:
         """Free vibration model, eq. (31)-(32)."""
@@ -224,7 +225,7 @@ class LumpedBeam:
         lc = min(float(contact_nd), 1.0)
         if stiffness_nd is not None and not np.isinf(stiffness_nd):
             if not (np.isfinite(stiffness_nd) and stiffness_nd > 0):
-                raise ValueError(f"{stiffness_nd=} must be > 0 (or None/inf for rigid)")
+                raise UserError(f"{stiffness_nd=} must be > 0 (or None/inf for rigid)")
             k = float(stiffness_nd)
             w = k / (1.0 + k * lc**3 / 3.0)
             return _assemble(self.masses_nd, self.positions_nd, lc, w, "compliant", k, None, 0.0)

@@ -16,12 +16,12 @@ import numpy as np
 import scipy.linalg
 
 from ..beam.lumped import LumpedBeam
-from ..params import SystemParams
+from ..params.robot import RobotParams
 
 __all__ = ["ImpactDetector", "gravity_torque_nm"]
 
 
-def gravity_torque_nm(params: SystemParams, elevation_rad: float) -> float:
+def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
     """Weight torque of the rod at elevation ``theta_el`` (N m): ``m g L cos / 2``."""
     beam = params.beam
     return 0.5 * beam.mass_kg * params.gravity_m_s2 * beam.length_m * math.cos(elevation_rad)
@@ -32,7 +32,7 @@ class ImpactDetector:
 
     Parameters
     ----------
-    params : SystemParams
+    params : RobotParams
         Beam, lumped layout, sampling time and threshold (``control.impact_threshold_nm_s``).
     with_gravity : bool
         Subtract the rod's weight torque (elevation axis).
@@ -41,11 +41,11 @@ class ImpactDetector:
     """
 
     def __init__(
-        self, params: SystemParams, *, with_gravity: bool, threshold_nm_s: float | None = None
+        self, params: RobotParams, *, with_gravity: bool, threshold_nm_s: float | None = None
     ) -> None:
         self.params = params
         self.with_gravity = with_gravity
-        self.threshold = (
+        self.threshold_nm_s = (
             params.control.impact_threshold_nm_s if threshold_nm_s is None else threshold_nm_s
         )
         model = LumpedBeam(params.layout).free()
@@ -94,4 +94,4 @@ class ImpactDetector:
         a = abs(self.residual_nm)
         self.rate_nm_s = 0.0 if self._abs_r is None else (a - self._abs_r) / self._ts
         self._abs_r = a
-        return abs(self.rate_nm_s) > self.threshold
+        return abs(self.rate_nm_s) > self.threshold_nm_s

@@ -1,5 +1,6 @@
 """Controller design: the motor inner loop, the robust PI force loop, the runtime tables."""
 
+from .config import ControllerConfig, FTRange
 from .force_pi import (
     ForcePI,
     characteristic_polynomial,
@@ -20,6 +21,7 @@ from .inner_loop import (
     required_voltage,
     smooth_ramp,
 )
+from .point import DesignPoint, design_point
 from .robustness import (
     RobustnessSample,
     SymbolicProof,
@@ -28,12 +30,15 @@ from .robustness import (
     symbolic_proof,
     violating_example,
 )
-from .tables import ContactCandidates, DesignTables
+from .tables import ContactCandidates, DesignTables, same_design
 
 __all__ = [
     "ContactCandidates",
+    "ControllerConfig",
+    "DesignPoint",
     "DesignTables",
     "DiscreteCheck",
+    "FTRange",
     "ForcePI",
     "InnerLoopDesign",
     "RobustnessSample",
@@ -44,11 +49,13 @@ __all__ = [
     "compensate_dead_zone",
     "design_force_pi",
     "design_inner_loop",
+    "design_point",
     "discrete_check",
     "double_root_gains",
     "inner_loop_model",
     "required_voltage",
     "routh_first_column",
+    "same_design",
     "sample_robustness",
     "settling_time_s",
     "smooth_ramp",

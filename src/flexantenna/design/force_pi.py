@@ -22,6 +22,8 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import UserError
+
 __all__ = [
     "ForcePI",
     "characteristic_polynomial",
@@ -111,12 +113,12 @@ def double_root_gains(
         The double pole ``p_F`` (1/s), < 0.
     """
     if not (eps_s > 0 and pole_rad_s < 0):
-        raise ValueError(f"need {eps_s=} > 0 and {pole_rad_s=} < 0")
+        raise UserError(f"need {eps_s=} > 0 and {pole_rad_s=} < 0")
     a2 = np.asarray(alpha_rad_s, dtype=float) ** 2
     b2 = np.asarray(beta_sq_rad2_s2, dtype=float)
     ka = np.asarray(ka_nm_per_rad, dtype=float)
     if np.any(ka <= 0):
-        raise ValueError(f"{ka_nm_per_rad=} must be > 0")
+        raise UserError(f"{ka_nm_per_rad=} must be > 0")
     p, e = pole_rad_s, eps_s
     m = 1.0 + e * p
     P = p * m * m * (p * p + a2)
@@ -180,6 +182,6 @@ def settling_time_s(
 def torque_reference_nm(force_n: ArrayLike, contact_m: float) -> FloatArray:
     """``Gamma* = F* l_c`` (Sec. 6.4): torque reference (N m) for a force (N) at ``l_c`` (m)."""
     if not (math.isfinite(contact_m) and contact_m > 0):
-        raise ValueError(f"{contact_m=} must be > 0")
+        raise UserError(f"{contact_m=} must be > 0")
     out: FloatArray = np.asarray(force_n, dtype=float) * contact_m
     return out

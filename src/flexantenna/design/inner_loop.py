@@ -28,7 +28,8 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..params import ControlParams, MotorParams
+from ..errors import UserError
+from ..params.robot import ControlParams, MotorParams
 
 __all__ = [
     "DiscreteCheck",
@@ -134,7 +135,7 @@ def design_inner_loop(motor: MotorParams, control_params: ControlParams) -> Inne
     g = motor.torque_constant_output_nm_per_v
     p = control_params.inner_pole_rad_s
     if -4.0 * p * J <= B:
-        raise ValueError(
+        raise UserError(
             f"inner_pole_rad_s={p} is too slow for this motor: need -4 p_m J > B "
             f"(J={J:.3g} kg m^2, B={B:.3g} N m s) for a positive derivative filter"
         )
@@ -174,6 +175,10 @@ class DiscreteCheck:
         ``exp(p_m Ts)``, where the designed poles map.
     max_step_error : float
         Largest |discrete - continuous| step response over 0.3 s (of a unit step).
+    time_s : ndarray, shape (N,)
+        The sample times of the step responses (s).
+    step_sampled, step_continuous : ndarray, shape (N,)
+        The unit step response of the sampled loop and of the continuous design (-).
     """
 
     sample_time_s: float
@@ -181,25 +186,39 @@ class DiscreteCheck:
     poles_z: NDArray[np.complex128]
     designed_pole_z: float
     max_step_error: float
+    time_s: FloatArray
+    step_sampled: FloatArray
+    step_continuous: FloatArray
 
 
 def discrete_check(design: InnerLoopDesign, sample_time_s: float) -> DiscreteCheck:
-    """Sample the controller (Tustin) and the plant (ZOH); compare with the continuous loop."""
+    """Sample the controller (Tustin) and the plant (ZOH); compare with the continuous loop.
+
+    Parameters
+    ----------
+    design : InnerLoopDesign
+        The continuous design.
+    sample_time_s : float
+        ``Ts`` (s).
+    """
     method = "tustin"
     plant_d = control.sample_system(design.plant(), sample_time_s, method="zoh")
     fb_d = control.sample_system(design.feedback_controller(), sample_time_s, method=method)
     ref_d = control.sample_system(design.reference_controller(), sample_time_s, method=method)
     cl_d = control.series(ref_d, control.feedback(plant_d, fb_d))
     n = round(0.3 / sample_time_s)
-    t = np.arange(n) * sample_time_s
-    y_d = control.step_response(cl_d, T=t).outputs
-    y_c = control.step_response(design.closed_loop(), T=t).outputs
+    t: FloatArray = np.arange(n, dtype=np.float64) * sample_time_s
+    y_d = np.asarray(control.step_response(cl_d, T=t).outputs, dtype=float)
+    y_c = np.asarray(control.step_response(design.closed_loop(), T=t).outputs, dtype=float)
     return DiscreteCheck(
         sample_time_s=sample_time_s,
         method=method,
         poles_z=np.asarray(control.feedback(plant_d, fb_d).poles(), dtype=complex),
         designed_pole_z=math.exp(design.pole_rad_s * sample_time_s),
-        max_step_error=float(np.max(np.abs(np.asarray(y_d) - np.asarray(y_c)))),
+        max_step_error=float(np.max(np.abs(y_d - y_c))),
+        time_s=t,
+        step_sampled=y_d,
+        step_continuous=y_c,
     )
 
 

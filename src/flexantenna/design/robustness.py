@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import UserError
 from ..linear.transfer import ContactTransfer, contact_transfer
-from ..params import BeamParams, SystemParams
+from ..params.robot import BeamParams, RobotParams
 from .force_pi import ForcePI, characteristic_polynomial, design_force_pi
 
 __all__ = [
@@ -150,7 +151,7 @@ def _perturbed_beam(beam: BeamParams, rng: np.random.Generator, spread: float) -
 
 
 def sample_robustness(
-    params: SystemParams, n_samples: int, *, seed: int = 0, spread: float = 0.5
+    params: RobotParams, n_samples: int, *, seed: int = 0, spread: float = 0.5
 ) -> RobustnessSample:
     """Draw ``n_samples`` closed loops with a mistuned PI and a perturbed plant.
 
@@ -162,7 +163,7 @@ def sample_robustness(
     contact point and surface angle; the inner loop's actual ``eps`` is perturbed too.
     """
     if n_samples < 1:
-        raise ValueError(f"{n_samples=} must be >= 1")
+        raise UserError(f"{n_samples=} must be >= 1")
     rng = np.random.default_rng(seed)
     eps0 = params.control.inner_time_constant_s
     p_f = params.control.outer_pole_rad_s
@@ -187,7 +188,7 @@ def sample_robustness(
             pi.ac_per_s * float(rng.uniform(0.5, 2.5)),
             eps0,
         )
-        true_params = SystemParams(
+        true_params = RobotParams(
             beam=_perturbed_beam(params.beam, rng, spread), layout=params.layout
         )
         plant = contact_transfer(
@@ -209,7 +210,7 @@ def sample_robustness(
     return RobustnessSample(n_samples, n_cond, n_stable, n_unstable_out, worst)
 
 
-def violating_example(params: SystemParams, contact_nd: float = 0.5) -> tuple[ForcePI, float]:
+def violating_example(params: RobotParams, contact_nd: float = 0.5) -> tuple[ForcePI, float]:
     """A PI with ``a_c eps = 3`` and a large gain on the nominal plant: unstable.
 
     Returns the controller and the largest real part of its closed-loop roots (> 0).

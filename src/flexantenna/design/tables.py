@@ -7,6 +7,8 @@ parameters is refused.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,12 +16,15 @@ import numpy as np
 import tomli_w
 from numpy.typing import NDArray
 
+from ..beam.grids import contact_grid
 from ..linear.transfer import TruncationKind, truncation_coefficients
-from ..params import ParameterError, SystemParams, params_from_dict, params_to_dict
+from ..linear.truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
+from ..params.robot import ControlParams, RobotParams
+from ..params.validate import ParameterError, build_dataclass, dataclass_to_dict
 from ..units import DEG
 from .force_pi import ForcePI, double_root_gains
 
-__all__ = ["TABLES_FORMAT", "ContactCandidates", "DesignTables"]
+__all__ = ["TABLES_FORMAT", "ContactCandidates", "DesignTables", "same_design"]
 
 FloatArray = NDArray[np.float64]
 TABLES_FORMAT = 1
@@ -49,7 +54,7 @@ class DesignTables:
 
     Attributes
     ----------
-    params : SystemParams
+    params : RobotParams
         The parameters the tables came from.
     contact_nd : ndarray, shape (C,)
         Contact grid.
@@ -61,7 +66,7 @@ class DesignTables:
         First rigid-contact frequency of the lumped model (rad/s).
     """
 
-    params: SystemParams
+    params: RobotParams
     contact_nd: FloatArray
     theta_e_rad: FloatArray
     kc_rad_per_nm: FloatArray
@@ -71,29 +76,27 @@ class DesignTables:
     @classmethod
     def compute(
         cls,
-        params: SystemParams,
+        params: RobotParams,
         *,
         contact_step: float = 0.001,
         theta_step_deg: float = 1.0,
         truncation: TruncationKind = "high_frequency",
     ) -> DesignTables:
         """Compute the tables on ``lc = step ... 1`` and ``theta_e = -90 ... 90`` deg."""
-        n_c = round(1.0 / contact_step)
-        lc = np.arange(1, n_c + 1, dtype=np.float64) / n_c
+        lc = contact_grid(contact_step)
         theta = np.linspace(-90.0, 90.0, round(180.0 / theta_step_deg) + 1) * DEG
         a, b, c, d = truncation_coefficients(params, lc, truncation=truncation)
         scales = params.beam.scales
-        T = scales.time_s
         g_sin = params.gravity_nd * np.sin(theta)[None, :]
-        beta_sq = (a[:, None] + (b[:, None] + c[:, None] * g_sin) / d[:, None]) / T**2
+        alpha = alpha_rad_s(a, scales)
         kc, ac = double_root_gains(
-            (np.sqrt(a) / T)[:, None],
-            beta_sq,
-            scales.from_nd(d, "torque")[:, None],
+            alpha[:, None],
+            beta_squared_rad2_s2(a[:, None], b[:, None], c[:, None], d[:, None], g_sin, scales),
+            ka_nm_per_rad(d, scales)[:, None],
             eps_s=params.control.inner_time_constant_s,
             pole_rad_s=params.control.outer_pole_rad_s,
         )
-        return cls(params, lc, theta, kc, ac, np.sqrt(a) / T)
+        return cls(params.robot, lc, theta, kc, ac, alpha)
 
     @property
     def peak_index(self) -> int:
@@ -138,22 +141,61 @@ class DesignTables:
 
         return ContactCandidates(lookup(rising_w, rising_lc), lookup(falling_w, falling_lc))
 
-    def save(self, path: str | Path) -> None:
-        """Write the tables and the TOML of their parameters to one ``.npz`` file."""
-        np.savez_compressed(
-            Path(path),
-            format=np.array(TABLES_FORMAT),
-            params_toml=np.array(tomli_w.dumps(params_to_dict(self.params))),
-            contact_nd=self.contact_nd,
-            theta_e_rad=self.theta_e_rad,
-            kc_rad_per_nm=self.kc_rad_per_nm,
-            ac_per_s=self.ac_per_s,
-            w1_rad_s=self.w1_rad_s,
-        )
+    def save(self, path: str | Path, *, extra: Mapping[str, FloatArray] | None = None) -> None:
+        """Write the tables and the TOML of their parameters to one ``.npz`` file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (written as given: a name without ``.npz`` is not extended).
+        extra : mapping of str to ndarray, optional
+            More arrays to store beside the tables (read back by :meth:`load_with_extra`).
+        """
+        arrays = {
+            "format": np.array(TABLES_FORMAT),
+            "params_toml": np.array(tomli_w.dumps(dataclass_to_dict(self.params))),
+            "contact_nd": self.contact_nd,
+            "theta_e_rad": self.theta_e_rad,
+            "kc_rad_per_nm": self.kc_rad_per_nm,
+            "ac_per_s": self.ac_per_s,
+            "w1_rad_s": self.w1_rad_s,
+            **(extra or {}),
+        }
+        with open(Path(path), "wb") as f:
+            np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
 
     @classmethod
-    def load(cls, path: str | Path, *, expected: SystemParams | None = None) -> DesignTables:
-        """Read tables saved by :meth:`save`; refuse them if made for other parameters."""
+    def load(cls, path: str | Path, *, expected: RobotParams | None = None) -> DesignTables:
+        """Read tables saved by :meth:`save`; refuse them if made for another robot.
+
+        Parameters
+        ----------
+        path : str or Path
+            The ``.npz`` file.
+        expected : RobotParams, optional
+            The robot the tables must be for (its impact threshold does not matter).
+        """
+        return cls.load_with_extra(path, expected=expected)[0]
+
+    @classmethod
+    def load_with_extra(
+        cls,
+        path: str | Path,
+        *,
+        expected: RobotParams | None = None,
+        extra: Sequence[str] = (),
+    ) -> tuple[DesignTables, dict[str, FloatArray]]:
+        """:meth:`load`, and the ``extra`` arrays stored beside the tables.
+
+        Parameters
+        ----------
+        path : str or Path
+            The ``.npz`` file.
+        expected : RobotParams, optional
+            As in :meth:`load`.
+        extra : sequence of str
+            Names of the extra arrays; a missing one is an error.
+        """
         import tomllib
 
         try:
@@ -162,17 +204,40 @@ class DesignTables:
                     raise ParameterError(
                         f"{path}: tables format {int(data['format'])}, expected {TABLES_FORMAT}"
                     )
-                params = params_from_dict(tomllib.loads(str(data["params_toml"])), source=str(path))
+                params = build_dataclass(
+                    RobotParams, tomllib.loads(str(data["params_toml"])), str(path)
+                )
                 arrays = {
                     k: np.array(data[k])
                     for k in ("contact_nd", "theta_e_rad", "kc_rad_per_nm", "ac_per_s", "w1_rad_s")
                 }
+                more = {k: np.array(data[k]) for k in extra}
         except (OSError, KeyError, ValueError) as exc:
             if isinstance(exc, ParameterError):
                 raise
             raise ParameterError(f"cannot read design tables {str(path)!r}: {exc}") from exc
-        if expected is not None and params.robot != expected.robot:
+        if expected is not None and not same_design(params, expected):
             raise ParameterError(
                 f"{path}: tables were computed for other parameters; recompute them"
             )
-        return cls(params, **arrays)
+        return cls(params, **arrays), more
+
+
+def same_design(a: RobotParams, b: RobotParams) -> bool:
+    """Whether the tables of robot ``a`` serve robot ``b``: equal but for the impact threshold.
+
+    Parameters
+    ----------
+    a, b : RobotParams
+        The two robots (a subclass's extras, such as the twin's parameters, are ignored).
+    """
+
+    def key(r: RobotParams) -> RobotParams:
+        control = dataclasses.replace(
+            r.control,
+            impact_threshold_nm_s=ControlParams.impact_threshold_nm_s,
+            impact_threshold_calibrated=False,
+        )
+        return dataclasses.replace(r.robot, control=control)
+
+    return key(a) == key(b)

@@ -1,5 +1,19 @@
-"""Experiments: scenarios and report jobs that produce results, tables and figures."""
+"""Experiments on the twin: one run (scenario, settings, typed metrics), campaigns of runs,
+and the paper's tables from their rows."""
 
-from .model_report import FrequencyCurves, ModelCurve, frequency_curves, write_model_report
+from .run import calibrated_params, controller_config, run_scenario
+from .scenario import MeasuredMetrics, RunMetrics, RunResult, Scenario, ScenarioError
+from .scoring import period_mean, settling_time
 
-__all__ = ["FrequencyCurves", "ModelCurve", "frequency_curves", "write_model_report"]
+__all__ = [
+    "MeasuredMetrics",
+    "RunMetrics",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "calibrated_params",
+    "controller_config",
+    "period_mean",
+    "run_scenario",
+    "settling_time",
+]

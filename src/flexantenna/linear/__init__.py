@@ -1,5 +1,6 @@
 """Linear models: transfer functions of the antenna in contact and their truncation."""
 
+from .curves import TruncationCurves, truncation_curves
 from .margin import AlphaBetaMargin, alpha_beta_margin
 from .transfer import (
     TRUNCATIONS,
@@ -10,6 +11,7 @@ from .transfer import (
     contact_transfer,
     truncation_coefficients,
 )
+from .truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
 
 __all__ = [
     "TRUNCATIONS",
@@ -17,8 +19,13 @@ __all__ = [
     "ContactTransfer",
     "ModalExpansion",
     "Truncation",
+    "TruncationCurves",
     "TruncationKind",
     "alpha_beta_margin",
+    "alpha_rad_s",
+    "beta_squared_rad2_s2",
     "contact_transfer",
+    "ka_nm_per_rad",
     "truncation_coefficients",
+    "truncation_curves",
 ]

@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..params import SystemParams
+from ..beam.grids import contact_grid
+from ..params.robot import RobotParams
 from ..units import DEG
 from .transfer import truncation_coefficients
+from .truncated import alpha_rad_s, beta_squared_rad2_s2
 
 __all__ = ["AlphaBetaMargin", "alpha_beta_margin"]
 
@@ -52,20 +54,19 @@ class AlphaBetaMargin:
 
 
 def alpha_beta_margin(
-    params: SystemParams, *, contact_step: float = 0.001, theta_step_deg: float = 1.0
+    params: RobotParams, *, contact_step: float = 0.001, theta_step_deg: float = 1.0
 ) -> AlphaBetaMargin:
     """Check ``alpha > beta`` for lc in (0, 1] and theta_e in [-90, 90] deg."""
-    n_c = round(1.0 / contact_step)
-    lc = np.arange(1, n_c + 1, dtype=np.float64) / n_c
+    lc = contact_grid(contact_step)
     n_e = round(180.0 / theta_step_deg)
     theta = np.linspace(-90.0, 90.0, n_e + 1) * DEG
     a, b, c, d = truncation_coefficients(params, lc)
-    T = params.beam.scales.time_s
+    scales = params.beam.scales
     g = params.gravity_nd
-    alpha = np.sqrt(a)[:, None] / T
-    beta2 = (
-        a[:, None] + (b[:, None] + c[:, None] * g * np.sin(theta)[None, :]) / d[:, None]
-    ) / T**2
+    alpha = alpha_rad_s(a, scales)[:, None]
+    beta2 = beta_squared_rad2_s2(
+        a[:, None], b[:, None], c[:, None], d[:, None], g * np.sin(theta)[None, :], scales
+    )
     beta = np.where(beta2 >= 0, np.sqrt(np.abs(beta2)), np.nan)
     margin = alpha - beta
     filled = np.where(np.isnan(margin), -np.inf, margin)

@@ -32,8 +32,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..beam.lumped import LinearBeamModel, LumpedBeam
-from ..params import SystemParams
+from ..errors import UserError
+from ..params.robot import RobotParams
 from ..units import Scales
+from .truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
 
 __all__ = [
     "TRUNCATIONS",
@@ -180,7 +182,7 @@ class ContactTransfer:
     @property
     def alpha_rad_s(self) -> float:
         """``alpha = sqrt(a) / T``, the pole of the truncated model (rad/s)."""
-        return math.sqrt(self.truncation.a_nd) / self.scales.time_s
+        return alpha_rad_s(self.truncation.a_nd, self.scales)
 
     @property
     def beta_rad_s(self) -> float:
@@ -192,13 +194,14 @@ class ContactTransfer:
     def beta_squared_rad2_s2(self) -> float:
         """``beta^2 = alpha^2 + (b + c g_nd sin theta_e) / (T^2 d)`` (rad^2/s^2)."""
         t = self.truncation
-        T = self.scales.time_s
-        return (t.a_nd + (t.b_nd + t.c_nd * self.gravity_gain_nd) / t.d_nd) / T**2
+        return beta_squared_rad2_s2(
+            t.a_nd, t.b_nd, t.c_nd, t.d_nd, self.gravity_gain_nd, self.scales
+        )
 
     @property
     def ka_nm_per_rad(self) -> float:
         """``K_a = (rho L^3 / T^2) d`` (N m / rad), the high-frequency gain."""
-        return self.scales.from_nd(self.truncation.d_nd, "torque")
+        return ka_nm_per_rad(self.truncation.d_nd, self.scales)
 
     def G_a(self) -> control.TransferFunction:
         """The truncated model ``K_a (s^2 + beta^2) / (s^2 + alpha^2)`` (eq. 78), SI."""
@@ -214,12 +217,12 @@ def _truncate(md: ModalExpansion, kind: TruncationKind) -> Truncation:
     elif kind == "static":
         d = md.d_inf + float(np.sum(md.r_b[1:] / md.a[1:]))
     else:
-        raise ValueError(f"truncation {kind=} must be one of {TRUNCATIONS}")
+        raise UserError(f"truncation {kind=} must be one of {TRUNCATIONS}")
     return Truncation(float(md.a[0]), float(md.r_b[0]), float(md.r_g[0]), float(d))
 
 
 def contact_transfer(
-    params: SystemParams,
+    params: RobotParams,
     contact_nd: float,
     *,
     theta_e_rad: float = 0.0,
@@ -229,7 +232,7 @@ def contact_transfer(
 
     Parameters
     ----------
-    params : SystemParams
+    params : RobotParams
         Beam, gravity and lumped layout.
     contact_nd : float
         Contact point ``lambda_c`` in (0, 1].
@@ -239,12 +242,12 @@ def contact_transfer(
         Which ``d`` the first-mode truncation uses (see :data:`TRUNCATIONS`).
     """
     if truncation not in TRUNCATIONS:
-        raise ValueError(f"{truncation=} must be one of {TRUNCATIONS}")
+        raise UserError(f"{truncation=} must be one of {TRUNCATIONS}")
     if not (math.isfinite(theta_e_rad) and abs(theta_e_rad) <= math.pi / 2 + 1e-12):
-        raise ValueError(f"{theta_e_rad=} must lie in [-pi/2, pi/2]")
+        raise UserError(f"{theta_e_rad=} must lie in [-pi/2, pi/2]")
     model = LumpedBeam(params.layout).contact(contact_nd)
     if model.order == 0:
-        raise ValueError(
+        raise UserError(
             f"contact_nd={contact_nd!r} at the only mass leaves no vibration mode: "
             "there is no first-mode truncation"
         )
@@ -254,7 +257,7 @@ def contact_transfer(
 
 
 def truncation_coefficients(
-    params: SystemParams, contact_nd: FloatArray, *, truncation: TruncationKind = "high_frequency"
+    params: RobotParams, contact_nd: FloatArray, *, truncation: TruncationKind = "high_frequency"
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """``a, b, c, d`` (nondimensional) at many contact points; each shape (C,)."""
     beam = LumpedBeam(params.layout)

@@ -15,60 +15,28 @@ File layout (every section and key optional; missing values take the prototype d
 
 from __future__ import annotations
 
-import dataclasses
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from .core import ParameterError, SystemParams
+from .robot import RobotParams
+from .system import SystemParams
+from .validate import ParameterError, build_dataclass, dataclass_to_dict
 
 __all__ = ["load_params", "params_from_dict", "params_to_dict", "read_toml", "save_params"]
 
 
-def _build(cls: type[Any], data: Any, where: str) -> Any:
-    if not isinstance(data, dict):
-        raise ParameterError(f"{where}: expected a table, got {data!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ParameterError(
-            f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
-            f"known keys: {', '.join(sorted(fields))}"
-        )
-    kwargs: dict[str, Any] = {}
-    defaults = cls()
-    for name, value in data.items():
-        default = getattr(defaults, name)
-        if dataclasses.is_dataclass(default):
-            kwargs[name] = _build(type(default), value, f"{where}[{name}]")
-        elif isinstance(default, tuple):
-            if not isinstance(value, list):
-                raise ParameterError(f"{where}: {name}={value!r} must be a list")
-            kwargs[name] = tuple(value)
-        else:
-            kwargs[name] = value
-    return cls(**kwargs)
-
-
 def params_from_dict(data: dict[str, Any], *, source: str = "params") -> SystemParams:
     """Build validated :class:`SystemParams` from a nested dict (as read from TOML)."""
-    params: SystemParams = _build(SystemParams, data, source)
-    return params
+    return build_dataclass(SystemParams, data, source)
 
 
-def params_to_dict(params: SystemParams) -> dict[str, Any]:
+def params_to_dict(params: RobotParams) -> dict[str, Any]:
     """The nested dict that :func:`params_from_dict` reads back to ``params``."""
 
-    def convert(obj: Any) -> Any:
-        if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-            return {f.name: convert(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-        if isinstance(obj, tuple):
-            return [convert(v) for v in obj]
-        return obj
-
-    out: dict[str, Any] = convert(params)
+    out: dict[str, Any] = dataclass_to_dict(params)
     return out
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .core import ParameterError, _finite, _nonnegative, _positive
+from .validate import ParameterError, finite, nonnegative, positive
 
 __all__ = ["ContactParams", "FrictionParams", "RodParams", "SensorParams", "TwinParams"]
 
@@ -36,7 +36,7 @@ class RodParams:
             raise ParameterError(f"RodParams: n_elements={self.n_elements!r} must be an integer")
         if not 2 <= self.n_elements <= 200:
             raise ParameterError(f"RodParams: n_elements={self.n_elements!r} must be in 2 ... 200")
-        _nonnegative("RodParams", "damping_ratio", self.damping_ratio)
+        nonnegative("RodParams", "damping_ratio", self.damping_ratio)
         if self.damping_ratio >= 1:
             raise ParameterError(f"RodParams: damping_ratio={self.damping_ratio!r} must be < 1")
 
@@ -60,7 +60,7 @@ class FrictionParams:
     coulomb_ratio: float = 1.0
 
     def __post_init__(self) -> None:
-        v = _finite("FrictionParams", "coulomb_ratio", self.coulomb_ratio)
+        v = finite("FrictionParams", "coulomb_ratio", self.coulomb_ratio)
         if not 0 <= v <= 1:
             raise ParameterError(f"FrictionParams: coulomb_ratio={v!r} must lie in [0, 1]")
 
@@ -103,13 +103,19 @@ class SensorParams:
     range_torque_nm: float = 1.0
     latency_samples: int = 0
 
+    @property
+    def range_ft(self) -> tuple[float, float, float, float, float, float]:
+        """The saturation of the six channels, in the order Fx, Fy, Fz, Tx, Ty, Tz (N, N m)."""
+        t = self.range_torque_nm
+        return (*self.range_force_n, t, t, t)
+
     def __post_init__(self) -> None:
         for name in ("noise_force_n", "resolution_force_n", "range_force_n"):
             values = getattr(self, name)
             if len(values) != 3:
                 raise ParameterError(f"SensorParams: {name}={values!r} must hold 3 values")
             for i, v in enumerate(values):
-                _nonnegative("SensorParams", f"{name}[{i}]", v)
+                nonnegative("SensorParams", f"{name}[{i}]", v)
             object.__setattr__(self, name, tuple(float(v) for v in values))
         for name in (
             "noise_torque_nm",
@@ -119,10 +125,10 @@ class SensorParams:
             "drift_torque_nm_per_sqrt_s",
             "resolution_torque_nm",
         ):
-            _nonnegative("SensorParams", name, getattr(self, name))
-        _positive("SensorParams", "range_torque_nm", self.range_torque_nm)
+            nonnegative("SensorParams", name, getattr(self, name))
+        positive("SensorParams", "range_torque_nm", self.range_torque_nm)
         for i, v in enumerate(self.range_force_n):
-            _positive("SensorParams", f"range_force_n[{i}]", v)
+            positive("SensorParams", f"range_force_n[{i}]", v)
         if (
             isinstance(self.latency_samples, bool)
             or not isinstance(self.latency_samples, int)
@@ -158,14 +164,14 @@ class ContactParams:
     friction_coefficient: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("ContactParams", "stiffness_n_m", self.stiffness_n_m)
-        _nonnegative("ContactParams", "damping_ratio", self.damping_ratio)
-        _nonnegative("ContactParams", "friction_coefficient", self.friction_coefficient)
+        positive("ContactParams", "stiffness_n_m", self.stiffness_n_m)
+        nonnegative("ContactParams", "damping_ratio", self.damping_ratio)
+        nonnegative("ContactParams", "friction_coefficient", self.friction_coefficient)
 
 
 @dataclass(frozen=True)
 class TwinParams:
-    """Everything the twin needs beyond :class:`~flexantenna.params.SystemParams`.
+    """Everything the twin needs beyond :class:`~flexantenna.params.robot.RobotParams`.
 
     Parameters
     ----------

@@ -9,15 +9,12 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..beam.curves import FrequencyCurves
 from ..experiments import paper_data
-from ..experiments.model_report import FrequencyCurves
 
 __all__ = ["plot_fig4_measured", "plot_fig11", "plot_fig13", "plot_fig15", "plot_fig16"]
 

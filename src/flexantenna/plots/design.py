@@ -4,17 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import control
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..design.force_pi import closed_torque_loop
-from ..design.inner_loop import DiscreteCheck, InnerLoopDesign
-from ..experiments.design_report import DesignPoint, TruncationCurves
+from ..design.inner_loop import DiscreteCheck
+from ..design.point import DesignPoint
+from ..linear.curves import TruncationCurves
 
 __all__ = ["plot_fig5", "plot_fig_a2", "plot_inner_loop_step", "plot_torque_loop_step"]
 
@@ -51,24 +47,24 @@ def plot_fig_a2(curves: TruncationCurves) -> Figure:
     return fig
 
 
-def plot_inner_loop_step(
-    designs: Sequence[InnerLoopDesign], checks: Sequence[DiscreteCheck], *, labels: Sequence[str]
-) -> Figure:
-    """Unit step of the inner loop: continuous design vs the loop sampled at ``Ts``."""
+def plot_inner_loop_step(checks: Sequence[DiscreteCheck], *, labels: Sequence[str]) -> Figure:
+    """Unit step of the inner loop: continuous design vs the loop sampled at ``Ts``.
+
+    Parameters
+    ----------
+    checks : sequence of DiscreteCheck
+        One per axis (:func:`~flexantenna.design.inner_loop.discrete_check`).
+    labels : sequence of str
+        Their names.
+    """
     fig, ax = plt.subplots(figsize=(7.0, 4.5), layout="constrained")
-    t = np.linspace(0, 0.3, 3001)
-    ideal = control.step_response(designs[0].closed_loop(), T=t).outputs
-    ax.plot(t, ideal, "k-", lw=2, label=r"designed $1/(1+\epsilon s)^2$")
-    for design, check, label in zip(designs, checks, labels, strict=True):
+    first = checks[0]
+    ax.plot(first.time_s, first.step_continuous, "k-", lw=2, label=r"designed $1/(1+\epsilon s)^2$")
+    for check, label in zip(checks, labels, strict=True):
         ts = check.sample_time_s
-        plant = control.sample_system(design.plant(), ts, method="zoh")
-        fb = control.sample_system(design.feedback_controller(), ts, method=check.method)
-        ref = control.sample_system(design.reference_controller(), ts, method=check.method)
-        td = np.arange(int(0.3 / ts)) * ts
-        y = control.step_response(control.series(ref, control.feedback(plant, fb)), T=td).outputs
         ax.step(
-            td,
-            y,
+            check.time_s,
+            check.step_sampled,
             where="post",
             lw=1.2,
             label=f"{label}, sampled at {ts * 1e3:g} ms (max error {check.max_step_error:.3f})",
@@ -82,17 +78,27 @@ def plot_inner_loop_step(
 
 
 def plot_torque_loop_step(points: Sequence[DesignPoint]) -> Figure:
-    """Unit step of the closed torque loop: truncated plant vs the full lumped model."""
+    """Unit step of the closed torque loop: truncated plant vs the full lumped model.
+
+    Parameters
+    ----------
+    points : sequence of DesignPoint
+        The operating points (:func:`~flexantenna.design.point.design_point`).
+    """
     fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
-    t = np.arange(0.0, 1.0, 1e-4)
     for p in points:
         lc = p.transfer.contact_nd
-        for plant, style, name, ts in (
-            (p.transfer.G_a(), "-", "first-mode plant", p.settling_time_s),
-            (p.transfer.G(), "--", "full lumped plant", p.settling_time_full_s),
+        for y, style, name, ts in (
+            (p.step_truncated, "-", "first-mode plant", p.settling_time_s),
+            (p.step_full, "--", "full lumped plant", p.settling_time_full_s),
         ):
-            y = control.step_response(closed_torque_loop(p.pi, plant), T=t).outputs
-            ax.plot(t, y, style, lw=1.2, label=rf"$\lambda_c$={lc:g}, {name}, $t_s$={ts:.3f} s")
+            ax.plot(
+                p.step_time_s,
+                y,
+                style,
+                lw=1.2,
+                label=rf"$\lambda_c$={lc:g}, {name}, $t_s$={ts:.3f} s",
+            )
     ax.axhspan(0.95, 1.05, color="0.85", zorder=0, label="5 % band")
     ax.set_xlabel("time (s)")
     ax.set_ylabel(r"torque / reference $\Gamma / \Gamma^*$ (-)")

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..experiments.model_report import FrequencyCurves
+from ..beam.curves import FrequencyCurves
 
 __all__ = ["plot_fig4", "plot_fig_a1"]
 

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import math
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..control.supervisor import STAGES, Stage
-from ..experiments.run import RunResult, period_mean
+from ..control.settings import STAGES, Stage, axis_index
+from ..experiments.scenario import RunResult
 
 __all__ = ["plot_run", "plot_run_figures"]
 
@@ -28,7 +25,17 @@ _STAGE_COLORS = {
 def plot_run(
     result: RunResult, *, window_s: tuple[float, float] | None = None, title: str = ""
 ) -> Figure:
-    """Motor reference and angle, torque, and force against time, stages shaded."""
+    """Motor reference and angle, torque, and force against time, stages shaded.
+
+    Parameters
+    ----------
+    result : RunResult
+        The experiment.
+    window_s : tuple of float, optional
+        The time window to show (s); all of it if not given.
+    title : str
+        The figure's title (a default names the scenario).
+    """
     s = result.series
     t = s["time_s"]
     sel = (
@@ -92,8 +99,8 @@ def plot_run(
             label=r"5 % band of $\Gamma^*$",
         )
     axes[1].set_ylabel("torque (N m)")
-    est = result.summary.get("contact_estimate_mm")
-    lc = est / 1e3 if isinstance(est, float) and math.isfinite(est) and est > 0 else None
+    est = result.metrics.contact_estimate_mm
+    lc = est / 1e3 if math.isfinite(est) and est > 0 else None
     if lc is not None:
         axes[2].plot(
             ts,
@@ -106,10 +113,10 @@ def plot_run(
     axes[2].plot(
         ts, s["true_contact_force_n"][sel], "C2-", lw=1.0, label="true contact force (twin)"
     )
-    mode_hz = result.summary.get("mode_frequency_hz")
-    if isinstance(mode_hz, float) and math.isfinite(mode_hz) and mode_hz > 0:
+    mode_hz = result.metrics.mode_frequency_hz
+    t_avg, f_avg = result.force_period_mean
+    if t_avg.size:
         # What settling_time_s is scored on: the force with the pinned mode's ring removed.
-        t_avg, f_avg = period_mean(t, s["true_contact_force_n"], 1.0 / mode_hz)
         keep = (t_avg >= ts[0]) & (t_avg <= ts[-1]) if ts.size else t_avg < 0
         axes[2].plot(
             t_avg[keep],
@@ -118,7 +125,7 @@ def plot_run(
             lw=1.4,
             label=f"true force, mean over one period ({mode_hz:.1f} Hz)",
         )
-    target = result.scenario.force_n
+    target = result.settings.force_n
     axes[2].axhline(target, color="k", ls="--", lw=1.0, label=rf"$F^*$ = {target:g} N")
     axes[2].axhspan(0.95 * target, 1.05 * target, color="0.8", alpha=0.5, lw=0, label="5 % band")
     # Scale to the bulk of the force: impact spikes (true height in summary.json,
@@ -128,7 +135,7 @@ def plot_run(
     axes[2].set_ylim(-0.1 * top, top)
     axes[2].set_ylabel("force (N), spikes clipped")
     axes[2].set_xlabel("time (s)")
-    true_t = result.truth.first_contact_s[0 if result.scenario.axis == "azimuth" else 1]
+    true_t = result.truth.first_contact_s[axis_index(result.scenario.axis)]
     for ax in axes:
         if true_t is not None and (window_s is None or window_s[0] <= true_t <= window_s[1]):
             ax.axvline(true_t, color="C2", lw=1.0, ls=":", label="true contact instant")
@@ -141,7 +148,13 @@ def plot_run(
 
 
 def plot_run_figures(result: RunResult) -> dict[str, Figure]:
-    """Fig. 8 (all stages), Fig. 10 (stage 1), Fig. 12 (stage 2), Fig. 14 (stage 3)."""
+    """Fig. 8 (all stages), Fig. 10 (stage 1), Fig. 12 (stage 2), Fig. 14 (stage 3).
+
+    Parameters
+    ----------
+    result : RunResult
+        The experiment.
+    """
     s = result.series
     t, stage = s["time_s"], s["stage"]
 

@@ -6,6 +6,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from ..errors import UserError
 from ..params import SystemParams
 from .plane import PlaneModel
 
@@ -29,7 +30,7 @@ def twin_frequencies_nd(
         How many frequencies.
     """
     if contact_nd is not None and not 0 < contact_nd <= 1:
-        raise ValueError(f"{contact_nd=} must lie in (0, 1]")
+        raise UserError(f"{contact_nd=} must lie in (0, 1]")
     beam = params.beam
     points = () if contact_nd is None else (contact_nd * beam.length_m,)
     plane = PlaneModel(beam, params.azimuth, params.twin.rod, points)

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from ..errors import UserError
 from ..params import SystemParams
 
 __all__ = ["Axis", "Cylinder", "place_cylinder"]
@@ -55,15 +56,15 @@ class Cylinder:
 
     def __post_init__(self) -> None:
         if self.axis not in ("azimuth", "elevation"):
-            raise ValueError(f"Cylinder: axis={self.axis!r} must be 'azimuth' or 'elevation'")
+            raise UserError(f"Cylinder: axis={self.axis!r} must be 'azimuth' or 'elevation'")
         if not (self.radius_m > 0 and math.isfinite(self.radius_m)):
-            raise ValueError(f"Cylinder: radius_m={self.radius_m!r} must be > 0")
+            raise UserError(f"Cylinder: radius_m={self.radius_m!r} must be > 0")
         if self.side not in (1, -1):
-            raise ValueError(f"Cylinder: side={self.side!r} must be +1 or -1")
+            raise UserError(f"Cylinder: side={self.side!r} must be +1 or -1")
         for name in ("stiffness_n_m", "damping_n_s_m", "friction_coefficient"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"Cylinder: {name}={v!r} must be >= 0")
+                raise UserError(f"Cylinder: {name}={v!r} must be >= 0")
 
     def reach_m(self, rod_radius_m: float) -> float:
         """``R + r_rod``: axis-to-rod-axis distance at touch (m)."""
@@ -74,7 +75,7 @@ class Cylinder:
         d = math.hypot(*self.center_m)
         reach = self.reach_m(rod_radius_m)
         if d <= reach:
-            raise ValueError(f"Cylinder at {self.center_m} overlaps the rod's base")
+            raise UserError(f"Cylinder at {self.center_m} overlaps the rod's base")
         return math.sqrt(d * d - reach * reach)
 
     def touch_angle_rad(self, rod_radius_m: float) -> float:
@@ -117,7 +118,7 @@ def place_cylinder(
         Contact law (None: the twin's defaults).
     """
     if not 0 < contact_nd <= 1:
-        raise ValueError(f"{contact_nd=} must lie in (0, 1]")
+        raise UserError(f"{contact_nd=} must lie in (0, 1]")
     s_c = contact_nd * params.beam.length_m
     reach = radius_m + params.beam.diameter_m / 2
     c, s = math.cos(theta_e_rad), math.sin(theta_e_rad)

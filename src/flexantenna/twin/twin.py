@@ -19,7 +19,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from ..backend import Sample
+from ..backend import Backend, Sample
+from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
 from .plane import ContactSpring, Mode, PlaneModel
@@ -85,7 +86,7 @@ class _Plane:
         if obj is not None:
             self.s_c = obj.contact_point_m(rod_r)
             if self.s_c > params.beam.length_m:
-                raise ValueError(
+                raise UserError(
                     f"{axis} object at {obj.center_m} is beyond the rod's reach "
                     f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
                 )
@@ -236,7 +237,7 @@ class _Plane:
         return max(0.0, -self.side * self.y[2]) if self.in_contact else 0.0
 
 
-class DigitalTwin:
+class DigitalTwin(Backend):
     """The simulated robot; a :class:`~flexantenna.backend.Backend`.
 
     Parameters
@@ -262,7 +263,7 @@ class DigitalTwin:
         by_axis: dict[str, Cylinder] = {}
         for obj in objects:
             if obj.axis in by_axis:
-                raise ValueError(f"at most one object per plane; two in {obj.axis!r}")
+                raise UserError(f"at most one object per plane; two in {obj.axis!r}")
             by_axis[obj.axis] = obj
         self.params = params
         self.objects = tuple(objects)
@@ -303,10 +304,23 @@ class DigitalTwin:
             self.params.twin.sensor, self._ts, np.random.default_rng(self._seed)
         )
         self._truth: list[tuple[float, ...]] = []
+        self._active = True
         return self._sample()
 
+    def close(self) -> None:
+        """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
+        self._active = False
+
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
-        """Hold the voltages for one sample time and return the next sample."""
+        """Hold the voltages for one sample time and return the next sample.
+
+        Parameters
+        ----------
+        voltage_azimuth_v, voltage_elevation_v : float
+            The two motor voltages (V).
+        """
+        if not self._active:
+            raise RuntimeError("DigitalTwin.step: the twin is closed; reset() it first")
         az, el = self._planes
         # Both planes in one product: block-diag([G; out G]) maps [x_az, u_az, x_el, u_el]
         # to [x_az+, y_az+, x_el+, y_el+]; a plane with an event is redone in substeps.

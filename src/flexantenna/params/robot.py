@@ -7,13 +7,10 @@ Tables 1-3 of Haro-Olmo et al. (2024).  Every constructor refuses bad values wit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from .twin import TwinParams
+from dataclasses import dataclass, field, fields
 
 from ..units import G_STANDARD_M_S2, Scales
+from .validate import ParameterError, finite, negative, nonnegative, positive
 
 __all__ = [
     "BeamParams",
@@ -21,38 +18,11 @@ __all__ = [
     "LumpedLayout",
     "MotorParams",
     "ParameterError",
-    "SystemParams",
+    "RobotParams",
 ]
 
 _LAYOUT_SUM_TOL = 1e-9
 """Tolerance on ``sum(masses) == 1`` and ``positions[-1] == 1`` (round-off of decimal input)."""
-
-
-class ParameterError(ValueError):
-    """A parameter value, or a parameter file, is invalid."""
-
-
-def _finite(owner: str, name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{owner}: {name}={value!r} must be a number")
-    if not math.isfinite(value):
-        raise ParameterError(f"{owner}: {name}={value!r} must be finite")
-    return float(value)
-
-
-def _positive(owner: str, name: str, value: Any) -> None:
-    if _finite(owner, name, value) <= 0:
-        raise ParameterError(f"{owner}: {name}={value!r} must be > 0")
-
-
-def _nonnegative(owner: str, name: str, value: Any) -> None:
-    if _finite(owner, name, value) < 0:
-        raise ParameterError(f"{owner}: {name}={value!r} must be >= 0")
-
-
-def _negative(owner: str, name: str, value: Any) -> None:
-    if _finite(owner, name, value) >= 0:
-        raise ParameterError(f"{owner}: {name}={value!r} must be < 0 (a stable pole)")
 
 
 @dataclass(frozen=True)
@@ -87,7 +57,7 @@ class BeamParams:
             "area_moment_m4",
             "linear_density_kg_m",
         ):
-            _positive("BeamParams", name, getattr(self, name))
+            positive("BeamParams", name, getattr(self, name))
 
     @property
     def flexural_rigidity_nm2(self) -> float:
@@ -142,9 +112,9 @@ class MotorParams:
 
     def __post_init__(self) -> None:
         for name in ("torque_constant_nm_per_v", "inertia_kg_m2", "saturation_v", "gear_ratio"):
-            _positive("MotorParams", name, getattr(self, name))
+            positive("MotorParams", name, getattr(self, name))
         for name in ("viscous_friction_nm_s", "dead_zone_v"):
-            _nonnegative("MotorParams", name, getattr(self, name))
+            nonnegative("MotorParams", name, getattr(self, name))
         if self.dead_zone_v >= self.saturation_v:
             raise ParameterError(
                 f"MotorParams: dead_zone_v={self.dead_zone_v!r} must be below "
@@ -165,12 +135,6 @@ class MotorParams:
     def torque_constant_output_nm_per_v(self) -> float:
         """Output-shaft torque per volt, ``n Km`` (N m / V)."""
         return self.gear_ratio * self.torque_constant_nm_per_v
-
-
-def _twin_params() -> Any:
-    from .twin import TwinParams
-
-    return TwinParams()
 
 
 def _elevation_motor() -> MotorParams:
@@ -212,9 +176,9 @@ class ControlParams:
                 "must be true or false"
             )
         for name in ("sample_time_s", "impact_threshold_nm_s", "window_s"):
-            _positive("ControlParams", name, getattr(self, name))
+            positive("ControlParams", name, getattr(self, name))
         for name in ("inner_pole_rad_s", "outer_pole_rad_s"):
-            _negative("ControlParams", name, getattr(self, name))
+            negative("ControlParams", name, getattr(self, name))
         if self.window_s < 4 * self.sample_time_s:
             raise ParameterError(
                 f"ControlParams: window_s={self.window_s!r} must hold at least 4 samples of "
@@ -244,10 +208,8 @@ class LumpedLayout:
 
     def __post_init__(self) -> None:
         owner = "LumpedLayout"
-        masses = tuple(_finite(owner, f"masses[{i}]", m) for i, m in enumerate(self.masses))
-        positions = tuple(
-            _finite(owner, f"positions[{i}]", p) for i, p in enumerate(self.positions)
-        )
+        masses = tuple(finite(owner, f"masses[{i}]", m) for i, m in enumerate(self.masses))
+        positions = tuple(finite(owner, f"positions[{i}]", p) for i, p in enumerate(self.positions))
         if not masses:
             raise ParameterError(f"{owner}: masses={self.masses!r} must hold at least one mass")
         if len(masses) != len(positions):
@@ -283,8 +245,11 @@ class LumpedLayout:
 
 
 @dataclass(frozen=True)
-class SystemParams:
-    """Everything that defines one antenna: rod, motors, control, lumped layout, gravity.
+class RobotParams:
+    """One antenna as its controller knows it: rod, motors, control, lumped layout, gravity.
+
+    What a controller design depends on, and all of it: the twin's own parameters
+    (:class:`~flexantenna.params.system.SystemParams` adds them) are not here.
 
     Parameters
     ----------
@@ -300,8 +265,6 @@ class SystemParams:
         The lumped-mass model used by the controller (default: the paper's three masses).
     gravity_m_s2 : float
         Gravitational acceleration (m/s^2), >= 0.
-    twin : TwinParams
-        The digital twin's own parameters (rod mesh, friction, sensor, contact).
     """
 
     beam: BeamParams = field(default_factory=BeamParams)
@@ -310,29 +273,28 @@ class SystemParams:
     control: ControlParams = field(default_factory=ControlParams)
     layout: LumpedLayout = field(default_factory=LumpedLayout)
     gravity_m_s2: float = G_STANDARD_M_S2
-    twin: TwinParams = field(default_factory=lambda: _twin_params())
 
     def __post_init__(self) -> None:
-        _nonnegative("SystemParams", "gravity_m_s2", self.gravity_m_s2)
+        owner = type(self).__name__
+        nonnegative(owner, "gravity_m_s2", self.gravity_m_s2)
         for name, kind in (
             ("beam", BeamParams),
             ("azimuth", MotorParams),
             ("elevation", MotorParams),
             ("control", ControlParams),
             ("layout", LumpedLayout),
-            ("twin", _twin_params().__class__),
         ):
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(
-                    f"SystemParams: {name}={getattr(self, name)!r} must be a {kind.__name__}"
+                    f"{owner}: {name}={getattr(self, name)!r} must be a {kind.__name__}"
                 )
 
     @property
-    def robot(self) -> SystemParams:
-        """These parameters without the twin's: what a controller design depends on."""
-        from dataclasses import replace
-
-        return replace(self, twin=_twin_params())
+    def robot(self) -> RobotParams:
+        """Exactly these parameters as a :class:`RobotParams` (a subclass's extras dropped)."""
+        if type(self) is RobotParams:
+            return self
+        return RobotParams(**{f.name: getattr(self, f.name) for f in fields(RobotParams)})
 
     @property
     def gravity_nd(self) -> float:

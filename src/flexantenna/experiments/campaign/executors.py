@@ -20,7 +20,8 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
-from .. import __version__
+from ... import __version__
+from .definition import CampaignError
 
 __all__ = [
     "DaskExecutor",
@@ -50,7 +51,7 @@ def default_workers() -> int:
 
 
 class Executor(Protocol):
-    """What :func:`~.campaign.run_campaign` needs of a place to run tasks."""
+    """What :func:`~.runner.run_campaign` needs of a place to run tasks."""
 
     description: str
 
@@ -98,12 +99,12 @@ class PoolExecutor:
 
     ``spawn`` starts clean interpreters (no state forked from the caller, no threads
     inherited), the same on every platform.  As with any spawning pool, a script that
-    calls :func:`~.campaign.run_campaign` must do so under ``if __name__ == "__main__":``.
+    calls :func:`~.runner.run_campaign` must do so under ``if __name__ == "__main__":``.
     """
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
-            raise ValueError(f"workers={workers!r} must be >= 1")
+            raise CampaignError(f"workers={workers!r} must be >= 1")
         self.workers = workers
         self.description = f"local process pool, {workers} workers"
         self._pool: ProcessPoolExecutor | None = None
@@ -131,8 +132,6 @@ class PoolExecutor:
             for fut in as_completed(futures):
                 exc = fut.exception()
                 if isinstance(exc, BrokenProcessPool):
-                    from .campaign import CampaignError
-
                     raise CampaignError(
                         "the local worker processes died (a process was killed, or ran out "
                         "of memory; from a script, call run_campaign under "
@@ -173,14 +172,15 @@ class DaskExecutor:
 
     def start(self) -> None:
         """Connect; check that workers are there and run this version of flexantenna."""
-        from .campaign import CampaignError
-
         if self._client is not None:
             return
         try:
             dist: Any = importlib.import_module("distributed")
-        except ImportError as exc:  # pragma: no cover - a dependency
-            raise CampaignError(f"--scheduler needs the 'distributed' package: {exc}") from exc
+        except ImportError:
+            raise CampaignError(
+                "running on a Dask cluster needs the 'cluster' extra: "
+                "pip install 'flexantenna[cluster]'"
+            ) from None
         try:
             client: Any = dist.Client(self.address, timeout=f"{self.connect_timeout_s}s")
         except (OSError, TimeoutError, ValueError) as exc:
@@ -254,5 +254,5 @@ def make_executor(*, workers: int | None = None, scheduler: str | None = None) -
         return DaskExecutor(scheduler)
     n = default_workers() if workers is None else workers
     if n < 1:
-        raise ValueError(f"workers={n!r} must be >= 1")
+        raise CampaignError(f"workers={n!r} must be >= 1")
     return SerialExecutor() if n == 1 else PoolExecutor(n)

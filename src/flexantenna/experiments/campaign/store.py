@@ -20,77 +20,53 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import math
-import os
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+import filelock
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-if TYPE_CHECKING:
-    from .campaign import Campaign, Experiment
+from ...files import write_atomic
+from ..scenario import metric_columns
+from .definition import Campaign, Experiment
+from .tasks import DEFINITION_COLUMNS
 
 __all__ = ["ROW_SCHEMA", "ResultStore", "StoreLockedError"]
 
-_F = pa.float64()
+_KINDS = {
+    "float": pa.float64(),
+    "int": pa.int64(),
+    "bool": pa.bool_(),
+    "str": pa.string(),
+    "list[float]": pa.list_(pa.float64()),
+}
+_DEFINITION_TYPES = {
+    "key": "str",
+    "campaign": "str",
+    "grid": "str",
+    "axis": "str",
+    "contact_nd": "float",
+    "force_n": "float",
+    "touch_angle_rad": "float",
+    "repetition": "int",
+    "seed": "int",
+}
 ROW_SCHEMA = pa.schema(
-    [
-        ("key", pa.string()),
-        ("campaign", pa.string()),
-        ("grid", pa.string()),
-        ("axis", pa.string()),
-        ("contact_nd", _F),
-        ("force_n", _F),
-        ("touch_angle_rad", _F),
-        ("repetition", pa.int64()),
-        ("seed", pa.int64()),
-        ("final_state", pa.string()),
-        ("impact_threshold_nm_s", _F),
-        ("impact_delay_ms", _F),
-        ("false_impacts", pa.int64()),
-        ("contact_true_mm", _F),
-        ("contact_estimate_mm", _F),
-        ("contact_error_mm", _F),
-        ("frequency_hz", _F),
-        ("contact_candidates_mm", pa.list_(_F)),
-        ("contact_static_mm", _F),
-        ("estimate_source", pa.string()),
-        ("mode_frequency_hz", _F),
-        ("max_force_n", _F),
-        ("force_mean_n", _F),
-        ("force_error_pct", _F),
-        ("settling_time_s", _F),
-        ("settled", pa.bool_()),
-        ("settling_time_instant_s", _F),
-        ("settled_instant", pa.bool_()),
-        ("ripple_n", _F),
-        ("contact_lost_pct", _F),
-        ("measured_force_mean_n", _F),
-        ("measured_force_std_n", _F),
-        ("measured_force_error_pct", _F),
-        ("measured_settling_time_s", _F),
-        ("measured_settled", pa.bool_()),
-        ("version", pa.string()),
-        ("wall_time_s", _F),
-        ("worker", pa.string()),
-    ]
+    [(name, _KINDS[_DEFINITION_TYPES[name]]) for name in DEFINITION_COLUMNS]
+    + [(name, _KINDS[kind]) for name, kind in metric_columns()]
+    + [("version", pa.string()), ("wall_time_s", pa.float64()), ("worker", pa.string())]
 )
-"""One experiment's row (the columns of :func:`~.campaign.run_experiment`)."""
+"""One experiment's row (:func:`~.tasks.run_experiment`): the definition, every field of
+:class:`~flexantenna.experiments.scenario.RunMetrics`, the version and the place."""
 
 
 class StoreLockedError(OSError):
     """Another campaign is running in the same directory."""
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def _none_for_nan(x: Any) -> Any:
@@ -107,12 +83,15 @@ class ResultStore:
 
     @contextlib.contextmanager
     def locked(self) -> Iterator[ResultStore]:
-        """Hold the directory's lock (one campaign at a time writes here)."""
-        lock = open(self.root / ".lock", "a+")  # held for the block
+        """Hold the directory's lock (one campaign at a time writes here).
+
+        The lock is the operating system's (``filelock``: ``flock`` on POSIX, ``msvcrt`` on
+        Windows), so a killed campaign never leaves it held.
+        """
+        lock = filelock.FileLock(self.root / ".lock", timeout=0)
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
+            lock.acquire()
+        except filelock.Timeout:
             raise StoreLockedError(
                 f"another campaign is writing to {self.root} (it holds {self.root / '.lock'})"
             ) from None
@@ -121,8 +100,7 @@ class ResultStore:
                 tmp.unlink(missing_ok=True)
             yield self
         finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-            lock.close()
+            lock.release()
 
     # -- results ---------------------------------------------------------------------------
     def keys(self) -> set[str]:
@@ -136,7 +114,7 @@ class ResultStore:
         sink = pa.BufferOutputStream()
         pq.write_table(table, sink)
         path = self.results / f"{row['key']}.parquet"
-        _write_atomic(path, sink.getvalue().to_pybytes())
+        write_atomic(path, sink.getvalue().to_pybytes())
         return path
 
     def write_csv(self, path: str | Path, keys: Iterable[str]) -> Path:
@@ -181,7 +159,7 @@ class ResultStore:
         """Store one calibration (atomically)."""
         data = self.calibrations()
         data[record["key"]] = record
-        _write_atomic(self.root / "calibrations.json", (json.dumps(data, indent=2) + "\n").encode())
+        write_atomic(self.root / "calibrations.json", (json.dumps(data, indent=2) + "\n").encode())
 
     def add_failure(self, exp: Experiment, error: str) -> None:
         """Append a failed experiment to ``failures.jsonl``."""
@@ -215,4 +193,4 @@ class ResultStore:
             ],
             "keys": [e.key for e in campaign.experiments()],
         }
-        _write_atomic(self.root / "campaign.json", (json.dumps(data, indent=2) + "\n").encode())
+        write_atomic(self.root / "campaign.json", (json.dumps(data, indent=2) + "\n").encode())

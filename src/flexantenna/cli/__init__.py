@@ -1,0 +1,91 @@
+"""The ``flexantenna`` command line.  No logic of its own: it parses, calls, prints.
+
+Exit codes: 0 done (an experiment: completed); 1 some campaign tasks raised (the same
+command retries them); 2 a user error, reported in one line ``flexantenna: error: ...``;
+3 the experiment ended in an abort or safety state (its summary is still printed and
+written); 130 interrupted.  Only a :class:`~flexantenna.errors.UserError` (or a file-system
+error) is a one-line error: anything else is a bug and shows its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import UserError
+from . import experiments, model
+from .common import EXIT_INTERRUPTED, EXIT_USER_ERROR
+
+__all__ = ["build_parser", "main"]
+
+
+def _common_options() -> argparse.ArgumentParser:
+    """``-v`` and ``-q``, which every command takes."""
+    common = argparse.ArgumentParser(add_help=False)
+    group = common.add_mutually_exclusive_group()
+    group.add_argument(
+        "-v",
+        "--verbose",
+        dest="verbosity",
+        action="count",
+        default=0,
+        help="say more (-v: what is being done; -vv: debugging detail)",
+    )
+    group.add_argument(
+        "-q",
+        "--quiet",
+        dest="verbosity",
+        action="store_const",
+        const=-1,
+        help="only errors: no progress bars, no warnings",
+    )
+    return common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    parser = argparse.ArgumentParser(
+        prog="flexantenna",
+        description="Force control of flexible-link haptic antennas (Haro-Olmo et al. 2024).",
+        epilog="Exit codes: 0 done, 1 campaign tasks failed, 2 user error, "
+        "3 the experiment aborted or stopped for safety, 130 interrupted.",
+    )
+    parser.add_argument("--version", action="version", version=f"flexantenna {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    common = _common_options()
+    model.add_commands(sub, common)
+    experiments.add_commands(sub, common)
+    return parser
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = {-1: logging.ERROR, 0: logging.WARNING, 1: logging.INFO}.get(verbosity, logging.DEBUG)
+    logging.basicConfig(level=level, format="flexantenna: %(message)s", stream=sys.stderr)
+    logging.getLogger("flexantenna").setLevel(level)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _configure_logging(getattr(args, "verbosity", 0))
+    if getattr(args, "out", "") is None and hasattr(args, "out_default"):
+        args.out = args.out_default
+    try:
+        status: int = args.func(args)
+    except (UserError, OSError) as exc:
+        print(f"flexantenna: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("flexantenna: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return status

@@ -1,0 +1,155 @@
+"""What every command shares: argument types, the parameter file, JSON output, exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from typing import Any
+
+from ..errors import UserError
+from ..jsonutil import jsonable
+from ..params import SystemParams, load_params
+
+__all__ = [
+    "DEFAULTS_FORMATTER",
+    "EXIT_ABORTED",
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USER_ERROR",
+    "floats",
+    "headless",
+    "number",
+    "one_executor",
+    "params_of",
+    "positive_int",
+    "print_json",
+    "progress_on",
+]
+
+EXIT_OK = 0
+"""The command did what was asked (an experiment: it completed)."""
+EXIT_FAILED = 1
+"""Some campaign tasks raised (listed in ``failures.jsonl``; the same command retries them)."""
+EXIT_USER_ERROR = 2
+"""Bad input: a bad option, value or file (one line on stderr)."""
+EXIT_ABORTED = 3
+"""The experiment ended in an abort or safety state (its summary is still printed and written)."""
+EXIT_INTERRUPTED = 130
+"""Interrupted (Ctrl-C); what finished is kept."""
+
+log = logging.getLogger("flexantenna")
+
+DEFAULTS_FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+"""Every command's ``--help`` shows the defaults."""
+
+
+def floats(text: str) -> tuple[float, ...]:
+    """A comma-separated list of finite numbers (an argparse type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers"
+        ) from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} holds a value that is not finite")
+    return values
+
+
+def number(text: str) -> float:
+    """A finite number (an argparse type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (an argparse type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def print_json(obj: dict[str, Any]) -> None:
+    """Print one JSON object on stdout (NaN and infinity as null).
+
+    Parameters
+    ----------
+    obj : dict
+        The object.
+    """
+    print(json.dumps(jsonable(obj), allow_nan=False))
+
+
+def params_of(args: argparse.Namespace) -> SystemParams:
+    """The ``--params`` file's parameters, or the prototype's.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    path = getattr(args, "params", None)
+    return load_params(path) if path else SystemParams()
+
+
+def progress_on(args: argparse.Namespace) -> bool:
+    """Whether to show progress bars: not with ``--json`` or ``-q``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    return not getattr(args, "json", False) and getattr(args, "verbosity", 0) >= 0
+
+
+def headless() -> None:
+    """Draw figures without a display (the command line writes files, it shows nothing)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def one_executor(args: argparse.Namespace) -> None:
+    """Refuse ``--workers`` together with ``--scheduler``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
+    if args.workers is not None and args.scheduler is not None:
+        raise UserError(
+            "give --workers (this machine) or --scheduler (a Dask cluster), not both; "
+            "a cluster's size is set by its workers"
+        )

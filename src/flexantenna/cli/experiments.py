@@ -1,0 +1,264 @@
+"""The experiment commands: run, calibrate, campaign, reproduce."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from .common import (
+    DEFAULTS_FORMATTER,
+    EXIT_ABORTED,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    headless,
+    number,
+    one_executor,
+    params_of,
+    positive_int,
+    print_json,
+    progress_on,
+)
+
+__all__ = ["add_commands"]
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from ..control.settings import ExperimentSettings
+    from ..experiments.run import run_scenario
+    from ..experiments.scenario import Scenario
+    from ..reports.run import write_run
+
+    headless()
+    scenario = Scenario(axis=args.axis, contact_nd=args.contact, seed=args.seed)
+    settings = ExperimentSettings(force_n=args.force)
+    result = run_scenario(params_of(args), scenario, settings=settings, progress=progress_on(args))
+    names = write_run(result, args.out)
+    status = EXIT_OK if result.metrics.final_state == "completed" else EXIT_ABORTED
+    if args.json:
+        print_json(result.summary)
+        return status
+    s = result.summary
+    print(f"wrote {', '.join(names)} to {args.out}")
+    print(f"final state       {s['final_state']}")
+    print(f"impact delay      {s['impact_delay_ms']:.2f} ms  (false impacts: {s['false_impacts']})")
+    print(
+        f"contact point     {s['contact_estimate_mm']:.1f} mm, true {s['contact_true_mm']:.1f} mm "
+        f"(error {s['contact_error_mm']:+.1f} mm)"
+    )
+    if math.isfinite(s.get("force_mean_n", math.nan)):
+        print(
+            f"force             {s['force_mean_n']:.4f} N, target {s['force_target_n']:g} N "
+            f"(error {s['force_error_pct']:+.2f} %)"
+        )
+        print(f"settling time     {s['settling_time_s']:.3f} s (5 % band, from stage 3)")
+    print("(scored on the twin's ground truth; summary.json also has the measured-signal metrics)")
+    if status != EXIT_OK:
+        print(f"flexantenna: the experiment ended in {s['final_state']!r}", file=sys.stderr)
+    return status
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from ..experiments.run import calibrated_params
+    from ..params import save_params
+
+    params = params_of(args)
+    calibrated, cal = calibrated_params(params, axis=args.axis)
+    save_params(calibrated, args.out)
+    if args.json:
+        print_json(
+            {
+                "threshold_nm_s": cal.threshold_nm_s,
+                "max_free_rate_nm_s": cal.max_free_rate_nm_s,
+                "margin": cal.margin,
+                "sweeps": cal.sweeps,
+            }
+        )
+    else:
+        print(f"largest |d|r|/dt| in {cal.sweeps} free sweeps: {cal.max_free_rate_nm_s:.3f} N m/s")
+        print(f"threshold = {cal.margin:g} x that = {cal.threshold_nm_s:.3f} N m/s")
+        print(f"saved to {args.out}")
+    return EXIT_OK
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from ..experiments.campaign import ResultStore, load_campaign, run_campaign
+
+    one_executor(args)
+    campaign = load_campaign(args.file, params=params_of(args))
+    out = args.out if args.out is not None else Path("out") / campaign.name
+    try:
+        report = run_campaign(
+            campaign,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress_on(args),
+        )
+    except KeyboardInterrupt:
+        n = len(ResultStore(out).keys() & {e.key for e in campaign.experiments()})
+        print(
+            f"flexantenna: interrupted; {n} experiments of {campaign.name!r} are stored in "
+            f"{out}; run the same command again to finish the rest",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    store = ResultStore(out)
+    keys = [e.key for e in campaign.experiments() if e.key not in report.failed]
+    csv = store.write_csv(out / "results.csv", keys)
+    if args.json:
+        print_json(report.as_dict())
+    else:
+        print(
+            f"{campaign.name}: {report.total} experiments; {report.done_before} were done, "
+            f"{report.ran} ran now ({report.executor}), {len(report.failed)} failed; "
+            f"{report.wall_time_s:.1f} s"
+        )
+        print(f"results: {store.results} (Parquet dataset), {csv}")
+    if report.failed:
+        for key, why in report.failed.items():
+            print(f"flexantenna: failed: {key}: {why}", file=sys.stderr)
+        print(
+            f"flexantenna: {len(report.failed)} failed (listed in {out / 'failures.jsonl'}); "
+            "the same command runs them again",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from ..reports.reproduce import reproduce
+
+    headless()
+    one_executor(args)
+    argv = ["flexantenna reproduce", f"--repeats {args.repeats}", f"--out {args.out}"]
+    if args.scheduler:
+        argv.append(f"--scheduler {args.scheduler}")
+    if args.workers:
+        argv.append(f"--workers {args.workers}")
+    if args.params:
+        argv.append(f"--params {args.params}")
+    try:
+        summary = reproduce(
+            args.out,
+            repeats=args.repeats,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            params=params_of(args),
+            progress=progress_on(args),
+            command=" ".join(argv),
+        )
+    except KeyboardInterrupt:
+        print(
+            f"flexantenna: interrupted; the finished experiments are stored in "
+            f"{args.out / 'campaign'}; run the same command again to finish the rest",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    if args.json:
+        print_json(summary)
+    else:
+        camp = summary["campaign"]
+        print(
+            f"{camp['total']} experiments ({camp['done_before']} were done, {camp['ran']} ran "
+            f"now on {camp['executor']}, {len(camp['failed'])} failed) in "
+            f"{camp['wall_time_s']:.1f} s"
+        )
+        for axis, h in summary["headline"].items():
+            d, c, t = h["impact_delay_ms"], h["contact_abs_error_mm"], h["settling_time_s"]
+
+            def f(x: Any, fmt: str) -> str:
+                return "-" if x is None else format(x, fmt)
+
+            print(
+                f"{axis:9s}  delay {f(d['ours'], '.2f')} ms (paper {d['paper']:.2f})  "
+                f"|contact error| {f(c['ours'], '.2f')} mm (paper {c['paper']:.2f})  "
+                f"settling {f(t['ours'], '.3f')} s (paper {t['paper']:.2f})"
+            )
+        print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, tables/ and figures/")
+    return EXIT_FAILED if summary["campaign"]["failed"] else EXIT_OK
+
+
+def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help=f"results directory (default: {out_default})"
+    )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        metavar="N",
+        help="local worker processes (default: the cores; 1 runs in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: the scheduler's address, e.g. tcp://HOST:8786",
+    )
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="TOML parameter file (the robot; a campaign file's own params_file comes first)",
+    )
+
+
+def add_commands(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
+) -> None:
+    """Register the experiment commands.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        Where to add them.
+    common : argparse.ArgumentParser
+        The options every command has (``-v``, ``-q``).
+    """
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name, help=help_text, parents=[common], formatter_class=DEFAULTS_FORMATTER
+        )
+
+    p = add("run", "the complete three-stage experiment on the twin (exit 3 if it aborts)")
+    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument(
+        "--contact",
+        type=number,
+        default=0.9,
+        metavar="LC",
+        help="where the object stands, as a contact point in [0.05, 1]",
+    )
+    p.add_argument("--force", type=number, default=0.15, metavar="N", help="force target (N)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.set_defaults(func=_cmd_run)
+
+    p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
+    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_calibrate)
+
+    p = add("campaign", "run a campaign file's grids of experiments (locally or on Dask)")
+    p.add_argument("file", type=Path, metavar="FILE", help="campaign file (TOML)")
+    _campaign_options(p, "out/<campaign name>")
+    p.add_argument("--json", action="store_true", help="print one JSON object at the end")
+    p.set_defaults(func=_cmd_campaign)
+
+    p = add(
+        "reproduce",
+        "the paper's grid on the twin: Tables 4-6, Figs. 4, 5, 11, 13, 15, 16, A1, A2, report",
+    )
+    p.add_argument(
+        "--repeats", type=positive_int, default=1, metavar="N", help="repetitions per cell"
+    )
+    _campaign_options(p, "out/reproduce")
+    p.add_argument("--json", action="store_true", help="print summary.json at the end")
+    p.set_defaults(func=_cmd_reproduce, out_default=Path("out/reproduce"))

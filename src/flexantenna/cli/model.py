@@ -1,0 +1,295 @@
+"""The model and design commands: fit, score, modes, design, tables, twin modes, report."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import UserError
+from ..params import LumpedLayout
+from .common import (
+    DEFAULTS_FORMATTER,
+    EXIT_OK,
+    floats,
+    headless,
+    number,
+    params_of,
+    positive_int,
+    print_json,
+    progress_on,
+)
+
+__all__ = ["add_commands"]
+
+
+def _layout(args: argparse.Namespace) -> LumpedLayout:
+    masses, positions = args.masses, args.positions
+    if (masses is None) != (positions is None):
+        raise UserError("give both --masses and --positions, or neither")
+    if masses is None:
+        return params_of(args).layout
+    return LumpedLayout(masses, positions)
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from ..beam.fit import fit_layout
+
+    result = fit_layout(args.masses, method=args.method, seed=args.seed, progress=progress_on(args))
+    lay = result.layout
+    if args.json:
+        print_json(
+            {
+                "masses": list(lay.masses),
+                "positions": list(lay.positions),
+                "mse": result.mse,
+                "mse_fine": result.mse_fine,
+                "method": result.method,
+                "evaluations": result.evaluations,
+                "wall_time_s": result.wall_time_s,
+            }
+        )
+    else:
+        print(
+            f"method     {result.method} ({result.evaluations} layouts, {result.wall_time_s:.2f} s)"
+        )
+        print("masses     " + ", ".join(f"{m:.6f}" for m in lay.masses))
+        print("positions  " + ", ".join(f"{p:.6f}" for p in lay.positions))
+        print(f"MSE        {result.mse:.6g}   (eq. 66, contact step 0.01)")
+        print(f"MSE fine   {result.mse_fine:.6g}   (contact step 0.001)")
+    return EXIT_OK
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from ..beam.fit import FINE_GRID_STEP, score_layout
+
+    layout = LumpedLayout(args.masses, args.positions)
+    mse = score_layout(layout)
+    mse_fine = score_layout(layout, step=FINE_GRID_STEP)
+    if args.json:
+        print_json({"mse": mse, "mse_fine": mse_fine})
+    else:
+        print(f"MSE        {mse:.6g}   (eq. 66, contact step 0.01)")
+        print(f"MSE fine   {mse_fine:.6g}   (contact step 0.001)")
+        if not math.isfinite(mse):
+            print("(infinite: at some contact point the model keeps no vibration mode)")
+    return EXIT_OK
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from ..beam.exact import exact_frequencies
+    from ..beam.lumped import LumpedBeam
+
+    beam = LumpedBeam(_layout(args))
+    if args.contact is None:
+        model = beam.free()
+        exact = exact_frequencies(None)
+    else:
+        model = beam.contact(args.contact)
+        exact = exact_frequencies(args.contact)
+    if args.json:
+        print_json(
+            {
+                "contact": args.contact,
+                "kind": model.kind,
+                "model": model.frequencies_nd.tolist(),
+                "exact": exact.tolist(),
+            }
+        )
+    else:
+        where = (
+            "free"
+            if args.contact is None
+            else f"rigid contact at lc={args.contact:g} ({model.kind})"
+        )
+        print(f"{where}; nondimensional frequencies w = omega T")
+        print("model  " + "  ".join(f"{w:10.4f}" for w in model.frequencies_nd))
+        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
+    return EXIT_OK
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from ..design.point import design_point
+    from ..units import DEG
+
+    if not -90.0 <= args.theta_e_deg <= 90.0:
+        raise UserError(f"--theta-e-deg {args.theta_e_deg:g} must lie in [-90, 90]")
+    point = design_point(
+        params_of(args),
+        args.contact,
+        theta_e_rad=args.theta_e_deg * DEG,
+        truncation=args.truncation,
+    )
+    data = point.as_json()
+    if args.json:
+        print_json(data)
+        return EXIT_OK
+    print(
+        f"rigid contact at lc={args.contact:g}, theta_e={args.theta_e_deg:g} deg "
+        f"({args.truncation} truncation)"
+    )
+    print(
+        f"  a, b, c, d (nondim)  {data['a_nd']:.4f}, {data['b_nd']:.4f}, "
+        f"{data['c_nd']:.4f}, {data['d_nd']:.4f}"
+    )
+    print(f"  alpha, beta (rad/s)  {data['alpha_rad_s']:.2f}, {data['beta_rad_s']:.2f}")
+    print(f"  K_a (N m/rad)        {data['Ka_nm_per_rad']:.4f}")
+    print(f"  K_c (rad/N m), a_c   {data['Kc_rad_per_nm']:.4f}, {data['ac_per_s']:.2f} 1/s")
+    print(f"  a_c eps              {data['ac_eps']:.3f}   robust: {data['robust']}")
+    print(
+        f"  settling time (5 %)  {data['settling_time_s']:.3f} s first-mode plant, "
+        f"{data['settling_time_full_s']:.3f} s full lumped plant"
+    )
+    return EXIT_OK
+
+
+def _cmd_tables(args: argparse.Namespace) -> int:
+    from ..design.config import ControllerConfig
+    from ..design.tables import DesignTables
+
+    params = params_of(args)
+    tables = DesignTables.compute(params, truncation=args.truncation)
+    # The sensor's range comes from the parameter file's [twin.sensor] (the DAQ's, on a rig).
+    config = ControllerConfig.design(
+        params, sensor_range=params.twin.sensor.range_ft, tables=tables
+    )
+    path = config.save(args.out)
+    print(
+        f"wrote {path}: K_c, a_c on {tables.kc_rad_per_nm.shape} (lc x theta_e), "
+        f"w1 -> lc with its peak at lc={tables.contact_nd[tables.peak_index]:.3f}, "
+        "the robot and the sensor range (ControllerConfig.load reads it)"
+    )
+    return EXIT_OK
+
+
+def _cmd_twin_modes(args: argparse.Namespace) -> int:
+    from ..beam.exact import exact_frequencies
+    from ..twin.modes import twin_frequencies_nd
+
+    params = params_of(args)
+    twin = twin_frequencies_nd(params, args.contact)
+    exact = exact_frequencies(args.contact)
+    if args.json:
+        print_json({"contact": args.contact, "twin": twin.tolist(), "exact": exact.tolist()})
+    else:
+        where = "free" if args.contact is None else f"rigid object at lc={args.contact:g}"
+        print(f"twin rod, motor held, {where}; nondimensional w = omega T")
+        print("twin   " + "  ".join(f"{w:10.4f}" for w in twin))
+        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
+    return EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ..reports.design import write_design_figures
+    from ..reports.model import write_model_report
+
+    headless()
+
+    params = params_of(args)
+    summary = write_model_report(args.out, params, progress=progress_on(args))
+    design_figures = write_design_figures(args.out, params)
+    paper = summary["paper_layout"]
+    fitted = summary["fitted_layout"]
+    names = [*summary["figures"], *design_figures]
+    print(f"wrote {', '.join(names)} and model_summary.json to {args.out}")
+    print(f"paper's 3-mass model: MSE {paper['mse']:.5f} (fine {paper['mse_fine']:.5f})")
+    print(f"fitted 3-mass model:  MSE {fitted['mse']:.5f} (fine {fitted['mse_fine']:.5f})")
+    return 0
+
+
+def add_commands(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
+) -> None:
+    """Register the model and design commands.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        Where to add them.
+    common : argparse.ArgumentParser
+        The options every command has (``-v``, ``-q``).
+    """
+    from ..linear.transfer import TRUNCATIONS
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name, help=help_text, parents=[common], formatter_class=DEFAULTS_FORMATTER
+        )
+
+    p = add("fit", "fit n lumped masses to the exact w1(lc) (eq. 66)")
+    p.add_argument(
+        "--masses", type=positive_int, required=True, metavar="N", help="number of masses"
+    )
+    p.add_argument(
+        "--method",
+        choices=("optimize", "grid"),
+        default="optimize",
+        help="optimize (fast) or grid (the paper's exhaustive search, n <= 3)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the optimiser's random starts")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_fit)
+
+    p = add("score", "evaluate eq. (66) for a given layout")
+    p.add_argument("--masses", type=floats, required=True, metavar="M1,M2,...")
+    p.add_argument("--positions", type=floats, required=True, metavar="L1,L2,...")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_score)
+
+    p = add("modes", "natural frequencies of the lumped model and the exact beam")
+    p.add_argument(
+        "--contact",
+        type=number,
+        metavar="LC",
+        help="rigid contact point in (0, 1]; free if omitted",
+    )
+    p.add_argument("--masses", type=floats, metavar="M1,M2,...", help="default: the paper's model")
+    p.add_argument("--positions", type=floats, metavar="L1,L2,...")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file (its layout)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_modes)
+
+    p = add("design", "plant, PI force controller and closed loop at one contact")
+    p.add_argument(
+        "--contact", type=number, required=True, metavar="LC", help="contact point in (0, 1]"
+    )
+    p.add_argument(
+        "--theta-e-deg",
+        type=number,
+        default=0.0,
+        metavar="TH",
+        help="angle of the contacted surface (deg, -90 ... 90)",
+    )
+    p.add_argument(
+        "--truncation",
+        choices=TRUNCATIONS,
+        default="high_frequency",
+        help="first-mode truncation: the paper's d or the DC-matched 'static'",
+    )
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_design)
+
+    p = add("tables", "compute and save the controller: K_c, a_c, w1 -> lc, sensor range (.npz)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="output .npz file")
+    p.add_argument("--truncation", choices=TRUNCATIONS, default="high_frequency")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.set_defaults(func=_cmd_tables)
+
+    p = add("twin", "the digital twin")
+    twin_sub = p.add_subparsers(dest="twin_command", required=True, metavar="TWIN_COMMAND")
+    q = twin_sub.add_parser(
+        "modes",
+        help="the twin rod's own natural frequencies (motor held)",
+        parents=[common],
+        formatter_class=DEFAULTS_FORMATTER,
+    )
+    q.add_argument("--contact", type=number, metavar="LC", help="rigid object at lc in (0, 1]")
+    q.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.set_defaults(func=_cmd_twin_modes)
+
+    p = add("report", "model and design report: figures 4, 5, A1, A2, step responses")
+    p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    p.set_defaults(func=_cmd_report)

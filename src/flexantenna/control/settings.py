@@ -1,0 +1,169 @@
+"""What an experiment does (the paper's procedure, Sec. 7), and the names of its states.
+
+The scenario (:class:`~flexantenna.experiments.scenario.Scenario`) is the world: where the
+object stands and which axis meets it.  The settings are the procedure: the force target,
+the speeds, the windows and the safety limits.  No value is in both.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+from ..errors import UserError
+from ..units import DEG
+
+__all__ = [
+    "AXES",
+    "ESTIMATE_SOURCES",
+    "FINAL_STATES",
+    "STAGES",
+    "AxisName",
+    "EstimateSource",
+    "ExperimentSettings",
+    "FinalState",
+    "SettingsError",
+    "Stage",
+    "axis_index",
+]
+
+AxisName = Literal["azimuth", "elevation"]
+AXES: tuple[AxisName, ...] = get_args(AxisName)
+"""The two axes, in the order of every pair (azimuth first)."""
+
+Stage = Literal["tare", "sweep", "hold", "force", "retract", "done"]
+STAGES: tuple[Stage, ...] = get_args(Stage)
+"""The supervisor's stages; a run's ``stage`` column holds the index into this tuple."""
+
+FinalState = Literal[
+    "running",
+    "completed",
+    "timeout",
+    "no_contact",
+    "force_limit",
+    "motor_limit",
+    "invalid_sensor",
+    "contact_lost",
+    "estimation_failed",
+]
+"""How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
+FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
+
+EstimateSource = Literal[
+    "none", "frequency", "static (no frequency candidate)", "static (frequency inconsistent)"
+]
+"""Which estimate of the contact point stage 3 used (``none``: stage 2 never ended)."""
+ESTIMATE_SOURCES: tuple[EstimateSource, ...] = get_args(EstimateSource)
+
+
+class SettingsError(UserError):
+    """An experiment setting is out of its range; the message names it and the range."""
+
+
+def axis_index(axis: str) -> int:
+    """0 for ``"azimuth"``, 1 for ``"elevation"``.
+
+    Parameters
+    ----------
+    axis : str
+        The axis name.
+    """
+    if axis not in AXES:
+        raise SettingsError(f"axis={axis!r} must be 'azimuth' or 'elevation'")
+    return AXES.index(axis)
+
+
+@dataclass(frozen=True)
+class ExperimentSettings:
+    """What the experiment does (the paper's procedure, Sec. 7).
+
+    Parameters
+    ----------
+    direction : {+1, -1}
+        Sweep direction (towards the object).
+    force_n : float
+        Force target ``|F*|`` (N), > 0 pushes on the object (the scenario says where the
+        object is; the settings, how hard to push on it).
+    sweep_speed_rad_s : float
+        Sweep speed (rad/s).
+    sweep_ramp_s : float
+        Smooth start of the sweep (s).
+    push_rad : float
+        Post-impact push beyond the detected angle (rad).
+    push_time_s : float
+        Duration of the push ramp (s).
+    tare_s : float
+        Time at rest to zero the sensor before moving (s).
+    force_s : float
+        Duration of stage 3 (s).
+    sweep_timeout_s : float
+        Stage 1 gives up (no contact) after this (s).
+    torque_limit_nm, force_limit_n : float
+        Safety limits on the measured bending torque and transverse force.
+    limit_samples : int
+        A limit trips when exceeded for this many consecutive samples (an impact spike,
+        shorter than a couple of samples, does not trip it; a sustained overload does).
+    angle_limit_rad : float
+        Largest travel of the sweeping axis from its start (rad).
+    contact_lost_fraction : float
+        In stage 3, contact counts as lost when the torque stays below this fraction of
+        ``Gamma*`` for ``contact_lost_samples`` samples.
+    contact_lost_samples : int
+        See above.
+    retract_rad, retract_s : float
+        The retract: how far back, and how fast.
+    interpolate_fft : bool
+        Interpolate the FFT peak in the estimator.
+    consistency_fraction : float or None
+        The frequency estimate is trusted only within this fraction of ``L`` of the static
+        one (:func:`~.estimator.is_consistent`); beyond it, the static estimate is used.
+        A rod that bounced off the object after the impact rings, early in the window, at
+        another frequency than the pinned one, and the table then returns a point far from
+        the lever arm.  0.2 is about three times the largest static error over the paper's
+        grid (33 mm).  Not in the paper; None (or ``inf``, in a TOML file) gives the
+        paper's procedure.
+    """
+
+    direction: int = 1
+    force_n: float = 0.15
+    sweep_speed_rad_s: float = 1.0
+    sweep_ramp_s: float = 0.15
+    push_rad: float = 1.0 * DEG
+    push_time_s: float = 0.1
+    tare_s: float = 0.3
+    force_s: float = 1.5
+    sweep_timeout_s: float = 5.0
+    torque_limit_nm: float = 0.4
+    force_limit_n: float = 1.5
+    limit_samples: int = 5
+    angle_limit_rad: float = 0.6
+    contact_lost_fraction: float = 0.2
+    contact_lost_samples: int = 40
+    retract_rad: float = 3.0 * DEG
+    retract_s: float = 0.3
+    interpolate_fft: bool = True
+    consistency_fraction: float | None = 0.2
+
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            raise SettingsError(f"{self.direction=} must be +1 or -1")
+        for name in (
+            "sweep_speed_rad_s",
+            "push_time_s",
+            "tare_s",
+            "force_s",
+            "sweep_timeout_s",
+            "torque_limit_nm",
+            "force_limit_n",
+            "angle_limit_rad",
+            "retract_s",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise SettingsError(f"ExperimentSettings: {name}={v!r} must be > 0")
+        if not math.isfinite(self.force_n):
+            raise SettingsError(f"{self.force_n=} must be finite")
+        frac = self.consistency_fraction
+        if frac is not None and not frac > 0:
+            raise SettingsError(f"ExperimentSettings: consistency_fraction={frac!r} must be > 0")

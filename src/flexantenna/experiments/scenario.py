@@ -1,0 +1,296 @@
+"""One experiment's inputs (the world) and its typed result.
+
+:class:`Scenario` is the world: where the object stands, which axis meets it, the touch
+angle and the seed of the sensor's noise.  What the controller does there is
+:class:`~flexantenna.control.settings.ExperimentSettings`.  :class:`RunMetrics` is the one
+definition of a run's numbers: ``summary.json``, a campaign's row schema and its CSV are all
+made from its fields.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.settings import AxisName, EstimateSource, ExperimentSettings, FinalState
+from ..errors import UserError
+from ..params import SystemParams
+from ..twin import GroundTruth
+
+if TYPE_CHECKING:
+    import pandas
+    import pyarrow
+
+__all__ = [
+    "CONTACT_RANGE_ND",
+    "SCORED_ON",
+    "MeasuredMetrics",
+    "RunMetrics",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "metric_columns",
+]
+
+FloatArray = NDArray[np.float64]
+
+CONTACT_RANGE_ND = (0.05, 1.0)
+"""Where an object may stand, as a contact point (fraction of L)."""
+
+SCORED_ON = (
+    "twin ground truth (true contact instant, point and force); settling of the true force "
+    "averaged over one period of the pinned mode (mode_frequency_hz), with the ripple about "
+    "that mean and the instantaneous settling reported next to it; 'measured' gives the "
+    "same metrics from the noisy sensor, as the paper computed them"
+)
+
+
+class ScenarioError(UserError):
+    """A scenario value is out of its range."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The world of one experiment on the twin.
+
+    Parameters
+    ----------
+    axis : {"azimuth", "elevation"}
+        The plane the object stands in (and so the axis that sweeps to it).
+    contact_nd : float
+        Where the object stands, as the contact point it makes with the undeformed rod.
+    theta_e_rad : float
+        Rod angle at which it touches (rad), relative to the start.
+    seed : int
+        Seed of the twin's sensor noise.
+    """
+
+    axis: AxisName = "azimuth"
+    contact_nd: float = 0.9
+    theta_e_rad: float = 0.08
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.axis not in ("azimuth", "elevation"):
+            raise ScenarioError(f"Scenario: axis={self.axis!r} must be 'azimuth' or 'elevation'")
+        lo, hi = CONTACT_RANGE_ND
+        if not lo <= self.contact_nd <= hi:
+            raise ScenarioError(
+                f"Scenario: contact_nd={self.contact_nd!r} must lie in [{lo:g}, {hi:g}]"
+            )
+        if not math.isfinite(self.theta_e_rad):
+            raise ScenarioError(f"Scenario: theta_e_rad={self.theta_e_rad!r} must be finite")
+
+
+@dataclass(frozen=True)
+class MeasuredMetrics:
+    """The force metrics computed the paper's way, from the noisy measured signals.
+
+    Attributes
+    ----------
+    force_mean_n : float
+        Measured torque over the estimated lever arm, mean of the last 0.5 s (N).
+    force_std_n : float
+        Its standard deviation (N).
+    force_error_pct : float
+        The paper's force error, ``100 (1 - lc_est / lc)`` (%).
+    settling_time_s : float
+        5 % settling of the measured torque's period mean (s).
+    settled : bool
+        Whether it settled.
+    """
+
+    force_mean_n: float = math.nan
+    force_std_n: float = math.nan
+    force_error_pct: float = math.nan
+    settling_time_s: float = math.nan
+    settled: bool = False
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The numbers of one run, scored on the twin's ground truth (see :data:`SCORED_ON`).
+
+    NaN marks a metric that does not apply (no impact, the run ended before stage 3).
+
+    Attributes
+    ----------
+    final_state : FinalState
+        ``completed``, or why the run stopped.
+    impact_threshold_nm_s : float
+        The impact detector's threshold (N m / s).
+    impact_threshold_calibrated_here : bool
+        Whether it was calibrated for this run.
+    impact_delay_ms : float
+        Detection minus true first contact (ms).
+    false_impacts : int
+        1 if the detector fired before any contact.
+    contact_true_mm, contact_estimate_mm, contact_error_mm : float
+        The true contact point (median while in contact), the estimate, their difference (mm).
+    frequency_hz : float
+        The first frequency the estimator measured (Hz).
+    contact_candidates_mm : tuple of float
+        The table's candidates for that frequency (mm).
+    contact_static_mm : float
+        The static estimate, torque over force (mm).
+    estimate_source : EstimateSource
+        Which estimate stage 3 used.
+    mode_frequency_hz : float
+        The twin rod's first pinned frequency at the true contact, motor held (Hz).
+    max_force_n : float
+        Largest true contact force (N).
+    force_mean_n : float
+        True force, mean of the last 0.5 s (N).
+    force_error_pct : float
+        ``100 (1 - force_mean / F*)`` (%).
+    settling_time_s : float
+        5 % settling of the true force's period mean, from the start of stage 3 (s).
+    settled : bool
+        Whether it settled.
+    settling_time_instant_s : float
+        The same on the instantaneous true force (s).
+    settled_instant : bool
+        Whether that settled.
+    ripple_n : float
+        Standard deviation of the true force about its period mean, last 0.5 s (N).
+    contact_lost_pct : float
+        Share of the last 0.5 s out of contact (%).
+    measured : MeasuredMetrics
+        The paper's way, from the measured signals.
+    """
+
+    final_state: FinalState
+    impact_threshold_nm_s: float
+    impact_threshold_calibrated_here: bool
+    impact_delay_ms: float
+    false_impacts: int
+    contact_true_mm: float
+    contact_estimate_mm: float
+    contact_error_mm: float
+    frequency_hz: float
+    contact_candidates_mm: tuple[float, ...]
+    contact_static_mm: float
+    estimate_source: EstimateSource
+    mode_frequency_hz: float
+    max_force_n: float
+    force_mean_n: float = math.nan
+    force_error_pct: float = math.nan
+    settling_time_s: float = math.nan
+    settled: bool = False
+    settling_time_instant_s: float = math.nan
+    settled_instant: bool = False
+    ripple_n: float = math.nan
+    contact_lost_pct: float = math.nan
+    measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
+
+    def to_json(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict (``measured`` nested; NaN stays NaN)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["contact_candidates_mm"] = list(self.contact_candidates_mm)
+        out["measured"] = dataclasses.asdict(self.measured)
+        return out
+
+    def to_row(self) -> dict[str, Any]:
+        """The fields flat, ``measured`` as ``measured_*``: one row of a results table."""
+        row = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "measured"
+        }
+        row["contact_candidates_mm"] = list(self.contact_candidates_mm)
+        for f in dataclasses.fields(self.measured):
+            row[f"measured_{f.name}"] = getattr(self.measured, f.name)
+        return row
+
+
+def _arrow_kind(hint: Any) -> str:
+    """``float``, ``int``, ``bool``, ``str`` or ``list[float]`` for a field's type hint."""
+    if hint in (float, int, bool, str):
+        return str(hint.__name__)
+    origin = get_origin(hint)
+    if origin is typing.Literal:
+        return "str"
+    if origin is tuple:
+        return "list[float]"
+    if origin in (Union, types.UnionType):  # X | None
+        (inner,) = (a for a in get_args(hint) if a is not type(None))
+        return _arrow_kind(inner)
+    raise TypeError(f"no column type for {hint!r}")  # a bug: a new field of a new kind
+
+
+def metric_columns() -> list[tuple[str, str]]:
+    """``(name, kind)`` of every column :meth:`RunMetrics.to_row` gives, in its order."""
+    hints = get_type_hints(RunMetrics)
+    cols = [
+        (f.name, _arrow_kind(hints[f.name]))
+        for f in dataclasses.fields(RunMetrics)
+        if f.name != "measured"
+    ]
+    measured = get_type_hints(MeasuredMetrics)
+    cols += [
+        (f"measured_{f.name}", _arrow_kind(measured[f.name]))
+        for f in dataclasses.fields(MeasuredMetrics)
+    ]
+    return cols
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished experiment.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The world.
+    settings : ExperimentSettings
+        The procedure.
+    params : SystemParams
+        The robot and twin, with the impact threshold actually used.
+    series : dict of str to ndarray, each shape (N,)
+        Time series, one row per sample (controller log and ground truth), SI units.
+    truth : GroundTruth
+        The twin's record.
+    metrics : RunMetrics
+        The numbers.
+    force_period_mean : tuple of ndarray, each shape (M,)
+        Times (s) and the true force averaged over one period of the pinned mode (N): what
+        ``settling_time_s`` is scored on.
+    """
+
+    scenario: Scenario
+    settings: ExperimentSettings
+    params: SystemParams
+    series: dict[str, FloatArray]
+    truth: GroundTruth
+    metrics: RunMetrics
+    force_period_mean: tuple[FloatArray, FloatArray]
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``: what was run, and the metrics."""
+        return {
+            "scored_on": SCORED_ON,
+            "axis": self.scenario.axis,
+            "seed": self.scenario.seed,
+            "force_target_n": self.settings.force_n,
+            **self.metrics.to_json(),
+        }
+
+    def to_arrow(self) -> pyarrow.Table:
+        """The time series as a pyarrow Table (one column per series)."""
+        import pyarrow as pa
+
+        return pa.table({k: pa.array(v) for k, v in self.series.items()})
+
+    def to_pandas(self) -> pandas.DataFrame:
+        """The time series as a pandas DataFrame (needs pandas installed)."""
+        try:
+            import pandas  # noqa: F401
+        except ImportError as exc:
+            raise UserError("RunResult.to_pandas needs pandas: pip install pandas") from exc
+        return self.to_arrow().to_pandas()

@@ -1,0 +1,188 @@
+"""Score a run on the twin's ground truth (the true contact instant, point and force).
+
+Settling is that of the force *response*: the true contact force averaged over one period
+of the rod's first pinned mode (the mode the estimator measures).  The impact leaves that
+mode ringing, and it decays at the rod's own damping: no feedback of the base torque to
+the motor angle can add more than about ``(alpha - beta) / (2 beta)`` (1.8 % at
+``lc = 0.3``), because the mode's pole and zero nearly cancel.  The ripple about the
+period mean, the instantaneous settling time and the share of time out of contact are
+reported next to it (``ripple_n``, ``settling_time_instant_s``, ``contact_lost_pct``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.settings import ExperimentSettings, axis_index
+from ..control.supervisor import Supervisor
+from ..params import SystemParams
+from ..twin import GroundTruth, twin_frequencies_nd
+from .scenario import MeasuredMetrics, RunMetrics, Scenario
+
+__all__ = ["FINAL_WINDOW_S", "SETTLING_BAND", "period_mean", "score_run", "settling_time"]
+
+FloatArray = NDArray[np.float64]
+SETTLING_BAND = 0.05
+"""The settling band: 5 % of the final value (the paper's)."""
+FINAL_WINDOW_S = 0.5
+"""The final value is the mean of the last 0.5 s."""
+
+
+def settling_time(time_s: FloatArray, value: FloatArray, start_s: float) -> tuple[float, bool]:
+    """Time from ``start_s`` until ``value`` stays within 5 % of its final value.
+
+    The final value is the mean over the last 0.5 s.  Returns ``(time, settled)``; when it
+    never settles, the time to the end and False.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (N,)
+        Sample times (s).
+    value : ndarray, shape (N,)
+        The signal.
+    start_s : float
+        Where settling is counted from (s).
+    """
+    final = float(np.mean(value[time_s > time_s[-1] - FINAL_WINDOW_S]))
+    after = time_s >= start_s
+    outside = np.abs(value - final) > SETTLING_BAND * abs(final)
+    idx = np.flatnonzero(outside & after)
+    if idx.size == 0:
+        return 0.0, True
+    last = int(idx[-1])
+    settled = last < time_s.size - 1 and time_s[last] < time_s[-1] - FINAL_WINDOW_S / 2
+    return float(time_s[min(last + 1, time_s.size - 1)] - start_s), bool(settled)
+
+
+def period_mean(
+    time_s: FloatArray, value: FloatArray, period_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """Centred moving mean over one period (an odd number of samples, at least 1).
+
+    A sinusoid of that period (and its harmonics) averages out, exactly when the period
+    is a whole odd number of samples and to the rounding otherwise; what is slower passes.
+    Returns the times at the centres of the full windows and the means there.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (N,)
+        Sample times (s), evenly spaced.
+    value : ndarray, shape (N,)
+        The signal.
+    period_s : float
+        The period to average over (s), > 0.
+    """
+    if not (math.isfinite(period_s) and period_s > 0):
+        raise ValueError(f"period_mean: period_s={period_s!r} must be > 0")
+    if time_s.size != value.size:
+        raise ValueError(f"period_mean: {time_s.size} times for {value.size} values")
+    dt = float(np.median(np.diff(time_s))) if time_s.size > 1 else period_s
+    n = max(1, round(period_s / dt))
+    n += 1 - n % 2
+    if n > value.size:
+        return time_s[:0], value[:0]
+    mean = np.convolve(value, np.ones(n) / n, mode="valid")
+    return time_s[n // 2 : n // 2 + mean.size], mean
+
+
+def score_run(
+    params: SystemParams,
+    scenario: Scenario,
+    settings: ExperimentSettings,
+    sup: Supervisor,
+    truth: GroundTruth,
+    series: dict[str, FloatArray],
+    *,
+    calibrated_here: bool,
+) -> tuple[RunMetrics, tuple[FloatArray, FloatArray]]:
+    """The metrics of a finished run, and the period mean of the true force they use.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and twin, with the threshold used.
+    scenario : Scenario
+        The world.
+    settings : ExperimentSettings
+        The procedure.
+    sup : Supervisor
+        The controller after the run.
+    truth : GroundTruth
+        The twin's record.
+    series : dict of str to ndarray
+        The run's time series (``time_s``, ``true_contact_force_n``, ...).
+    calibrated_here : bool
+        Whether the threshold was calibrated for this run.
+    """
+    k = axis_index(scenario.axis)
+    L = params.beam.length_m
+    t_true = truth.first_contact_s[k]
+    t_det = sup.impact_time_s
+    delay = (t_det - t_true) * 1e3 if (t_det is not None and t_true is not None) else math.nan
+    false_impacts = int(t_det is not None and (t_true is None or t_det < t_true))
+    contact_true = (
+        float(np.nanmedian(truth.contact_point_m[:, k]))
+        if truth.in_contact[:, k].any()
+        else scenario.contact_nd * L
+    )
+    est = sup.estimate
+    contact_est = est.contact_m if est is not None else math.nan
+    t = series["time_s"]
+    force = series["true_contact_force_n"]
+    # The rod's first frequency pinned at the true contact, motor held (the twin's truth).
+    w1 = float(twin_frequencies_nd(params, min(contact_true / L, 1.0), modes=1)[0])
+    mode_hz = float(params.beam.scales.from_nd(w1, "frequency")) / (2 * math.pi)
+    period = 1.0 / mode_hz
+    t_avg, f_avg = period_mean(t, force, period)
+    base = RunMetrics(
+        final_state=sup.final_state,
+        impact_threshold_nm_s=params.control.impact_threshold_nm_s,
+        impact_threshold_calibrated_here=calibrated_here,
+        impact_delay_ms=delay,
+        false_impacts=false_impacts,
+        contact_true_mm=contact_true * 1e3,
+        contact_estimate_mm=contact_est * 1e3,
+        contact_error_mm=(contact_est - contact_true) * 1e3,
+        frequency_hz=est.frequency_hz if est is not None else math.nan,
+        contact_candidates_mm=tuple(c * 1e3 for c in est.candidates_m) if est is not None else (),
+        contact_static_mm=est.static_m * 1e3 if est is not None else math.nan,
+        estimate_source=sup.estimate_source,
+        mode_frequency_hz=mode_hz,
+        max_force_n=float(np.max(force)) if force.size else math.nan,
+    )
+    if sup.force_start_s is None or sup.final_state != "completed":
+        return base, (t_avg, f_avg)
+    last = t > t[-1] - FINAL_WINDOW_S
+    f_mean = float(np.mean(force[last]))
+    ts, settled = settling_time(t_avg, f_avg, sup.force_start_s)
+    ts_i, settled_i = settling_time(t, force, sup.force_start_s)
+    ripple = force[last] - np.interp(t[last], t_avg, f_avg)
+    lost = 1.0 - series["true_in_contact"][last]
+    meas_torque = series["torque_measured_nm"] * settings.direction
+    meas_force = meas_torque / contact_est
+    t_m, tq_m = period_mean(t, meas_torque, period)
+    ts_m, settled_m = settling_time(t_m, tq_m, sup.force_start_s)
+    measured = MeasuredMetrics(
+        force_mean_n=float(np.mean(meas_force[last])),
+        force_std_n=float(np.std(meas_force[last])),
+        force_error_pct=100.0 * (1.0 - contact_est / contact_true),
+        settling_time_s=ts_m,
+        settled=settled_m,
+    )
+    metrics = dataclasses.replace(
+        base,
+        force_mean_n=f_mean,
+        force_error_pct=100.0 * (1.0 - f_mean / settings.force_n),
+        settling_time_s=ts,
+        settled=settled,
+        settling_time_instant_s=ts_i,
+        settled_instant=settled_i,
+        ripple_n=float(np.std(ripple)),
+        contact_lost_pct=100.0 * float(np.mean(lost)),
+        measured=measured,
+    )
+    return metrics, (t_avg, f_avg)
