@@ -26,9 +26,9 @@ from flexantenna.design import (
 )
 from flexantenna.design.force_pi import characteristic_polynomial, closed_torque_loop
 from flexantenna.design.point import design_point
-from flexantenna.reports.design import write_design_figures
 from flexantenna.linear.transfer import contact_transfer
 from flexantenna.params import ControlParams, MotorParams, ParameterError, SystemParams
+from flexantenna.reports.design import write_design_figures
 
 RTOL_REFERENCE = 5e-3  # acceptance: within 0.5 % of PAPER-NOTES section 5
 ATOL_SETTLING_S = 0.01  # acceptance: within 0.01 s of 0.135 s

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from flexantenna.beam.curves import frequency_curves
-from flexantenna.reports.model import write_model_report
 from flexantenna.params import LumpedLayout
 from flexantenna.plots.model import plot_fig4, plot_fig_a1
+from flexantenna.reports.model import write_model_report
 
 
 def test_report_writes_figures_and_summary(tmp_path: Path) -> None:

@@ -15,8 +15,8 @@ import pytest
 from flexantenna.cli import main
 from flexantenna.experiments import paper_data
 from flexantenna.experiments.paper_tables import paper_campaign, table4, table5, table6
-from flexantenna.reports.render import render_html
 from flexantenna.params import BeamParams
+from flexantenna.reports.render import render_html
 
 FIGURES = {
     "fig4_w1_vs_contact.png",
