@@ -14,7 +14,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from .. import __version__
+from .._version import __version__
 from ..errors import UserError
 from . import experiments, model
 from .common import EXIT_INTERRUPTED, EXIT_USER_ERROR

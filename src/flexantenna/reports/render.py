@@ -10,7 +10,7 @@ import re
 import subprocess
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..errors import UserError
 
 __all__ = ["render_html", "versions"]

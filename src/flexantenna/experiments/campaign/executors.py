@@ -20,7 +20,7 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
-from ... import __version__
+from ..._version import __version__
 from .definition import CampaignError
 
 __all__ = [
@@ -156,9 +156,8 @@ class PoolExecutor:
 
 
 def _worker_version() -> str:
-    import flexantenna
-
-    return flexantenna.__version__
+    # Runs on a worker, which imports this module from its own installation.
+    return __version__
 
 
 class DaskExecutor:

@@ -9,7 +9,7 @@ import socket
 import time
 from typing import Any
 
-from ... import __version__
+from ..._version import __version__
 from ..run import calibrated_params, run_scenario
 from .definition import CalibrationTask, CampaignError, Experiment
 
