@@ -103,12 +103,12 @@ def test_dead_zone_compensation_breaks_away_symmetrically_under_a_load(
         for sign in (1.0, -1.0):
             # A reference offset whose controller output is exactly +-band.
             loop.reset()
-            v = loop.update(sign * loop.band / kp, 0.0, load_nm)
+            v = loop.update(sign * loop.band_v / kp, 0.0, load_nm)
             beyond_load = gain * v - load_nm  # what is left to move the motor (N m)
             assert sign * beyond_load >= stiction * (1 - 1e-12)
             # Half the band: ramped compensation, below break-away in both directions.
             loop.reset()
-            v = loop.update(sign * 0.5 * loop.band / kp, 0.0, load_nm)
+            v = loop.update(sign * 0.5 * loop.band_v / kp, 0.0, load_nm)
             assert abs(gain * v - load_nm) < stiction
 
 
@@ -435,6 +435,39 @@ def test_run_cli_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture
         "fig14_stage3_force_control.png",
     ):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("argv", "final_state"),
+    [
+        # The sweep gives up before it reaches the object: no contact.
+        (["--settings", "{short}"], "no_contact"),
+        # At the clamp the 1 deg push on the stiff rod trips the force limit.
+        (["--contact", "0.05"], "force_limit"),
+    ],
+)
+def test_a_run_that_aborts_exits_3_and_still_writes_its_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], final_state: str
+) -> None:
+    short = tmp_path / "short.toml"
+    short.write_text("[settings]\nsweep_timeout_s = 0.05\n")
+    argv = [a.format(short=short) for a in argv]
+    out = tmp_path / "out"
+    assert main(["run", *argv, "--out", str(out), "--json"]) == 3
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["final_state"] == final_state
+    assert json.loads((out / "summary.json").read_text()) == printed
+    assert (out / "timeseries.parquet").is_file() and (out / "fig8_complete.png").is_file()
+
+
+def test_run_settings_file_errors_name_the_file_and_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("sweep_speed = 2.0\n")
+    assert main(["run", "--settings", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "'sweep_speed'" in err and err.count("\n") == 1
 
 
 def test_calibrate_cli(tmp_path: Path) -> None:

@@ -29,22 +29,47 @@ def test_public_objects_are_documented() -> None:
     assert not missing, missing
 
 
-def test_documented_parameters_of_public_functions() -> None:
-    """A function with a numpydoc 'Parameters' section names every parameter in it."""
+def _callables(module_name: str) -> list[tuple[str, object]]:
+    """The public functions of a module and the public methods of its public classes."""
+    module = importlib.import_module(module_name)
+    out: list[tuple[str, object]] = []
+    for attr in module.__all__:
+        obj = getattr(module, attr)
+        if inspect.isfunction(obj) and obj.__module__ == module_name:
+            out.append((f"{module_name}.{attr}", obj))
+        elif inspect.isclass(obj) and obj.__module__ == module_name:
+            for meth_name, meth in vars(obj).items():
+                if meth_name.startswith("_"):
+                    continue
+                if isinstance(meth, classmethod | staticmethod):
+                    meth = meth.__func__
+                if inspect.isfunction(meth):
+                    out.append((f"{module_name}.{attr}.{meth_name}", meth))
+    return out
+
+
+def _parameters(func: object) -> list[str]:
+    names = list(inspect.signature(func).parameters)  # type: ignore[arg-type]
+    return [n for n in names if n not in ("self", "cls")]
+
+
+def test_documented_parameters_of_public_functions_and_methods() -> None:
+    """Every public function and method with two or more parameters has a numpydoc
+    'Parameters' section, and it names every parameter (a shorter one that has the section
+    is checked too)."""
     problems = []
     for name in MODULES:
-        module = importlib.import_module(name)
-        for attr in module.__all__:
-            obj = getattr(module, attr)
-            if not inspect.isfunction(obj):
-                continue
-            doc = inspect.getdoc(obj) or ""
-            if "Parameters\n----------" not in doc:
+        for qualname, func in _callables(name):
+            params = _parameters(func)
+            doc = inspect.getdoc(func) or ""
+            has_section = "Parameters\n----------" in doc
+            if not has_section:
+                if len(params) >= 2:
+                    problems.append(f"{qualname}: no Parameters section")
                 continue
             section = doc.split("Parameters\n----------", 1)[1].split("\n\n", 1)[0]
             documented = set(re.findall(r"^(\w+(?:, \w+)*) :", section, flags=re.M))
+            documented |= set(re.findall(r"^(\w+(?:, \w+)*)$", section, flags=re.M))
             names = {n for group in documented for n in group.split(", ")}
-            for param in inspect.signature(obj).parameters:
-                if param not in names:
-                    problems.append(f"{name}.{attr}({param})")
+            problems += [f"{qualname}({p})" for p in params if p not in names]
     assert not problems, problems

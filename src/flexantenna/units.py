@@ -105,9 +105,25 @@ class Scales:
             raise UserError(f"Scales.factor: {quantity=} is not one of {sorted(factors)}") from None
 
     def to_nd(self, value_si: _ArrayOrFloat, quantity: Quantity) -> _ArrayOrFloat:
-        """Convert an SI value (float or array) of ``quantity`` to nondimensional."""
+        """Convert an SI value (float or array) of ``quantity`` to nondimensional.
+
+        Parameters
+        ----------
+        value_si : float or ndarray
+            The SI value.
+        quantity : Quantity
+            What it is (``'torque'``, ``'frequency'``, ...).
+        """
         return value_si / self.factor(quantity)
 
     def from_nd(self, value_nd: _ArrayOrFloat, quantity: Quantity) -> _ArrayOrFloat:
-        """Convert a nondimensional value (float or array) of ``quantity`` to SI."""
+        """Convert a nondimensional value (float or array) of ``quantity`` to SI.
+
+        Parameters
+        ----------
+        value_nd : float or ndarray
+            The nondimensional value.
+        quantity : Quantity
+            What it is (``'torque'``, ``'frequency'``, ...).
+        """
         return value_nd * self.factor(quantity)

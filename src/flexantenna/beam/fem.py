@@ -24,7 +24,17 @@ FloatArray = NDArray[np.float64]
 def element_matrices(
     length_m: float, flexural_rigidity_nm2: float, linear_density_kg_m: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Stiffness and consistent mass of one element; DOFs ``(v1, th1, v2, th2)``, (4, 4) each."""
+    """Stiffness and consistent mass of one element; DOFs ``(v1, th1, v2, th2)``, (4, 4) each.
+
+    Parameters
+    ----------
+    length_m : float
+        The element's length (m).
+    flexural_rigidity_nm2 : float
+        ``EI`` (N m^2).
+    linear_density_kg_m : float
+        Mass per unit length (kg/m).
+    """
     h = length_m
     k = (
         flexural_rigidity_nm2
@@ -84,7 +94,17 @@ class BeamMesh:
 
     @classmethod
     def build(cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()) -> BeamMesh:
-        """Uniform mesh of ``n_elements`` elements, plus nodes at ``extra_nodes_m`` (m)."""
+        """Uniform mesh of ``n_elements`` elements, plus nodes at ``extra_nodes_m`` (m).
+
+        Parameters
+        ----------
+        beam : BeamParams
+            The rod (length, EI, linear density).
+        n_elements : int
+            Uniform elements along the rod, >= 1.
+        extra_nodes_m : array_like
+            More node positions (m) in (0, L] (e.g. a contact point).
+        """
         if n_elements < 1:
             raise ValueError(f"{n_elements=} must be >= 1")
         L = beam.length_m
@@ -141,7 +161,15 @@ class BeamMesh:
         return 2 * node - 2
 
     def frequencies_rad_s(self, *, pinned_at_m: float | None = None, modes: int = 3) -> FloatArray:
-        """Lowest natural frequencies (rad/s), free or with zero deflection at ``pinned_at_m``."""
+        """Lowest natural frequencies (rad/s), free or with zero deflection at ``pinned_at_m``.
+
+        Parameters
+        ----------
+        pinned_at_m : float, optional
+            A node (m) held at zero deflection (a rigid contact); free if None.
+        modes : int
+            How many of the lowest frequencies.
+        """
         K, M = self.stiffness, self.mass
         if pinned_at_m is not None:
             keep = np.ones(K.shape[0], dtype=bool)

@@ -133,6 +133,13 @@ def model_w1(masses: ArrayLike, positions: ArrayLike, contact_nd: ArrayLike) -> 
     """Lowest rigid-contact frequency, shape (..., C); see :func:`model_frequencies`.
 
     ``inf`` where no vibration DOF is left (one mass, contact at it).
+
+    Parameters
+    ----------
+    masses, positions : array_like, shape (..., n)
+        Layouts: nondimensional masses and positions.
+    contact_nd : array_like, shape (C,)
+        Contact points.
     """
     return model_frequencies(masses, positions, contact_nd)[..., 0]
 
@@ -143,7 +150,15 @@ def _mse(w1_model: FloatArray, w1_exact: FloatArray) -> FloatArray:
 
 
 def score_layout(layout: LumpedLayout, *, step: float = PAPER_GRID_STEP) -> float:
-    """Eq. (66) for ``layout`` on the contact grid ``step, 2 step, ..., 1``."""
+    """Eq. (66) for ``layout`` on the contact grid ``step, 2 step, ..., 1``.
+
+    Parameters
+    ----------
+    layout : LumpedLayout
+        The model.
+    step : float
+        Spacing of the contact grid (the paper's 0.01).
+    """
     lc, w1 = exact_w1_table(step)
     return float(_mse(model_w1(layout.masses, layout.positions, lc), w1))
 

@@ -107,15 +107,43 @@ class LinearBeamModel:
         return np.sqrt(np.sort(eig))
 
     def equilibrium(self, g_nd: float, theta_e_rad: float) -> FloatArray:
-        """Static ``q`` at ``u = 0`` under gravity: ``K q = k_g g_nd cos(theta_e)``; (m,)."""
+        """Static ``q`` at ``u = 0`` under gravity: ``K q = k_g g_nd cos(theta_e)``; (m,).
+
+        Parameters
+        ----------
+        g_nd : float
+            Nondimensional gravity.
+        theta_e_rad : float
+            The rod's angle above the horizontal (rad).
+        """
         return np.linalg.solve(self.K, self.k_g * g_nd * np.cos(theta_e_rad))
 
     def coupling_torque(self, q: FloatArray, u: float) -> float:
-        """``Gamma_coup`` (nondimensional) for beam coordinates ``q`` (m,) and motor ``u``."""
+        """``Gamma_coup`` (nondimensional) for beam coordinates ``q`` (m,) and motor ``u``.
+
+        Parameters
+        ----------
+        q : ndarray, shape (m,)
+            Beam coordinates.
+        u : float
+            The motor angle (rad).
+        """
         return float(self.c_q @ q + self.c_m * u)
 
     def contact_force(self, q: FloatArray, u: float, g_nd: float, theta_m_rad: float) -> float:
-        """Force of the object on the beam ``F_c`` (nondimensional); 0 for the free model."""
+        """Force of the object on the beam ``F_c`` (nondimensional); 0 for the free model.
+
+        Parameters
+        ----------
+        q : ndarray, shape (m,)
+            Beam coordinates.
+        u : float
+            The motor angle (rad).
+        g_nd : float
+            Nondimensional gravity.
+        theta_m_rad : float
+            The motor angle that sets gravity's direction (rad).
+        """
         return float(self.f_q @ q + self.f_m * u + self.f_g * g_nd * np.cos(theta_m_rad))
 
 
@@ -246,7 +274,15 @@ class LumpedBeam:
         )
 
     def coupled(self, model: LinearBeamModel, inertia_ratio: float) -> MotorBeamModel:
-        """Couple ``model`` to a motor of inertia ratio ``R_J`` (eq. 63-64)."""
+        """Couple ``model`` to a motor of inertia ratio ``R_J`` (eq. 63-64).
+
+        Parameters
+        ----------
+        model : LinearBeamModel
+            The beam (free or in contact).
+        inertia_ratio : float
+            ``R_J``, the motor's inertia over the rod's ``rho L^3``, > 0.
+        """
         return MotorBeamModel(model, inertia_ratio)
 
 

@@ -38,19 +38,43 @@ def h_matrix(lam: FloatArray) -> FloatArray:
 
 def h_column(lam: FloatArray, lc: float) -> FloatArray:
     """``H_c1`` of eq. (40): ``h_jN = lc^3 (3 l_j - lc) / l_j`` (lc < l_j), else
-    ``l_j lc (3 lc - l_j)``; shape (n,)."""
+    ``l_j lc (3 lc - l_j)``; shape (n,).
+
+    Parameters
+    ----------
+    lam : ndarray, shape (n,)
+        Mass positions ``lambda_j``.
+    lc : float
+        The contact point.
+    """
     return np.where(lc < lam, lc**3 * (3.0 * lam - lc) / lam, lam * lc * (3.0 * lc - lam))
 
 
 def h_row(lam: FloatArray, lc: float) -> FloatArray:
     """``H_c2`` of eq. (41): ``h_Nj = l_j^3 (3 lc - l_j) / lc`` (l_j < lc), else
-    ``lc l_j (3 l_j - lc)``; shape (n,)."""
+    ``lc l_j (3 l_j - lc)``; shape (n,).
+
+    Parameters
+    ----------
+    lam : ndarray, shape (n,)
+        Mass positions ``lambda_j``.
+    lc : float
+        The contact point.
+    """
     return np.where(lam < lc, lam**3 * (3.0 * lc - lam) / lc, lc * lam * (3.0 * lam - lc))
 
 
 def paper_free_model(mu: FloatArray, lam: FloatArray) -> LinearBeamModel:
     """Eq. (31)-(32): ``theta'' + 6 (H M)^-1 theta = 6 (H M)^-1 1 theta_m - Lambda_1 g cos``,
-    ``Gamma = -6 Lambda_2 H^-1 (theta - 1 theta_m)``."""
+    ``Gamma = -6 Lambda_2 H^-1 (theta - 1 theta_m)``.
+
+    Parameters
+    ----------
+    mu : ndarray, shape (n,)
+        Nondimensional masses.
+    lam : ndarray, shape (n,)
+        Their positions.
+    """
     H = h_matrix(lam)
     R: FloatArray = np.asarray(6.0 * np.linalg.inv(H @ np.diag(mu)), dtype=np.float64)
     ones = np.ones(lam.size)
@@ -83,6 +107,15 @@ def paper_contact_model(mu: FloatArray, lam: FloatArray, lc: float) -> LinearBea
     ``Gamma = -(Lambda_2 - H_c2 / (2 lc)) M R (q - v u) + 6/(2 lc) u``;
     ``F_c = -(1 / (2 lc^2)) H_c2 M R (q - v u) - 6/(2 lc^2) u`` (+ ``mu_c g cos`` at a mass,
     the weight of the mass carried by the object), with ``v = 1 - H_c1 / (2 lc^3)``.
+
+    Parameters
+    ----------
+    mu : ndarray, shape (n,)
+        Nondimensional masses.
+    lam : ndarray, shape (n,)
+        Their positions.
+    lc : float
+        The rigid contact point, in (0, 1].
     """
     hits = np.flatnonzero(np.abs(lam - lc) <= AT_MASS_TOL)
     removed = int(hits[0]) if hits.size else None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -28,13 +29,15 @@ __all__ = ["add_commands"]
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..control.settings import ExperimentSettings
-    from ..experiments.run import run_scenario
+    from ..experiments.run import load_settings, run_scenario
     from ..experiments.scenario import Scenario
     from ..reports.run import write_run
 
     headless()
     scenario = Scenario(axis=args.axis, contact_nd=args.contact, seed=args.seed)
-    settings = ExperimentSettings(force_n=args.force)
+    settings = load_settings(args.settings) if args.settings else ExperimentSettings()
+    if args.force is not None:
+        settings = dataclasses.replace(settings, force_n=args.force)
     result = run_scenario(params_of(args), scenario, settings=settings, progress=progress_on(args))
     names = write_run(result, args.out)
     status = EXIT_OK if result.metrics.final_state == "completed" else EXIT_ABORTED
@@ -45,10 +48,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {', '.join(names)} to {args.out}")
     print(f"final state       {s['final_state']}")
     print(f"impact delay      {s['impact_delay_ms']:.2f} ms  (false impacts: {s['false_impacts']})")
-    print(
-        f"contact point     {s['contact_estimate_mm']:.1f} mm, true {s['contact_true_mm']:.1f} mm "
-        f"(error {s['contact_error_mm']:+.1f} mm)"
-    )
+    if math.isfinite(s["contact_estimate_mm"]):
+        print(
+            f"contact point     {s['contact_estimate_mm']:.1f} mm, true "
+            f"{s['contact_true_mm']:.1f} mm (error {s['contact_error_mm']:+.1f} mm)"
+        )
+    else:
+        print(f"contact point     not estimated (true {s['contact_true_mm']:.1f} mm)")
     if math.isfinite(s.get("force_mean_n", math.nan)):
         print(
             f"force             {s['force_mean_n']:.4f} N, target {s['force_target_n']:g} N "
@@ -232,7 +238,17 @@ def add_commands(
         metavar="LC",
         help="where the object stands, as a contact point in [0.05, 1]",
     )
-    p.add_argument("--force", type=number, default=0.15, metavar="N", help="force target (N)")
+    p.add_argument(
+        "--force",
+        type=number,
+        metavar="N",
+        help="force target (N); default: the settings' (0.15 N unless --settings says)",
+    )
+    p.add_argument(
+        "--settings",
+        metavar="FILE",
+        help="TOML file of ExperimentSettings (the procedure: speeds, windows, limits)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")

@@ -21,7 +21,17 @@ from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
 
-__all__ = ["ContactEstimate", "estimate_contact", "is_consistent", "peak_frequency_hz"]
+__all__ = [
+    "SEARCH_BAND",
+    "ContactEstimate",
+    "estimate_contact",
+    "is_consistent",
+    "peak_frequency_hz",
+]
+
+SEARCH_BAND = (0.8, 1.2)
+"""The FFT peak is searched from 0.8 x the table's lowest first frequency to 1.2 x its
+highest: a little beyond what any contact point gives, so a peak at the edge is found."""
 
 FloatArray = NDArray[np.float64]
 
@@ -56,7 +66,21 @@ def peak_frequency_hz(
     interpolate: bool = True,
     pad: int = 8,
 ) -> float:
-    """Frequency of the largest spectral peak of ``signal`` inside ``band_hz`` (Hz)."""
+    """Frequency of the largest spectral peak of ``signal`` inside ``band_hz`` (Hz).
+
+    Parameters
+    ----------
+    signal : ndarray, shape (N,)
+        The samples (the hold window's torque).
+    sample_time_s : float
+        Sampling time (s).
+    band_hz : tuple of float
+        Where to look for the peak (Hz).
+    interpolate : bool
+        Zero-pad and fit a parabola to the peak (else the plain FFT bin).
+    pad : int
+        Zero-padding factor when interpolating.
+    """
     y = np.asarray(signal, dtype=float)
     n = y.size
     t = np.arange(n)
@@ -99,7 +123,8 @@ def estimate_contact(
     """
     L = tables.params.beam.length_m
     w = tables.w1_rad_s
-    band = (float(w.min()) / (2 * math.pi) * 0.8, float(w.max()) / (2 * math.pi) * 1.2)
+    lo, hi = SEARCH_BAND
+    band = (float(w.min()) / (2 * math.pi) * lo, float(w.max()) / (2 * math.pi) * hi)
     f1 = peak_frequency_hz(torque_nm, sample_time_s, band_hz=band, interpolate=interpolate)
     cand = tables.contact_candidates(2 * math.pi * f1) if math.isfinite(f1) else None
     candidates = (
@@ -128,6 +153,15 @@ def is_consistent(estimate: ContactEstimate, length_m: float, fraction: float) -
     frequency and the table returns a point far from the lever arm.  An estimate with no
     frequency candidate, or no finite static estimate, is not contradicted: it is
     consistent.
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The estimate of the hold window.
+    length_m : float
+        The rod's length L (m).
+    fraction : float
+        How far (a fraction of L) the frequency estimate may be from the static one.
     """
     if not estimate.candidates_m or not math.isfinite(estimate.static_m):
         return True

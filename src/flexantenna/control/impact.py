@@ -22,7 +22,15 @@ __all__ = ["ImpactDetector", "gravity_torque_nm"]
 
 
 def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
-    """Weight torque of the rod at elevation ``theta_el`` (N m): ``m g L cos / 2``."""
+    """Weight torque of the rod at elevation ``theta_el`` (N m): ``m g L cos / 2``.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot (rod mass and length, gravity).
+    elevation_rad : float
+        The elevation angle (rad).
+    """
     beam = params.beam
     return 0.5 * beam.mass_kg * params.gravity_m_s2 * beam.length_m * math.cos(elevation_rad)
 
@@ -85,7 +93,17 @@ class ImpactDetector:
         self.predicted_nm = 0.0
 
     def update(self, angle_rad: float, measured_nm: float, elevation_rad: float = 0.0) -> bool:
-        """Feed one sample; return True when ``|d|r|/dt|`` exceeds the threshold."""
+        """Feed one sample; return True when ``|d|r|/dt|`` exceeds the threshold.
+
+        Parameters
+        ----------
+        angle_rad : float
+            The measured motor angle (rad).
+        measured_nm : float
+            The measured coupling torque (N m).
+        elevation_rad : float
+            The elevation angle (rad), for the weight torque.
+        """
         self.x = self._phi @ self.x + self._g0 * self._angle + self._g1 * angle_rad
         self._angle = angle_rad
         self.predicted_nm = float(self._c @ self.x) + self._cm * angle_rad

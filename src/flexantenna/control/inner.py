@@ -57,21 +57,39 @@ class DiscreteInnerLoop:
         self._D = d.D[0].tolist()
         self._n = d.A.shape[0]
         m = design.motor
-        self.gain = m.torque_constant_output_nm_per_v
+        self.gain_nm_per_v = m.torque_constant_output_nm_per_v
         self.dead_zone_v = m.dead_zone_v
         self.v_sat = m.saturation_v
-        self.band = dead_zone_band_v
+        self.band_v = dead_zone_band_v
         self.reset()
 
     def reset(self, reference_rad: float = 0.0, measured_rad: float = 0.0) -> None:
-        """Zero the controller state (at rest, reference equal to the measurement)."""
+        """Zero the controller state (at rest, reference equal to the measurement).
+
+        Parameters
+        ----------
+        reference_rad : float
+            The reference it starts at (rad).
+        measured_rad : float
+            The measured angle it starts at (rad).
+        """
         self.x = [0.0] * self._n
         self.saturated = False
 
     def update(
         self, reference_rad: float, measured_rad: float, coupling_torque_nm: float = 0.0
     ) -> float:
-        """One sample: the voltage to apply (V), compensated and saturated."""
+        """One sample: the voltage to apply (V), compensated and saturated.
+
+        Parameters
+        ----------
+        reference_rad : float
+            The motor angle reference (rad).
+        measured_rad : float
+            The measured motor angle (rad).
+        coupling_torque_nm : float
+            The measured coupling torque (N m), fed forward.
+        """
         x, C, D = self.x, self._C, self._D
         v = D[0] * reference_rad + D[1] * measured_rad
         for i in range(self._n):
@@ -80,8 +98,8 @@ class DiscreteInnerLoop:
         # (its own output); the coupling-torque feed-forward only cancels the rod's load,
         # so it is added outside the sign logic (inside, a load of more than ``band``
         # volts would make the break-away asymmetric and the motor hunt).
-        v += self.dead_zone_v * max(-1.0, min(1.0, v / self.band))
-        v += coupling_torque_nm / self.gain
+        v += self.dead_zone_v * max(-1.0, min(1.0, v / self.band_v))
+        v += coupling_torque_nm / self.gain_nm_per_v
         out = max(-self.v_sat, min(self.v_sat, v))
         self.saturated = out != v
         if not self.saturated:  # anti-windup: hold the state while saturated

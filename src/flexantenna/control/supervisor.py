@@ -121,7 +121,8 @@ class Supervisor:
         self._t_stage = 0.0
         self._tare: list[tuple[float, ...]] = []
         self._offset: tuple[float, ...] = (0.0,) * 6
-        self._start: tuple[float, float] | None = None
+        self._start: tuple[float, float] = (0.0, 0.0)
+        self._started = False
         self._ref = [0.0, 0.0]
         self._window_t: list[float] = []
         self._window_f: list[float] = []
@@ -178,6 +179,7 @@ class Supervisor:
         """
         self._cpr = backend.counts_per_rev
         self._start = self._angles(first)
+        self._started = True
         self._ref = list(self._start)
         self.detector.reset(self._start[self.k_axis])
         for loop in self.inner:
@@ -209,7 +211,6 @@ class Supervisor:
     def _sweep(self, m: _Measure, tau: float) -> None:
         """Stage 1: the programmed motion, until the detector fires (or the timeout)."""
         st, k = self.settings, self.k_axis
-        assert self._start is not None
         ramp = smooth_ramp(tau, speed_rad_s=st.sweep_speed_rad_s, ramp_time_s=st.sweep_ramp_s)
         self._ref[k] = self._start[k] + st.direction * float(ramp)
         if self.detector.update(m.angles[k], m.torque, m.angles[1]):
@@ -247,13 +248,12 @@ class Supervisor:
         else:
             self.estimate_source = "frequency"
         self.estimate = est
-        self._start_force(m)
+        self._start_force(m, est)
 
-    def _start_force(self, m: _Measure) -> None:
+    def _start_force(self, m: _Measure, est: ContactEstimate) -> None:
         """Stage 2 ends: schedule the gains on the estimate and start the force loop."""
-        assert self.estimate is not None
         k, L = self.k_axis, self.robot.beam.length_m
-        lc_m = self.estimate.contact_m
+        lc_m = est.contact_m
         if not (math.isfinite(lc_m) and 0 < lc_m <= L * MAX_CONTACT_FRACTION):
             self._retract("estimation_failed", m.t)
             return
@@ -268,9 +268,11 @@ class Supervisor:
     def _force(self, m: _Measure, tau: float) -> None:
         """Stage 3: PI force control for ``force_s``; watch for a lost contact."""
         st = self.settings
-        assert self._force_pi is not None
+        pi = self._force_pi
+        if pi is None:  # pragma: no cover - _start_force sets it before entering stage 3
+            raise RuntimeError("Supervisor: stage 3 without a force loop")
         error = self.torque_reference_nm - m.torque_c
-        self._ref[self.k_axis] = self._hold_from + self._force_pi.update(error)
+        self._ref[self.k_axis] = self._hold_from + pi.update(error)
         low = st.direction * m.torque_c < st.contact_lost_fraction * abs(self.torque_reference_nm)
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
@@ -300,7 +302,7 @@ class Supervisor:
         s : Sample
             The backend's newest sample.
         """
-        if self._start is None:
+        if not self._started:
             raise RuntimeError("Supervisor.tick: call start() first")
         m = self._measure(s)
         tau = m.t - self._t_stage

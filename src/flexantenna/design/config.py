@@ -92,23 +92,15 @@ class ControllerConfig:
         """The impact detector's threshold on ``|d|r|/dt|`` (N m / s)."""
         return self.robot.control.impact_threshold_nm_s
 
-    def with_threshold(self, threshold_nm_s: float, *, calibrated: bool = True) -> ControllerConfig:
-        """The same controller with another impact threshold (nothing is redesigned).
+    def with_threshold(self, threshold_nm_s: float) -> ControllerConfig:
+        """The same controller with a calibrated impact threshold (nothing is redesigned).
 
         Parameters
         ----------
         threshold_nm_s : float
             The threshold (N m / s), > 0.
-        calibrated : bool
-            Whether it was calibrated for this robot.
         """
-        control = dataclasses.replace(
-            self.robot.control,
-            impact_threshold_nm_s=threshold_nm_s,
-            impact_threshold_calibrated=calibrated,
-        )
-        robot = dataclasses.replace(self.robot, control=control)
-        return dataclasses.replace(self, robot=robot)
+        return dataclasses.replace(self, robot=self.robot.with_impact_threshold(threshold_nm_s))
 
     def save(self, path: str | Path) -> Path:
         """Write the tables, the robot and the sensor range to one ``.npz`` file; return it."""

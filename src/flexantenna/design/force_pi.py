@@ -75,7 +75,23 @@ class ForcePI:
 def characteristic_polynomial(
     alpha_rad_s: float, beta_sq: float, ka: float, kc: float, ac: float, eps: float
 ) -> FloatArray:
-    """Coefficients of ``Q(s)`` (eq. 90), highest power first, shape (6,)."""
+    """Coefficients of ``Q(s)`` (eq. 90), highest power first, shape (6,).
+
+    Parameters
+    ----------
+    alpha_rad_s : float
+        The truncated plant's pole (rad/s).
+    beta_sq : float
+        Its zero squared (rad^2/s^2).
+    ka : float
+        Its gain ``K_a`` (N m / rad).
+    kc : float
+        The PI gain ``K_c`` (rad / N m).
+    ac : float
+        The PI zero ``a_c`` (1/s).
+    eps : float
+        The inner loop's time constant (s).
+    """
     kk = ka * kc
     return np.array(
         [
@@ -160,7 +176,17 @@ def inner_loop_model(eps_s: float) -> control.TransferFunction:
 def closed_torque_loop(
     pi: ForcePI, plant: control.LTI, *, eps_s: float | None = None
 ) -> control.LTI:
-    """``Gamma / Gamma* = C G_M G / (1 + C G_M G)`` for a plant ``G`` (N m / rad)."""
+    """``Gamma / Gamma* = C G_M G / (1 + C G_M G)`` for a plant ``G`` (N m / rad).
+
+    Parameters
+    ----------
+    pi : ForcePI
+        The controller.
+    plant : control.LTI
+        ``G`` (N m / rad): the truncated or the full model.
+    eps_s : float, optional
+        The inner loop's time constant (s); the PI's own if None.
+    """
     g_m = inner_loop_model(pi.eps_s if eps_s is None else eps_s)
     open_loop = control.series(pi.tf(), g_m, plant)
     return control.feedback(open_loop, 1)
@@ -173,6 +199,17 @@ def settling_time_s(
 
     The horizon must be long enough for the slowest mode; the lightly damped pair near
     ``j alpha`` rings with small amplitude and is resolved by the fine ``dt_s``.
+
+    Parameters
+    ----------
+    system : control.LTI
+        A stable system with unit DC gain.
+    band : float
+        The band, a fraction of the final value.
+    horizon_s : float
+        How long to simulate (s).
+    dt_s : float
+        The time step (s).
     """
     t = np.arange(0.0, horizon_s, dt_s)
     info = control.step_info(system, T=t, SettlingTimeThreshold=band)
@@ -180,7 +217,15 @@ def settling_time_s(
 
 
 def torque_reference_nm(force_n: ArrayLike, contact_m: float) -> FloatArray:
-    """``Gamma* = F* l_c`` (Sec. 6.4): torque reference (N m) for a force (N) at ``l_c`` (m)."""
+    """``Gamma* = F* l_c`` (Sec. 6.4): torque reference (N m) for a force (N) at ``l_c`` (m).
+
+    Parameters
+    ----------
+    force_n : array_like
+        Force target(s) (N).
+    contact_m : float
+        The contact point ``l_c`` (m), > 0.
+    """
     if not (math.isfinite(contact_m) and contact_m > 0):
         raise UserError(f"{contact_m=} must be > 0")
     out: FloatArray = np.asarray(force_n, dtype=float) * contact_m

@@ -129,7 +129,15 @@ class InnerLoopDesign:
 
 
 def design_inner_loop(motor: MotorParams, control_params: ControlParams) -> InnerLoopDesign:
-    """Place the four closed-loop poles and the two zeros at ``p_m`` (algebraic design)."""
+    """Place the four closed-loop poles and the two zeros at ``p_m`` (algebraic design).
+
+    Parameters
+    ----------
+    motor : MotorParams
+        The motor and its gear.
+    control_params : ControlParams
+        The inner-loop pole ``p_m``.
+    """
     J = motor.inertia_output_kg_m2
     B = motor.viscous_friction_output_nm_s
     g = motor.torque_constant_output_nm_per_v
@@ -153,6 +161,15 @@ def compensate_dead_zone(
 
     Inside ``|V| < band_v`` the compensation ramps linearly through zero, so a command that
     hovers around zero does not chatter between ``+V_f`` and ``-V_f``.
+
+    Parameters
+    ----------
+    voltage_v : array_like
+        The controller's output (V).
+    dead_zone_v : float
+        The drive's dead zone ``V_f`` (V).
+    band_v : float
+        Half-width of the linear ramp through zero (V).
     """
     v = np.asarray(voltage_v, dtype=float)
     out: FloatArray = v + dead_zone_v * np.clip(v / band_v, -1.0, 1.0)
@@ -223,7 +240,17 @@ def discrete_check(design: InnerLoopDesign, sample_time_s: float) -> DiscreteChe
 
 
 def smooth_ramp(t_s: ArrayLike, *, speed_rad_s: float, ramp_time_s: float) -> FloatArray:
-    """A sweep reference: from rest to ``speed_rad_s`` with a smoothstep acceleration (rad)."""
+    """A sweep reference: from rest to ``speed_rad_s`` with a smoothstep acceleration (rad).
+
+    Parameters
+    ----------
+    t_s : array_like
+        Times since the start (s).
+    speed_rad_s : float
+        The cruise speed (rad/s).
+    ramp_time_s : float
+        Duration of the smooth start (s).
+    """
     t = np.asarray(t_s, dtype=float)
     tr = ramp_time_s
     x = np.clip(t / tr, 0.0, 1.0)
@@ -263,6 +290,17 @@ def required_voltage(
 
     ``V = (J theta'' + B theta' + Gamma) / (n Km) + V_f sign``: the inverse plant along the
     designed response, plus the coupling-torque and dead-zone compensations.
+
+    Parameters
+    ----------
+    design : InnerLoopDesign
+        The loop.
+    t_s : ndarray, shape (N,)
+        Times (s).
+    reference_rad : ndarray, shape (N,)
+        The reference along them (rad).
+    disturbance_nm : ndarray or float
+        A load torque at the output (N m).
     """
     theta = control.forced_response(design.closed_loop(), T=t_s, U=reference_rad).outputs
     theta = np.asarray(theta, dtype=float)

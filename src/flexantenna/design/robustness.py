@@ -161,6 +161,17 @@ def sample_robustness(
     loops leave the robust region).  The plant is the truncated model of a beam whose
     ``L``, ``E`` and ``rho`` are each perturbed by up to ``+-spread``, at another random
     contact point and surface angle; the inner loop's actual ``eps`` is perturbed too.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The nominal robot.
+    n_samples : int
+        How many random plants and controllers, >= 1.
+    seed : int
+        Seed of the draws.
+    spread : float
+        Relative spread of the perturbed rod and inner-loop parameters.
     """
     if n_samples < 1:
         raise UserError(f"{n_samples=} must be >= 1")
@@ -216,6 +227,13 @@ def violating_example(params: RobotParams, contact_nd: float = 0.5) -> tuple[For
     Returns the controller and the largest real part of its closed-loop roots (> 0).
     The Routh ``s^3`` entry ``2 + K_a K_c (2 - a_c eps)`` is negative once
     ``K_a K_c > 2 / (a_c eps - 2)``; this example uses ``K_a K_c = 5``.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    contact_nd : float
+        The contact point of the example.
     """
     plant = contact_transfer(params, contact_nd)
     eps = params.control.inner_time_constant_s

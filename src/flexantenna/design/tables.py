@@ -82,7 +82,19 @@ class DesignTables:
         theta_step_deg: float = 1.0,
         truncation: TruncationKind = "high_frequency",
     ) -> DesignTables:
-        """Compute the tables on ``lc = step ... 1`` and ``theta_e = -90 ... 90`` deg."""
+        """Compute the tables on ``lc = step ... 1`` and ``theta_e = -90 ... 90`` deg.
+
+        Parameters
+        ----------
+        params : RobotParams
+            The robot (a SystemParams is reduced to it).
+        contact_step : float
+            Spacing of the contact grid.
+        theta_step_deg : float
+            Spacing of the surface-angle grid (deg).
+        truncation : {'high_frequency', 'static'}
+            Which first-mode truncation.
+        """
         lc = contact_grid(contact_step)
         theta = np.linspace(-90.0, 90.0, round(180.0 / theta_step_deg) + 1) * DEG
         a, b, c, d = truncation_coefficients(params, lc, truncation=truncation)
@@ -104,7 +116,15 @@ class DesignTables:
         return int(np.argmax(self.w1_rad_s))
 
     def gains(self, contact_nd: float, theta_e_rad: float = 0.0) -> ForcePI:
-        """PI gains at ``(lc, theta_e)`` by bilinear interpolation in the tables."""
+        """PI gains at ``(lc, theta_e)`` by bilinear interpolation in the tables.
+
+        Parameters
+        ----------
+        contact_nd : float
+            The contact point (fraction of L).
+        theta_e_rad : float
+            The surface angle (rad).
+        """
         lc = float(np.clip(contact_nd, self.contact_nd[0], self.contact_nd[-1]))
         th = float(np.clip(theta_e_rad, self.theta_e_rad[0], self.theta_e_rad[-1]))
 

@@ -6,7 +6,7 @@ the paper's way, from the measured signals, are reported alongside (``measured``
 
 from __future__ import annotations
 
-import dataclasses
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -15,6 +15,8 @@ from ..control.settings import AxisName, ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor, run_on_backend
 from ..design.config import ControllerConfig
 from ..params import SystemParams
+from ..params.toml_io import read_toml
+from ..params.validate import build_dataclass
 from ..twin import DigitalTwin, place_cylinder
 from .scenario import RunResult, Scenario
 from .scoring import score_run
@@ -24,6 +26,7 @@ __all__ = [
     "RUN_MARGIN_S",
     "calibrated_params",
     "controller_config",
+    "load_settings",
     "run_scenario",
 ]
 
@@ -33,6 +36,20 @@ experiments' own, which hash their definition)."""
 
 RUN_MARGIN_S = 1.0
 """A run may last this much longer than its stages' longest total before it times out."""
+
+
+def load_settings(path: str | Path) -> ExperimentSettings:
+    """Read :class:`ExperimentSettings` from a TOML file (keys at the top or in ``[settings]``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; unknown keys and values out of range are refused, naming the file and key.
+    """
+    data = read_toml(path, "settings")
+    if set(data) == {"settings"}:
+        data = data["settings"]
+    return build_dataclass(ExperimentSettings, data, str(path))
 
 
 def controller_config(params: SystemParams) -> ControllerConfig:
@@ -56,10 +73,7 @@ def _calibrate(
         settings,
         axis=axis,
     )
-    control = dataclasses.replace(
-        params.control, impact_threshold_nm_s=cal.threshold_nm_s, impact_threshold_calibrated=True
-    )
-    return dataclasses.replace(params, control=control), cal
+    return params.with_impact_threshold(cal.threshold_nm_s), cal
 
 
 def calibrated_params(

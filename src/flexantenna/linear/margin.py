@@ -56,7 +56,17 @@ class AlphaBetaMargin:
 def alpha_beta_margin(
     params: RobotParams, *, contact_step: float = 0.001, theta_step_deg: float = 1.0
 ) -> AlphaBetaMargin:
-    """Check ``alpha > beta`` for lc in (0, 1] and theta_e in [-90, 90] deg."""
+    """Check ``alpha > beta`` for lc in (0, 1] and theta_e in [-90, 90] deg.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    contact_step : float
+        Spacing of the contact grid.
+    theta_step_deg : float
+        Spacing of the surface angles (deg).
+    """
     lc = contact_grid(contact_step)
     n_e = round(180.0 / theta_step_deg)
     theta = np.linspace(-90.0, 90.0, n_e + 1) * DEG

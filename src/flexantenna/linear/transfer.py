@@ -139,8 +139,10 @@ class ContactTransfer:
     @property
     def contact_nd(self) -> float:
         """Contact point ``lambda_c``."""
-        assert self.model.contact_nd is not None
-        return self.model.contact_nd
+        lc = self.model.contact_nd
+        if lc is None:  # pragma: no cover - contact_transfer builds it from a contact model
+            raise RuntimeError("ContactTransfer: built from a free model")
+        return lc
 
     @property
     def gravity_gain_nd(self) -> float:
@@ -259,7 +261,17 @@ def contact_transfer(
 def truncation_coefficients(
     params: RobotParams, contact_nd: FloatArray, *, truncation: TruncationKind = "high_frequency"
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """``a, b, c, d`` (nondimensional) at many contact points; each shape (C,)."""
+    """``a, b, c, d`` (nondimensional) at many contact points; each shape (C,).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    contact_nd : ndarray, shape (C,)
+        Contact points.
+    truncation : {'high_frequency', 'static'}
+        Which first-mode truncation.
+    """
     beam = LumpedBeam(params.layout)
     out = np.empty((4, np.size(contact_nd)))
     for i, lc in enumerate(np.asarray(contact_nd, dtype=float)):

@@ -7,7 +7,8 @@ Tables 1-3 of Haro-Olmo et al. (2024).  Every constructor refuses bad values wit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
+from typing import Self
 
 from ..units import G_STANDARD_M_S2, Scales
 from .validate import ParameterError, finite, negative, nonnegative, positive
@@ -295,6 +296,19 @@ class RobotParams:
         if type(self) is RobotParams:
             return self
         return RobotParams(**{f.name: getattr(self, f.name) for f in fields(RobotParams)})
+
+    def with_impact_threshold(self, threshold_nm_s: float) -> Self:
+        """The same parameters with a calibrated impact threshold (N m / s).
+
+        Parameters
+        ----------
+        threshold_nm_s : float
+            The threshold, > 0.
+        """
+        control = replace(
+            self.control, impact_threshold_nm_s=threshold_nm_s, impact_threshold_calibrated=True
+        )
+        return replace(self, control=control)
 
     @property
     def gravity_nd(self) -> float:

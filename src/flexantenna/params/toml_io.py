@@ -29,7 +29,15 @@ __all__ = ["load_params", "params_from_dict", "params_to_dict", "read_toml", "sa
 
 
 def params_from_dict(data: dict[str, Any], *, source: str = "params") -> SystemParams:
-    """Build validated :class:`SystemParams` from a nested dict (as read from TOML)."""
+    """Build validated :class:`SystemParams` from a nested dict (as read from TOML).
+
+    Parameters
+    ----------
+    data : dict
+        The nested dict (as read from TOML).
+    source : str
+        Where it came from (for messages).
+    """
     return build_dataclass(SystemParams, data, source)
 
 
@@ -42,6 +50,13 @@ def params_to_dict(params: RobotParams) -> dict[str, Any]:
 
 def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
     """Read a TOML file into a dict.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    kind : str
+        What it holds (for the message: 'parameter', 'campaign', ...).
 
     Raises
     ------
@@ -74,5 +89,13 @@ def load_params(path: str | Path) -> SystemParams:
 
 
 def save_params(params: SystemParams, path: str | Path) -> None:
-    """Write ``params`` to a TOML file that :func:`load_params` reads back exactly."""
+    """Write ``params`` to a TOML file that :func:`load_params` reads back exactly.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The parameters.
+    path : str or Path
+        The TOML file (written atomically).
+    """
     Path(path).write_text(tomli_w.dumps(params_to_dict(params)), encoding="utf-8")

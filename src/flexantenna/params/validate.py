@@ -48,19 +48,49 @@ def finite(owner: str, name: str, value: Any) -> float:
 
 
 def positive(owner: str, name: str, value: Any) -> None:
-    """Refuse anything but a finite number > 0 (see :func:`finite` for the parameters)."""
+    """Refuse anything but a finite number > 0.
+
+    Parameters
+    ----------
+    owner : str
+        The class or section (for the message).
+    name : str
+        The field (for the message).
+    value : Any
+        The value to check.
+    """
     if finite(owner, name, value) <= 0:
         raise ParameterError(f"{owner}: {name}={value!r} must be > 0")
 
 
 def nonnegative(owner: str, name: str, value: Any) -> None:
-    """Refuse anything but a finite number >= 0 (see :func:`finite` for the parameters)."""
+    """Refuse anything but a finite number >= 0.
+
+    Parameters
+    ----------
+    owner : str
+        The class or section (for the message).
+    name : str
+        The field (for the message).
+    value : Any
+        The value to check.
+    """
     if finite(owner, name, value) < 0:
         raise ParameterError(f"{owner}: {name}={value!r} must be >= 0")
 
 
 def negative(owner: str, name: str, value: Any) -> None:
-    """Refuse anything but a finite number < 0 (see :func:`finite` for the parameters)."""
+    """Refuse anything but a finite number < 0.
+
+    Parameters
+    ----------
+    owner : str
+        The class or section (for the message).
+    name : str
+        The field (for the message).
+    value : Any
+        The value to check.
+    """
     if finite(owner, name, value) >= 0:
         raise ParameterError(f"{owner}: {name}={value!r} must be < 0 (a stable pole)")
 

@@ -94,7 +94,15 @@ def plot_fig15(rows: Sequence[Row]) -> Figure:
 
 
 def plot_fig13(rows: Sequence[Row], length_m: float) -> Figure:
-    """Fig. 13: estimated contact point against the real one, every experiment."""
+    """Fig. 13: estimated contact point against the real one, every experiment.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The campaign's rows.
+    length_m : float
+        The rod's length (m).
+    """
     fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained")
     lo, hi = 0.0, length_m * 1e3
     ax.plot([lo, hi], [lo, hi], "k-", lw=1.0, label=r"$l_c = l_c^*$")
@@ -198,7 +206,21 @@ def plot_fig4_measured(
     length_m: float,
 ) -> Figure:
     """Fig. 4 with the experiments on it: exact, lumped model, the twin's rod, and the
-    first frequency each experiment's estimator measured (at its true contact point)."""
+    first frequency each experiment's estimator measured (at its true contact point).
+
+    Parameters
+    ----------
+    curves : FrequencyCurves
+        The exact and model curves.
+    twin_contact_nd, twin_w1 : ndarray, shape (K,)
+        The twin rod's first pinned frequency along the contact point.
+    rows : sequence of mapping
+        The campaign's rows.
+    time_scale_s : float
+        The beam's time scale T (s), to make the measured frequencies nondimensional.
+    length_m : float
+        The rod's length (m).
+    """
     fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
     ax.plot(curves.contact_nd, curves.exact[:, 0], "k-", lw=2.0, label="exact Euler-Bernoulli [25]")
     for model in curves.models:

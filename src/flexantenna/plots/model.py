@@ -14,7 +14,15 @@ __all__ = ["plot_fig4", "plot_fig_a1"]
 
 
 def plot_fig4(curves: FrequencyCurves, *, labels: Sequence[str] | None = None) -> Figure:
-    """Fig. 4: first frequency ``w1`` against the contact point, exact and lumped models."""
+    """Fig. 4: first frequency ``w1`` against the contact point, exact and lumped models.
+
+    Parameters
+    ----------
+    curves : FrequencyCurves
+        The exact and model curves.
+    labels : sequence of str, optional
+        Legend texts of the models (their own labels if None).
+    """
     fig, ax = plt.subplots(figsize=(7.0, 4.5), layout="constrained")
     ax.plot(curves.contact_nd, curves.exact[:, 0], "k-", lw=2.0, label="exact Euler-Bernoulli [25]")
     names = labels if labels is not None else [m.label for m in curves.models]

@@ -205,6 +205,25 @@ def reproduce(
 
     Returns the ``summary.json`` content.  Re-running with the same ``out_dir`` reuses
     every experiment already stored there.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The output directory (see the module docstring).
+    repeats : int
+        Repetitions per cell of the paper's grid.
+    workers : int, optional
+        Local processes.
+    scheduler : str, optional
+        A Dask scheduler's address.
+    params : SystemParams, optional
+        The robot (default: the prototype).
+    progress : bool
+        Show progress bars.
+    campaign : Campaign, optional
+        Another campaign than the paper's grid.
+    command : str
+        The command line, for the report.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -191,7 +191,17 @@ class PlaneModel:
         return A, Bx, n_c, np.array([k, c]), K, C
 
     def mode(self, spring: ContactSpring | None, stuck: bool, step_s: float) -> Mode:
-        """The discretised mode (cached)."""
+        """The discretised mode (cached).
+
+        Parameters
+        ----------
+        spring : ContactSpring or None
+            The contact (None: free).
+        stuck : bool
+            Whether the motor is held by stiction.
+        step_s : float
+            The interval (s).
+        """
         key = (None if spring is None else spring.position_m, stuck, step_s)
         if key in self._cache:
             return self._cache[key]

@@ -23,10 +23,30 @@ from ..backend import Backend, Sample
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import ContactSpring, Mode, PlaneModel
+from .plane import PlaneModel
 from .sensor import FTSensor
+from .stepper import Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
 
-__all__ = ["DigitalTwin", "GroundTruth"]
+__all__ = ["SLIDE_SMOOTHING_M_S", "DigitalTwin", "GroundTruth"]
+
+SLIDE_SMOOTHING_M_S = 1e-4
+"""Coulomb friction along the rod reaches its full value at this sliding speed (m/s)
+(``tanh(v / 1e-4)``): a sign that does not chatter when the contact point stands still."""
+
+_TRUTH_COLUMNS = (
+    "time_s",
+    "angle_az",
+    "angle_el",
+    "contact_az",
+    "contact_el",
+    "force_az",
+    "force_el",
+    "tip_az",
+    "tip_el",
+    "torque_az",
+    "torque_el",
+)
+"""The columns of the twin's per-sample record (:meth:`DigitalTwin.ground_truth`)."""
 
 FloatArray = NDArray[np.float64]
 AXIS_ORDER: tuple[Axis, Axis] = ("azimuth", "elevation")
@@ -66,177 +86,6 @@ class GroundTruth:
     first_contact_s: tuple[float | None, float | None]
 
 
-class _Plane:
-    """Mutable state of one plane during a run (hot path: plain floats, one matvec)."""
-
-    def __init__(
-        self, params: SystemParams, axis: Axis, obj: Cylinder | None, angle0_rad: float
-    ) -> None:
-        motor = params.azimuth if axis == "azimuth" else params.elevation
-        self.axis = axis
-        self.angle0 = angle0_rad
-        rod_r = params.beam.diameter_m / 2
-        self.spring: ContactSpring | None = None
-        self.side = 1
-        self.z_c = 0.0
-        self.s_c = math.nan
-        self.mu = 0.0
-        self.reach = 0.0
-        points: tuple[float, ...] = ()
-        if obj is not None:
-            self.s_c = obj.contact_point_m(rod_r)
-            if self.s_c > params.beam.length_m:
-                raise UserError(
-                    f"{axis} object at {obj.center_m} is beyond the rod's reach "
-                    f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
-                )
-            points = (self.s_c,)
-        self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
-        if obj is not None:
-            c = params.twin.contact
-            k = obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
-            beam = params.beam
-            local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
-            damping = (
-                obj.damping_n_s_m
-                if obj.damping_n_s_m is not None
-                else 2.0 * c.damping_ratio * math.sqrt(k * local_mass)
-            )
-            self.spring = ContactSpring(self.s_c, k, damping)
-            self.side = obj.side
-            # Surface position at s_c in the base frame, relative to the plane's zero angle.
-            self.z_c = self.s_c * (obj.touch_angle_rad(rod_r) - angle0_rad)
-            self.mu = (
-                c.friction_coefficient
-                if obj.friction_coefficient is None
-                else obj.friction_coefficient
-            )
-            self.reach = obj.reach_m(rod_r)
-        self.gain = motor.torque_constant_output_nm_per_v
-        self.v_sat = motor.saturation_v
-        self.tau_s = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
-        self.tau_c = params.twin.friction.coulomb_ratio * self.tau_s
-        self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
-        self.nq = self.model.nq
-        self.nx = self.model.n_x
-        self.ts = params.control.sample_time_s
-        self.n_fine = params.twin.event_substeps
-        self._coarse: list[list[Mode | None]] = [[None, None], [None, None]]
-        self.reset()
-
-    def reset(self) -> None:
-        nx = self.nx
-        self.x = np.zeros(nx)
-        if self.g:
-            # At rest: the rod hangs in its static sag, the motor held by stiction.
-            m = self.model
-            self.x[1 : self.nq] = np.linalg.solve(
-                m.K[1:, 1:], m.b_g[1:] * self.g * math.cos(self.angle0)
-            )
-        self.xu = np.zeros(nx + 3)
-        self.u = [0.0, 0.0, self.z_c]
-        self.in_contact = False
-        self.stuck = self.tau_s > 0
-        self.direction = 0.0
-        self.first_contact: float | None = None
-        self.y = self._evaluate(self._mode(self.ts))
-
-    # -- helpers ---------------------------------------------------------------------
-    def _mode(self, step_s: float) -> Mode:
-        if step_s == self.ts:  # the four full-sample modes, looked up without hashing
-            row = self._coarse[self.in_contact]
-            mode = row[self.stuck]
-            if mode is None:
-                mode = self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
-                row[self.stuck] = mode
-            return mode
-        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
-
-    def _evaluate(self, mode: Mode) -> list[float]:
-        xu = self.xu
-        xu[: self.nx] = self.x
-        xu[self.nx] = self.u[0]
-        xu[self.nx + 1] = self.u[1]
-        xu[self.nx + 2] = self.u[2]
-        out: list[float] = (mode.out @ xu).tolist()
-        return out
-
-    @property
-    def angle(self) -> float:
-        return self.angle0 + float(self.x[0])
-
-    def _choose(self, voltage: float, step_s: float) -> Mode:
-        """Set the inputs for the next interval, resolve stick/slip; return the mode."""
-        tau = self.gain * min(max(voltage, -self.v_sat), self.v_sat)
-        u = self.u
-        u[1] = self.g * math.cos(self.angle0 + float(self.x[0])) if self.g else 0.0
-        if self.stuck:
-            mode = self._mode(step_s)
-            su = mode.stick_u
-            needed = self.y[7] + su[0] * tau + su[1] * u[1] + su[2] * u[2]
-            if abs(needed) <= self.tau_s:
-                u[0] = tau
-                return mode
-            self.stuck = False
-            self.direction = -math.copysign(1.0, needed)
-        omega = float(self.x[self.nq])
-        if omega != 0.0:
-            self.direction = math.copysign(1.0, omega)
-        u[0] = tau - self.tau_c * self.direction
-        return self._mode(step_s)
-
-    def _events(self, y: list[float]) -> bool:
-        if not self.stuck and self.direction != 0.0 and y[4] * self.direction <= 0.0:
-            return True
-        if self.spring is None:
-            return False
-        if self.in_contact:
-            return -self.side * y[2] < 0.0
-        return self.side * y[3] > 0.0
-
-    # -- stepping --------------------------------------------------------------------
-    def _advance_fine(self, voltage: float, t0: float) -> None:
-        h = self.ts / self.n_fine
-        for i in range(self.n_fine):
-            gap_old = self.side * self.y[3]
-            mode = self._choose(voltage, h)
-            self.xu[: self.nx] = self.x
-            self.xu[self.nx] = self.u[0]
-            self.xu[self.nx + 1] = self.u[1]
-            self.xu[self.nx + 2] = self.u[2]
-            self.x = mode.G @ self.xu
-            y = self._evaluate(mode)
-            if not self.stuck and self.direction != 0.0 and y[4] * self.direction <= 0.0:
-                # The motor stops inside this substep: stick if friction can hold it.
-                self.x[self.nq] = 0.0
-                self.direction = 0.0
-                if self.tau_s > 0:
-                    self.stuck = True
-                    y = self._evaluate(self._mode(h))
-                    if abs(y[6]) > self.tau_s:
-                        self.stuck = False
-                y = self._evaluate(self._mode(h))
-            if self.spring is not None:
-                if not self.in_contact and self.side * y[3] > 0.0:
-                    self.in_contact = True
-                    if self.first_contact is None:
-                        gap_new = self.side * y[3]
-                        frac = gap_old / (gap_old - gap_new) if gap_old < 0.0 else 0.0
-                        self.first_contact = t0 + (i + frac) * h
-                    y = self._evaluate(self._mode(h))
-                elif self.in_contact and -self.side * y[2] < 0.0:
-                    self.in_contact = False
-                    y = self._evaluate(self._mode(h))
-            self.y = y
-        # Leave y consistent with a full-sample mode for the next stick check.
-        self.y = self._evaluate(self._mode(self.ts))
-
-    @property
-    def normal_force(self) -> float:
-        """Force of the rod on the object (N, >= 0)."""
-        return max(0.0, -self.side * self.y[2]) if self.in_contact else 0.0
-
-
 class DigitalTwin(Backend):
     """The simulated robot; a :class:`~flexantenna.backend.Backend`.
 
@@ -269,7 +118,7 @@ class DigitalTwin(Backend):
         self.objects = tuple(objects)
         self._seed = seed
         self._planes = [
-            _Plane(params, axis, by_axis.get(axis), angle)
+            PlaneState(params, axis, by_axis.get(axis), angle)
             for axis, angle in zip(AXIS_ORDER, initial_angles_rad, strict=True)
         ]
         self._ts = params.control.sample_time_s
@@ -359,9 +208,9 @@ class DigitalTwin(Backend):
         axial = self._weight * math.sin(theta_el)
         for p in self._planes:
             if p.mu and p.in_contact:
-                slide = p.side * p.reach * p.y[4]
-                axial -= p.mu * p.normal_force * math.tanh(slide / 1e-4)
-        ft = self._sensor.read((ye[1], ya[1], axial, -ya[0], ye[0], 0.0))
+                slide = p.side * p.reach * p.y[Y_OMEGA]
+                axial -= p.mu * p.normal_force * math.tanh(slide / SLIDE_SMOOTHING_M_S)
+        ft = self._sensor.read((ye[Y_SHEAR], ya[Y_SHEAR], axial, -ya[Y_TORQUE], ye[Y_TORQUE], 0.0))
         theta_az = az.angle
         self._truth.append(
             (
@@ -372,10 +221,10 @@ class DigitalTwin(Backend):
                 float(el.in_contact),
                 az.normal_force,
                 el.normal_force,
-                ya[5],
-                ye[5],
-                ya[0],
-                ye[0],
+                ya[Y_TIP],
+                ye[Y_TIP],
+                ya[Y_TORQUE],
+                ye[Y_TORQUE],
             )
         )
         counts = (
@@ -388,16 +237,21 @@ class DigitalTwin(Backend):
         """Everything recorded since :meth:`reset`."""
         a = np.asarray(self._truth)
         az, el = self._planes
-        in_contact = a[:, 3:5] > 0.5
+
+        def pair(name: str) -> FloatArray:
+            i = _TRUTH_COLUMNS.index(f"{name}_az")
+            return a[:, i : i + 2]
+
+        in_contact = pair("contact") > 0.5
         points = np.where(in_contact, np.array([az.s_c, el.s_c])[None, :], np.nan)
         return GroundTruth(
-            time_s=a[:, 0],
-            motor_angle_rad=a[:, 1:3],
+            time_s=a[:, _TRUTH_COLUMNS.index("time_s")],
+            motor_angle_rad=pair("angle"),
             in_contact=in_contact,
-            contact_force_n=a[:, 5:7],
+            contact_force_n=pair("force"),
             contact_point_m=points,
-            tip_deflection_m=a[:, 7:9],
-            coupling_torque_nm=a[:, 9:11],
+            tip_deflection_m=pair("tip"),
+            coupling_torque_nm=pair("torque"),
             first_contact_s=(az.first_contact, el.first_contact),
         )
 
@@ -415,7 +269,15 @@ class DigitalTwin(Backend):
         )
 
     def set_state(self, axis: Axis, x: FloatArray) -> None:
-        """Overwrite one plane's state ``[q, q']`` (for validation experiments)."""
+        """Overwrite one plane's state ``[q, q']`` (for validation experiments).
+
+        Parameters
+        ----------
+        axis : {'azimuth', 'elevation'}
+            The plane.
+        x : ndarray
+            Its state ``[q, q']`` (the plane's shape).
+        """
         plane = self._planes[AXIS_ORDER.index(axis)]
         if x.shape != plane.x.shape:
             raise ValueError(f"state shape {x.shape} != {plane.x.shape}")

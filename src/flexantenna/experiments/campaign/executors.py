@@ -59,7 +59,15 @@ class Executor(Protocol):
         """Get ready (start processes, connect); may raise CampaignError."""
 
     def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
-        """Run ``fn(*a)`` for each ``a``; yield ``(a, result, error)`` as each finishes."""
+        """Run ``fn(*a)`` for each ``a``; yield ``(a, result, error)`` as each finishes.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level function.
+        args : sequence of tuple
+            One argument tuple per task.
+        """
         ...
 
     def close(self) -> None:
@@ -75,7 +83,15 @@ class SerialExecutor:
         """Nothing to start."""
 
     def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
-        """Run the tasks in order."""
+        """Run the tasks in order.
+
+        Parameters
+        ----------
+        fn : callable
+            The task.
+        args : sequence of tuple
+            One argument tuple per task.
+        """
         for a in args:
             try:
                 result = fn(*a)
@@ -122,12 +138,22 @@ class PoolExecutor:
             )
 
     def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
-        """Submit all, yield as they finish."""
+        """Submit all, yield as they finish.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level function (the spawned processes import it by name).
+        args : sequence of tuple
+            One argument tuple per task.
+        """
         if not args:
             return
         self.start()
-        assert self._pool is not None
-        futures: dict[Future[Any], tuple[Any, ...]] = {self._pool.submit(fn, *a): a for a in args}
+        pool = self._pool
+        if pool is None:  # pragma: no cover - start() made it
+            raise RuntimeError("PoolExecutor: the pool did not start")
+        futures: dict[Future[Any], tuple[Any, ...]] = {pool.submit(fn, *a): a for a in args}
         try:
             for fut in as_completed(futures):
                 exc = fut.exception()
@@ -214,7 +240,15 @@ class DaskExecutor:
         self._client = client
 
     def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:
-        """Submit all to the cluster, yield as they finish."""
+        """Submit all to the cluster, yield as they finish.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level function (workers import it by name).
+        args : sequence of tuple
+            One argument tuple per task.
+        """
         dask_completed: Any = importlib.import_module("distributed").as_completed
         if not args:
             return
@@ -248,7 +282,15 @@ class DaskExecutor:
 
 
 def make_executor(*, workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """A Dask executor if ``scheduler`` is given, else a pool (or this process, for 1)."""
+    """A Dask executor if ``scheduler`` is given, else a pool (or this process, for 1).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local processes (default: the cores; 1 runs in this process).
+    scheduler : str, optional
+        A Dask scheduler's address; overrides ``workers``.
+    """
     if scheduler is not None:
         return DaskExecutor(scheduler)
     n = default_workers() if workers is None else workers

@@ -118,7 +118,15 @@ class ResultStore:
         return path
 
     def write_csv(self, path: str | Path, keys: Iterable[str]) -> Path:
-        """Write the rows of ``keys`` (in that order) as CSV, for a spreadsheet."""
+        """Write the rows of ``keys`` (in that order) as CSV, for a spreadsheet.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file.
+        keys : iterable of str
+            The rows, in this order.
+        """
         import pyarrow.csv as pcsv
 
         table = self.table(keys)
@@ -162,7 +170,15 @@ class ResultStore:
         write_atomic(self.root / "calibrations.json", (json.dumps(data, indent=2) + "\n").encode())
 
     def add_failure(self, exp: Experiment, error: str) -> None:
-        """Append a failed experiment to ``failures.jsonl``."""
+        """Append a failed experiment to ``failures.jsonl``.
+
+        Parameters
+        ----------
+        exp : Experiment
+            The experiment that raised.
+        error : str
+            Its error message.
+        """
         line = {
             "key": exp.key,
             "grid": exp.grid,

@@ -3,7 +3,6 @@ threshold calibration and one experiment.  Each returns plain data (a dict)."""
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import socket
 import time
@@ -68,10 +67,7 @@ def run_experiment(exp: Experiment, threshold_nm_s: float | None) -> dict[str, A
     start = time.perf_counter()
     params = exp.params()
     if threshold_nm_s is not None:
-        control = dataclasses.replace(
-            params.control, impact_threshold_nm_s=threshold_nm_s, impact_threshold_calibrated=True
-        )
-        params = dataclasses.replace(params, control=control)
+        params = params.with_impact_threshold(threshold_nm_s)
     elif not params.control.impact_threshold_calibrated:
         raise CampaignError(f"experiment {exp.key}: no calibrated impact threshold given")
     settings = exp.settings()

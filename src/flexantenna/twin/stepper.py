@@ -1,0 +1,216 @@
+"""One bending plane during a run: its state, its stick/slip and contact events, and the
+substeps of a sample that holds one (the twin's hot path: plain floats, one matvec)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import UserError
+from ..params import SystemParams
+from .objects import Axis, Cylinder
+from .plane import OUT_ROWS, ContactSpring, Mode, PlaneModel
+
+__all__ = [
+    "Y_FORCE",
+    "Y_GAP",
+    "Y_OMEGA",
+    "Y_SHEAR",
+    "Y_STICK",
+    "Y_STICK_X",
+    "Y_TIP",
+    "Y_TORQUE",
+    "PlaneState",
+]
+
+FloatArray = NDArray[np.float64]
+
+# Indices of a mode's outputs (twin.plane.OUT_ROWS), read by name in the hot loop.
+Y_TORQUE, Y_SHEAR, Y_FORCE, Y_GAP, Y_OMEGA, Y_TIP, Y_STICK, Y_STICK_X = (
+    OUT_ROWS.index(n)
+    for n in ("torque", "shear", "contact_force", "gap", "omega", "tip", "stick", "stick_x")
+)
+
+
+class PlaneState:
+    """Mutable state of one plane during a run (hot path: plain floats, one matvec)."""
+
+    def __init__(
+        self, params: SystemParams, axis: Axis, obj: Cylinder | None, angle0_rad: float
+    ) -> None:
+        motor = params.azimuth if axis == "azimuth" else params.elevation
+        self.axis = axis
+        self.angle0 = angle0_rad
+        rod_r = params.beam.diameter_m / 2
+        self.spring: ContactSpring | None = None
+        self.side = 1
+        self.z_c = 0.0
+        self.s_c = math.nan
+        self.mu = 0.0
+        self.reach = 0.0
+        points: tuple[float, ...] = ()
+        if obj is not None:
+            self.s_c = obj.contact_point_m(rod_r)
+            if self.s_c > params.beam.length_m:
+                raise UserError(
+                    f"{axis} object at {obj.center_m} is beyond the rod's reach "
+                    f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
+                )
+            points = (self.s_c,)
+        self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
+        if obj is not None:
+            c = params.twin.contact
+            k = obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
+            beam = params.beam
+            local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
+            damping = (
+                obj.damping_n_s_m
+                if obj.damping_n_s_m is not None
+                else 2.0 * c.damping_ratio * math.sqrt(k * local_mass)
+            )
+            self.spring = ContactSpring(self.s_c, k, damping)
+            self.side = obj.side
+            # Surface position at s_c in the base frame, relative to the plane's zero angle.
+            self.z_c = self.s_c * (obj.touch_angle_rad(rod_r) - angle0_rad)
+            self.mu = (
+                c.friction_coefficient
+                if obj.friction_coefficient is None
+                else obj.friction_coefficient
+            )
+            self.reach = obj.reach_m(rod_r)
+        self.gain = motor.torque_constant_output_nm_per_v
+        self.v_sat = motor.saturation_v
+        self.stiction_nm = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
+        self.coulomb_nm = params.twin.friction.coulomb_ratio * self.stiction_nm
+        self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
+        self.nq = self.model.nq
+        self.nx = self.model.n_x
+        self.ts = params.control.sample_time_s
+        self.n_fine = params.twin.event_substeps
+        self._coarse: list[list[Mode | None]] = [[None, None], [None, None]]
+        self.reset()
+
+    def reset(self) -> None:
+        nx = self.nx
+        self.x = np.zeros(nx)
+        if self.g:
+            # At rest: the rod hangs in its static sag, the motor held by stiction.
+            m = self.model
+            self.x[1 : self.nq] = np.linalg.solve(
+                m.K[1:, 1:], m.b_g[1:] * self.g * math.cos(self.angle0)
+            )
+        self.xu = np.zeros(nx + 3)
+        self.u = [0.0, 0.0, self.z_c]
+        self.in_contact = False
+        self.stuck = self.stiction_nm > 0
+        self.direction = 0.0
+        self.first_contact: float | None = None
+        self.y = self._evaluate(self._mode(self.ts))
+
+    # -- helpers ---------------------------------------------------------------------
+    def _mode(self, step_s: float) -> Mode:
+        if step_s == self.ts:  # the four full-sample modes, looked up without hashing
+            row = self._coarse[self.in_contact]
+            mode = row[self.stuck]
+            if mode is None:
+                mode = self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+                row[self.stuck] = mode
+            return mode
+        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+
+    def _evaluate(self, mode: Mode) -> list[float]:
+        xu = self.xu
+        xu[: self.nx] = self.x
+        xu[self.nx] = self.u[0]
+        xu[self.nx + 1] = self.u[1]
+        xu[self.nx + 2] = self.u[2]
+        out: list[float] = (mode.out @ xu).tolist()
+        return out
+
+    @property
+    def angle(self) -> float:
+        return self.angle0 + float(self.x[0])
+
+    def _choose(self, voltage: float, step_s: float) -> Mode:
+        """Set the inputs for the next interval, resolve stick/slip; return the mode."""
+        tau = self.gain * min(max(voltage, -self.v_sat), self.v_sat)
+        u = self.u
+        u[1] = self.g * math.cos(self.angle0 + float(self.x[0])) if self.g else 0.0
+        if self.stuck:
+            mode = self._mode(step_s)
+            su = mode.stick_u
+            needed = self.y[Y_STICK_X] + su[0] * tau + su[1] * u[1] + su[2] * u[2]
+            if abs(needed) <= self.stiction_nm:
+                u[0] = tau
+                return mode
+            self.stuck = False
+            self.direction = -math.copysign(1.0, needed)
+        omega = float(self.x[self.nq])
+        if omega != 0.0:
+            self.direction = math.copysign(1.0, omega)
+        u[0] = tau - self.coulomb_nm * self.direction
+        return self._mode(step_s)
+
+    def _stops(self, y: list[float]) -> bool:
+        """The sliding motor reaches zero speed (or reverses) within the interval of ``y``."""
+        return not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0
+
+    def _touches(self, y: list[float]) -> bool:
+        """Out of contact, the rod has reached the object's surface."""
+        return not self.in_contact and self.side * y[Y_GAP] > 0.0
+
+    def _releases(self, y: list[float]) -> bool:
+        """In contact, the contact force would pull (the rod leaves the object)."""
+        return self.in_contact and -self.side * y[Y_FORCE] < 0.0
+
+    def _events(self, y: list[float]) -> bool:
+        """Whether the interval that ended in ``y`` holds an event (redo it in substeps)."""
+        if self._stops(y):
+            return True
+        if self.spring is None:
+            return False
+        return self._releases(y) or self._touches(y)
+
+    # -- stepping --------------------------------------------------------------------
+    def _advance_fine(self, voltage: float, t0: float) -> None:
+        h = self.ts / self.n_fine
+        for i in range(self.n_fine):
+            gap_old = self.side * self.y[Y_GAP]
+            mode = self._choose(voltage, h)
+            self.xu[: self.nx] = self.x
+            self.xu[self.nx] = self.u[0]
+            self.xu[self.nx + 1] = self.u[1]
+            self.xu[self.nx + 2] = self.u[2]
+            self.x = mode.G @ self.xu
+            y = self._evaluate(mode)
+            if self._stops(y):
+                # The motor stops inside this substep: stick if friction can hold it.
+                self.x[self.nq] = 0.0
+                self.direction = 0.0
+                if self.stiction_nm > 0:
+                    self.stuck = True
+                    y = self._evaluate(self._mode(h))
+                    if abs(y[Y_STICK]) > self.stiction_nm:
+                        self.stuck = False
+                y = self._evaluate(self._mode(h))
+            if self.spring is not None:
+                if self._touches(y):
+                    self.in_contact = True
+                    if self.first_contact is None:
+                        gap_new = self.side * y[Y_GAP]
+                        frac = gap_old / (gap_old - gap_new) if gap_old < 0.0 else 0.0
+                        self.first_contact = t0 + (i + frac) * h
+                    y = self._evaluate(self._mode(h))
+                elif self._releases(y):
+                    self.in_contact = False
+                    y = self._evaluate(self._mode(h))
+            self.y = y
+        # Leave y consistent with a full-sample mode for the next stick check.
+        self.y = self._evaluate(self._mode(self.ts))
+
+    @property
+    def normal_force(self) -> float:
+        """Force of the rod on the object (N, >= 0)."""
+        return max(0.0, -self.side * self.y[Y_FORCE]) if self.in_contact else 0.0
