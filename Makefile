@@ -24,7 +24,7 @@ demo: $(VENV)/.installed
 	$(BIN)/flexantenna reproduce --repeats 1 --out $(OUT)/reproduce
 
 test: $(VENV)/.installed-dev
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -q

@@ -18,7 +18,7 @@ from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
 from flexantenna.control import ExperimentSettings, Supervisor
 from flexantenna.design import DesignTables, sample_robustness
 from flexantenna.experiments.campaign import run_campaign
-from flexantenna.experiments.run import calibrated_params
+from flexantenna.experiments.run import calibrated_params, controller_config
 from flexantenna.params import LumpedLayout, SystemParams
 from flexantenna.twin import DigitalTwin, place_cylinder
 
@@ -99,9 +99,9 @@ def bench_twin() -> dict[str, float]:
 
 def bench_tick() -> dict[str, float]:
     """Cost of the full supervisor step (CPython) over a default experiment."""
-    params, _ = calibrated_params(SystemParams(), ExperimentSettings())
+    params, _ = calibrated_params(SystemParams())
     twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.08)], seed=0)
-    sup = Supervisor(params, ExperimentSettings())
+    sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
     costs: list[float] = []
     sample = twin.reset()
     sup.start(twin, sample)

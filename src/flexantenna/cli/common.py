@@ -42,7 +42,26 @@ EXIT_INTERRUPTED = 130
 
 log = logging.getLogger("flexantenna")
 
-DEFAULTS_FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """``--help`` shows each option's default, where it has one worth showing."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (
+            "%(default)" in text
+            or default is None
+            or default is False
+            or default == argparse.SUPPRESS
+            or action.option_strings in (["-v", "--verbose"], ["-q", "--quiet"])
+            or not action.option_strings
+        ):
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+
+DEFAULTS_FORMATTER = DefaultsFormatter
 """Every command's ``--help`` shows the defaults."""
 
 

@@ -230,7 +230,12 @@ def add_commands(
         )
 
     p = add("run", "the complete three-stage experiment on the twin (exit 3 if it aborts)")
-    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument(
+        "--axis",
+        choices=("azimuth", "elevation"),
+        default="azimuth",
+        help="the plane the object stands in (the axis that sweeps)",
+    )
     p.add_argument(
         "--contact",
         type=number,
@@ -256,7 +261,9 @@ def add_commands(
     p.set_defaults(func=_cmd_run)
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
-    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    p.add_argument(
+        "--axis", choices=("azimuth", "elevation"), default="azimuth", help="the axis that sweeps"
+    )
     p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -6,6 +6,7 @@ the paper's way, from the measured signals, are reported alongside (``measured``
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from tqdm import tqdm
@@ -29,6 +30,8 @@ __all__ = [
     "load_settings",
     "run_scenario",
 ]
+
+logger = logging.getLogger(__name__)
 
 CALIBRATION_SEED = 1000
 """The free twins of a threshold calibration have seeds 1000, 1001, ... (apart from the
@@ -67,11 +70,18 @@ def controller_config(params: SystemParams) -> ControllerConfig:
 def _calibrate(
     params: SystemParams, config: ControllerConfig, settings: ExperimentSettings, axis: AxisName
 ) -> tuple[SystemParams, ThresholdCalibration]:
+    logger.info("calibrating the impact threshold on free sweeps of the %s axis", axis)
     cal = calibrate_threshold(
         config,
         lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i),
         settings,
         axis=axis,
+    )
+    logger.info(
+        "impact threshold %.3f N m/s (%g x the largest free rate, %.3f N m/s)",
+        cal.threshold_nm_s,
+        cal.margin,
+        cal.max_free_rate_nm_s,
     )
     return params.with_impact_threshold(cal.threshold_nm_s), cal
 
@@ -130,6 +140,13 @@ def run_scenario(
         params, scenario.axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad
     )
     twin = DigitalTwin(params, [obj], seed=scenario.seed)
+    logger.info(
+        "running: %s, object at lc = %g, F* = %g N, seed %d",
+        scenario.axis,
+        scenario.contact_nd,
+        settings.force_n,
+        scenario.seed,
+    )
     supervisor = Supervisor(config, settings, axis=scenario.axis)
     max_time = (
         settings.tare_s
@@ -157,4 +174,5 @@ def run_scenario(
     metrics, force_mean = score_run(
         params, scenario, settings, supervisor, truth, series, calibrated_here=calibrated_here
     )
+    logger.info("finished: %s", metrics.final_state)
     return RunResult(scenario, settings, params, series, truth, metrics, force_mean)

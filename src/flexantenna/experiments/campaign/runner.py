@@ -3,6 +3,7 @@ store each row the moment it finishes."""
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from .store import ResultStore
 from .tasks import calibrate_task, run_experiment
 
 __all__ = ["CampaignReport", "run_campaign"]
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,14 @@ def _run(
     calibrations = {c.key: c for e in todo if (c := e.calibration()) is not None}
     thresholds = store.calibrations()
     pending_cal = [c for k, c in calibrations.items() if k not in thresholds]
+    logger.info(
+        "%s: %d experiments, %d stored, %d to run, %d calibrations",
+        campaign.name,
+        len(experiments),
+        len(experiments) - len(todo),
+        len(todo),
+        len(pending_cal),
+    )
     if not todo:
         executor.description = "nothing to run"
     try:
