@@ -19,6 +19,7 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "EXIT_USER_ERROR",
+    "add_command",
     "floats",
     "headless",
     "number",
@@ -157,6 +158,30 @@ def headless() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+
+
+def add_command(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser],
+    common: argparse.ArgumentParser,
+    name: str,
+    help_text: str,
+) -> argparse.ArgumentParser:
+    """A subcommand with the common options (``-v``, ``-q``) and defaults in its ``--help``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        Where to add it.
+    common : argparse.ArgumentParser
+        The options every command has.
+    name : str
+        The command.
+    help_text : str
+        Its one-line description.
+    """
+    return sub.add_parser(
+        name, help=help_text, parents=[common], formatter_class=DEFAULTS_FORMATTER
+    )
 
 
 def one_executor(args: argparse.Namespace) -> None:

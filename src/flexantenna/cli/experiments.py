@@ -10,11 +10,11 @@ from pathlib import Path
 from typing import Any
 
 from .common import (
-    DEFAULTS_FORMATTER,
     EXIT_ABORTED,
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    add_command,
     headless,
     number,
     one_executor,
@@ -225,9 +225,7 @@ def add_commands(
     """
 
     def add(name: str, help_text: str) -> argparse.ArgumentParser:
-        return sub.add_parser(
-            name, help=help_text, parents=[common], formatter_class=DEFAULTS_FORMATTER
-        )
+        return add_command(sub, common, name, help_text)
 
     p = add("run", "the complete three-stage experiment on the twin (exit 3 if it aborts)")
     p.add_argument(

@@ -11,6 +11,7 @@ from ..params import LumpedLayout
 from .common import (
     DEFAULTS_FORMATTER,
     EXIT_OK,
+    add_command,
     floats,
     headless,
     number,
@@ -194,7 +195,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(f"wrote {', '.join(names)} and model_summary.json to {args.out}")
     print(f"paper's 3-mass model: MSE {paper['mse']:.5f} (fine {paper['mse_fine']:.5f})")
     print(f"fitted 3-mass model:  MSE {fitted['mse']:.5f} (fine {fitted['mse_fine']:.5f})")
-    return 0
+    return EXIT_OK
 
 
 def add_commands(
@@ -212,9 +213,7 @@ def add_commands(
     from ..linear.transfer import TRUNCATIONS
 
     def add(name: str, help_text: str) -> argparse.ArgumentParser:
-        return sub.add_parser(
-            name, help=help_text, parents=[common], formatter_class=DEFAULTS_FORMATTER
-        )
+        return add_command(sub, common, name, help_text)
 
     p = add("fit", "fit n lumped masses to the exact w1(lc) (eq. 66)")
     p.add_argument(
