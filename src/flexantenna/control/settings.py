@@ -113,6 +113,9 @@ class ExperimentSettings:
         See above.
     retract_rad, retract_s : float
         The retract: how far back, and how fast.
+    release_torque_nm : float
+        A retract ends only when the measured torque is below this (out of contact), with
+        the motor at rest; 10 x the torque noise of the prototype's sensor.
     interpolate_fft : bool
         Interpolate the FFT peak in the estimator.
     consistency_fraction : float or None
@@ -142,6 +145,7 @@ class ExperimentSettings:
     contact_lost_samples: int = 40
     retract_rad: float = 3.0 * DEG
     retract_s: float = 0.3
+    release_torque_nm: float = 0.005
     interpolate_fft: bool = True
     consistency_fraction: float | None = 0.2
 

@@ -40,13 +40,34 @@ from .settings import (
     axis_index,
 )
 
-__all__ = ["CONTACT_LOST_GRACE_S", "MAX_CONTACT_FRACTION", "RunLog", "Supervisor", "run_on_backend"]
+__all__ = [
+    "CONTACT_LOST_GRACE_S",
+    "MAX_CONTACT_FRACTION",
+    "MAX_RETRACT_RAMPS",
+    "REST_SAMPLES",
+    "RETRACT_SETTLE_S",
+    "RunLog",
+    "Supervisor",
+    "run_on_backend",
+]
 
 FloatArray = NDArray[np.float64]
 
 CONTACT_LOST_GRACE_S = 0.2
 """Stage 3 counts no sample as "contact lost" during its first 0.2 s: the force loop starts
 from the hold's load, which may lie below the lost-contact fraction of the target."""
+
+REST_SAMPLES = 20
+"""The retract ends only after both motors have stayed within one encoder count for 20
+samples (at rest: slower than 1 count in 20 ms, 0.8 mrad/s) with the torque below
+``release_torque_nm`` (out of contact)."""
+
+RETRACT_SETTLE_S = 0.5
+"""After its ramp, a retract waits up to 0.5 s for rest and release, then backs off one
+more ``retract_rad`` (at most ``MAX_RETRACT_RAMPS`` ramps in all)."""
+
+MAX_RETRACT_RAMPS = 3
+"""A retract backs off at most three times ``retract_rad`` before it gives up."""
 
 MAX_CONTACT_FRACTION = 1.05
 """A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
@@ -129,6 +150,14 @@ class Supervisor:
         self._force_pi: DiscreteForcePI | None = None
         self._lost = 0
         self._retract_from = 0.0
+        self._retract_rad = settings.retract_rad
+        self._braking = False
+        self._axis_angle = 0.0
+        self._contact_angle: float | None = None
+        self._retract_ramps = 0
+        self._rest = 0
+        self._rest_counts: tuple[int, int] = (0, 0)
+        self.retract_released: bool | None = None
         self._hold_from = 0.0
         self._hold_target = 0.0
         self._cpr = 1
@@ -179,6 +208,7 @@ class Supervisor:
         """
         self._cpr = backend.counts_per_rev
         self._start = self._angles(first)
+        self._rest_counts = first.encoder_counts
         self._started = True
         self._ref = list(self._start)
         self.detector.reset(self._start[self.k_axis])
@@ -189,12 +219,21 @@ class Supervisor:
         self.stage = stage
         self._t_stage = t
 
-    def _retract(self, reason: FinalState, t: float) -> None:
+    def _retract(self, reason: FinalState, m: _Measure) -> None:
+        """Stop the experiment: back away from where the motor is, at a bounded rate."""
         if self.stage in ("retract", "done"):
             return
         self.final_state = reason
-        self._retract_from = self._ref[self.k_axis]
-        self._enter("retract", t)
+        k, sigma = self.k_axis, self.settings.direction
+        self._retract_from = m.angles[k]
+        # Back to retract_rad behind where the rod first touched (if it did), so that the
+        # rod ends out of contact however far it had pushed past that angle.
+        past = sigma * (m.angles[k] - self._contact_angle) if self._contact_angle is not None else 0
+        self._retract_rad = self.settings.retract_rad + max(0.0, past)
+        self._braking = True  # first stop where the motor is, then back away
+        self._retract_ramps = 1
+        self._rest = 0
+        self._enter("retract", m.t)
 
     # ------------------------------------------------------------------- the stages
     def _tare_step(self, s: Sample, m: _Measure, tau: float) -> float:
@@ -215,13 +254,14 @@ class Supervisor:
         self._ref[k] = self._start[k] + st.direction * float(ramp)
         if self.detector.update(m.angles[k], m.torque, m.angles[1]):
             self.impact_time_s = m.t
+            self._contact_angle = m.angles[k]
             # Push on from the angle at which contact was detected (Sec. 6): the
             # reference leads the motor by the tracking lag, the measurement does not.
             self._hold_from = m.angles[k]
             self._hold_target = m.angles[k] + st.direction * st.push_rad
             self._enter("hold", m.t)
         elif tau > st.sweep_timeout_s:
-            self._retract("no_contact", m.t)
+            self._retract("no_contact", m)
 
     def _hold(self, m: _Measure, tau: float) -> None:
         """Stage 2: push on, record the window, then estimate and start stage 3."""
@@ -255,7 +295,7 @@ class Supervisor:
         k, L = self.k_axis, self.robot.beam.length_m
         lc_m = est.contact_m
         if not (math.isfinite(lc_m) and 0 < lc_m <= L * MAX_CONTACT_FRACTION):
-            self._retract("estimation_failed", m.t)
+            self._retract("estimation_failed", m)
             return
         lc_nd = min(lc_m / L, 1.0)
         pi = self.config.tables.gains(lc_nd, m.angles[k] if k == 1 else 0.0)
@@ -277,7 +317,7 @@ class Supervisor:
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
             if self._lost >= st.contact_lost_samples:
-                self._retract("contact_lost", m.t)
+                self._retract("contact_lost", m)
                 return
         else:
             self._lost = 0
@@ -286,12 +326,42 @@ class Supervisor:
             self._enter("done", m.t)
 
     def _retracting(self, m: _Measure, tau: float) -> None:
-        """The retract: the reference ramps back ``retract_rad`` over ``retract_s``."""
+        """The retract: the reference ramps back to ``retract_rad`` behind the first contact
+        (or behind where it is, without one), then waits for the motor at rest and the rod
+        released (or backs off again)."""
         st = self.settings
-        x = min(tau / st.retract_s, 1.0)
-        self._ref[self.k_axis] = self._retract_from - st.direction * st.retract_rad * _smoothstep(x)
-        if x >= 1.0:
+        k = self.k_axis
+        if self._braking:
+            # Hold the reference where the stop began (the loop brakes as hard as it can);
+            # once the motor no longer moves towards the object, start the ramp from there,
+            # so that no position error is left for the loop to snap back.
+            if st.direction * (m.angles[k] - self._axis_angle) > 0:
+                return
+            self._braking = False
+            self._retract_from = m.angles[k]
+            self._enter("retract", m.t)
+            tau = 0.0
+        # The ramp's duration grows with its length: its peak rate stays 1.5 retract_rad /
+        # retract_s, however far it goes.
+        duration = st.retract_s * self._retract_rad / st.retract_rad
+        x = min(tau / duration, 1.0)
+        back = self._retract_rad * _smoothstep(x)
+        self._ref[k] = self._retract_from - st.direction * back
+        released = abs(m.torque_c) < st.release_torque_nm
+        if x < 1.0:
+            return
+        if self._rest >= REST_SAMPLES and released:
+            self.retract_released = True
             self._enter("done", m.t)
+        elif tau >= duration + RETRACT_SETTLE_S:
+            if not released and self._retract_ramps < MAX_RETRACT_RAMPS:
+                self._retract_ramps += 1
+                self._retract_from = self._ref[k]
+                self._retract_rad = st.retract_rad
+                self._enter("retract", m.t)
+            else:
+                self.retract_released = released
+                self._enter("done", m.t)
 
     # --------------------------------------------------------------------- the tick
     def tick(self, s: Sample) -> tuple[float, float]:
@@ -307,15 +377,22 @@ class Supervisor:
         m = self._measure(s)
         tau = m.t - self._t_stage
         k = self.k_axis
+        counts = s.encoder_counts  # at rest: within one count of where it stopped
+        if max(abs(a - b) for a, b in zip(counts, self._rest_counts, strict=True)) <= 1:
+            self._rest += 1
+        else:
+            self._rest, self._rest_counts = 0, counts
         if self.stage == "tare":
             tau = self._tare_step(s, m, tau)
         elif self.stage not in ("done", "retract"):
             tripped = self.safety.check(s.ft, m.torque_c, m.force_c, m.angles[k] - self._start[k])
             if tripped is not None:
-                self._retract(tripped, m.t)
+                self._retract(tripped, m)
+                tau = 0.0  # the retract starts now, whatever the last stage's clock said
         stage_step = self._stages.get(self.stage)
         if stage_step is not None:
             stage_step(m, tau)
+        self._axis_angle = m.angles[k]
         # Inner loops: both axes, each compensating its own measured coupling torque.
         tq = coupling_torques_nm(m.ft)
         volts = (
