@@ -344,15 +344,8 @@ def _retracted(sup: Supervisor, twin: DigitalTwin) -> None:
 
 
 def test_force_limit_retracts(params: SystemParams) -> None:
-    sup, twin = _run(params, ExperimentSettings(force_limit_n=0.02))
+    sup, twin = _run(params, ExperimentSettings(force_n=0.01, force_limit_n=0.02))
     assert sup.final_state == "force_limit"
-    _retracted(sup, twin)
-
-
-def test_contact_lost_retracts(params: SystemParams) -> None:
-    # A target that pulls away from the object: the torque falls and contact is lost.
-    sup, twin = _run(params, ExperimentSettings(force_n=-0.2))
-    assert sup.final_state == "contact_lost"
     _retracted(sup, twin)
 
 

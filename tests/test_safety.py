@@ -17,6 +17,7 @@ from flexantenna.params import SystemParams
 
 RATE_MARGIN = 1.5  # the inner loop may overshoot the smoothstep's peak rate a little
 REST_COUNTS = 2  # "at rest": the last REST_SAMPLES samples within two encoder counts
+TOUCH_RAD = fa.Scenario().theta_e_rad  # where the object stands, as in every scenario
 
 
 @pytest.fixture(scope="module")
@@ -31,11 +32,21 @@ def _run(
     faults: list[Fault] | None = None,
     *,
     contact_nd: float | None = 0.9,
+    remove_at_s: float | None = None,
 ) -> tuple[Supervisor, fa.DigitalTwin]:
-    objects = [fa.place_cylinder(params, "azimuth", contact_nd)] if contact_nd else []
+    objects = (
+        [fa.place_cylinder(params, "azimuth", contact_nd, theta_e_rad=TOUCH_RAD)]
+        if contact_nd
+        else []
+    )
     twin = fa.DigitalTwin(params, objects, seed=0)
     sup = Supervisor(controller_config(params), settings, axis="azimuth")
-    fa.run_on_backend(FaultyBackend(twin, faults or []), sup, max_time_s=12.0)
+
+    def remove(sample: fa.Sample) -> None:
+        if remove_at_s is not None and twin.objects and sample.time_s >= remove_at_s:
+            twin.remove_object("azimuth")
+
+    fa.run_on_backend(FaultyBackend(twin, faults or []), sup, max_time_s=12.0, on_tick=remove)
     return sup, twin
 
 
@@ -71,7 +82,7 @@ def test_one_nan_sample_in_stage_3_retracts_safely(params: SystemParams) -> None
 
 
 def test_force_limit_retracts_safely(params: SystemParams) -> None:
-    sup, twin = _run(params, ExperimentSettings(force_limit_n=0.02))
+    sup, twin = _run(params, ExperimentSettings(force_n=0.01, force_limit_n=0.02))
     assert sup.final_state == "force_limit"
     _check_safe_retract(sup, twin)
 
@@ -81,3 +92,100 @@ def test_motor_limit_without_an_object_retracts_safely(params: SystemParams) -> 
     sup, twin = _run(params, ExperimentSettings(angle_limit_rad=0.5), contact_nd=None)
     assert sup.final_state == "motor_limit"
     _check_safe_retract(sup, twin)
+
+
+@pytest.mark.parametrize(("when_s", "stage"), [(0.8, 2.0), (2.0, 3.0)])
+def test_an_object_removed_during_the_run_ends_safely(
+    params: SystemParams, when_s: float, stage: float
+) -> None:
+    """The object is knocked away in stage 2 (the hold) or stage 3 (the force loop)."""
+    sup, twin = _run(params, ExperimentSettings(), remove_at_s=when_s)
+    log = sup.log.arrays()
+    assert log["stage"][int(when_s / twin.sample_time_s)] == stage
+    assert sup.final_state != "completed"
+    _check_safe_retract(sup, twin)
+
+
+def test_a_removed_object_is_gone(params: SystemParams) -> None:
+    twin = fa.DigitalTwin(params, [fa.place_cylinder(params, "azimuth", 0.5)])
+    twin.remove_object("azimuth")
+    assert twin.objects == ()
+    with pytest.raises(fa.UserError, match="no object"):
+        twin.remove_object("azimuth")
+
+
+# ------------------------------------------------------------------ FaultyBackend
+class _Counter(fa.Backend):
+    """A backend whose F/T channels read 1, 2, ... 6 plus the sample index, and whose
+    encoders count the samples; it records the voltages it receives."""
+
+    def __init__(self) -> None:
+        self.k = 0
+        self.volts: list[tuple[float, float]] = []
+
+    @property
+    def sample_time_s(self) -> float:
+        return 1e-3
+
+    @property
+    def counts_per_rev(self) -> int:
+        return 1000
+
+    def _sample(self) -> fa.Sample:
+        ft = tuple(float(c + 1 + self.k) for c in range(6))
+        return fa.Sample(self.k * 1e-3, (self.k, -self.k), ft)  # type: ignore[arg-type]
+
+    def reset(self) -> fa.Sample:
+        self.k = 0
+        return self._sample()
+
+    def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> fa.Sample:
+        self.volts.append((voltage_azimuth_v, voltage_elevation_v))
+        self.k += 1
+        return self._sample()
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def _samples(faults: list[Fault], n: int = 6) -> tuple[list[fa.Sample], _Counter]:
+    inner = _Counter()
+    b = FaultyBackend(inner, faults)
+    out = [b.reset()] + [b.step(1.0, -1.0) for _ in range(n - 1)]
+    return out, inner
+
+
+def test_each_fault_does_what_it_says() -> None:
+    # Active from sample 2 for three samples (2, 3, 4), on Tx (channel 3) only.
+    window = {"start_s": 2e-3, "duration_s": 2.5e-3, "channels": (3,)}
+    s, _ = _samples([Fault("nan", **window)])  # type: ignore[arg-type]
+    assert [math.isnan(x.ft[3]) for x in s] == [False, False, True, True, True, False]
+    assert all(x.ft[4] == 5 + i for i, x in enumerate(s))  # other channels untouched
+    s, _ = _samples([Fault("zeroed", **window)])  # type: ignore[arg-type]
+    assert [x.ft[3] for x in s] == [4, 5, 0, 0, 0, 9]
+    s, _ = _samples([Fault("frozen", **window)])  # type: ignore[arg-type]
+    assert [x.ft[3] for x in s] == [4, 5, 6, 6, 6, 9]
+    s, _ = _samples([Fault("bias_ramp", magnitude=1000.0, **window)])  # type: ignore[arg-type]
+    assert [x.ft[3] for x in s] == pytest.approx([4, 5, 6, 8, 10, 9])
+    s, _ = _samples([Fault("latency", magnitude=2, start_s=0.0)], n=6)
+    assert [x.ft[0] for x in s] == [1, 1, 1, 2, 3, 4]
+    s, _ = _samples([Fault("encoder_glitch", magnitude=50, start_s=2e-3, duration_s=1e-3)])
+    assert [x.encoder_counts[0] for x in s] == [0, 1, 52, 3, 4, 5]
+    s, _ = _samples([Fault("dropout", start_s=2e-3, duration_s=2e-3)])
+    assert [x.time_s for x in s] == pytest.approx([0, 1e-3, 1e-3, 1e-3, 4e-3, 5e-3])
+    s, inner = _samples([Fault("missed_deadline", start_s=2e-3, duration_s=1e-3)])
+    assert [x.time_s for x in s] == pytest.approx([0, 1e-3, 3e-3, 4e-3, 5e-3, 6e-3])
+    assert len(inner.volts) == 6  # the late command was applied for two samples
+    s, inner = _samples([Fault("voltage_limit", magnitude=0.3, start_s=0.0)])
+    assert set(inner.volts) == {(0.3, -0.3)}
+
+
+def test_faults_refuse_nonsense() -> None:
+    with pytest.raises(fa.UserError, match="kind"):
+        Fault("gremlin", 0.0)  # type: ignore[arg-type]
+    with pytest.raises(fa.UserError, match="start_s"):
+        Fault("nan", -1.0)
+    with pytest.raises(fa.UserError, match="latency"):
+        Fault("latency", 0.0, magnitude=0.5)
+    with pytest.raises(fa.UserError, match="channels"):
+        Fault("nan", 0.0, channels=(7,))

@@ -8,6 +8,8 @@ from .estimator import ContactEstimate, estimate_contact, is_consistent, peak_fr
 from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
+from .log import RunLog
+from .loop import run_on_backend
 from .safety import SafetyMonitor
 from .settings import (
     AXES,
@@ -22,7 +24,7 @@ from .settings import (
     Stage,
     axis_index,
 )
-from .supervisor import RunLog, Supervisor, run_on_backend
+from .supervisor import Supervisor
 
 __all__ = [
     "AXES",

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 from ..backend import Backend
 from ..design.config import ControllerConfig
+from .loop import run_on_backend
 from .settings import STAGES, AxisName, ExperimentSettings, SettingsError
-from .supervisor import Supervisor, run_on_backend
+from .supervisor import Supervisor
 
 __all__ = ["ThresholdCalibration", "calibrate_threshold"]
 

@@ -61,6 +61,13 @@ class DiscreteInnerLoop:
         self.dead_zone_v = m.dead_zone_v
         self.v_sat = m.saturation_v
         self.band_v = dead_zone_band_v
+        # The state of the loop at rest at 1 rad, reference equal to the measurement and
+        # output zero: stationary (x = A x + B [1, 1]) with C x + D [1, 1] = 0.  The
+        # controller's integrator makes (I - A) singular; the output condition fixes it.
+        A_, B_, C_, D_ = d.A, d.B, d.C[0], d.D[0]
+        M = np.vstack([np.eye(self._n) - A_, C_[None, :]])
+        rhs = np.concatenate([B_[:, 0] + B_[:, 1], [-(D_[0] + D_[1])]])
+        self._x_rest = np.linalg.lstsq(M, rhs, rcond=None)[0].tolist()
         self.reset()
 
     def reset(self, reference_rad: float = 0.0, measured_rad: float = 0.0) -> None:
@@ -74,6 +81,18 @@ class DiscreteInnerLoop:
             The measured angle it starts at (rad).
         """
         self.x = [0.0] * self._n
+        self.saturated = False
+
+    def hold(self, angle_rad: float) -> None:
+        """Set the state to the loop at rest at ``angle_rad`` (reference = measurement, no
+        output): a bumpless start for a new reference from there (the supervisor's stops).
+
+        Parameters
+        ----------
+        angle_rad : float
+            The measured angle (rad).
+        """
+        self.x = [v * angle_rad for v in self._x_rest]
         self.saturated = False
 
     def update(

@@ -18,6 +18,7 @@ __all__ = [
     "AXES",
     "ESTIMATE_SOURCES",
     "FINAL_STATES",
+    "SETTING_RANGES",
     "STAGES",
     "AxisName",
     "EstimateSource",
@@ -26,6 +27,7 @@ __all__ = [
     "SettingsError",
     "Stage",
     "axis_index",
+    "check_range",
 ]
 
 AxisName = Literal["azimuth", "elevation"]
@@ -150,24 +152,81 @@ class ExperimentSettings:
     consistency_fraction: float | None = 0.2
 
     def __post_init__(self) -> None:
-        if self.direction not in (1, -1):
-            raise SettingsError(f"{self.direction=} must be +1 or -1")
-        for name in (
-            "sweep_speed_rad_s",
-            "push_time_s",
-            "tare_s",
-            "force_s",
-            "sweep_timeout_s",
-            "torque_limit_nm",
-            "force_limit_n",
-            "angle_limit_rad",
-            "retract_s",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise SettingsError(f"ExperimentSettings: {name}={v!r} must be > 0")
-        if not math.isfinite(self.force_n):
-            raise SettingsError(f"{self.force_n=} must be finite")
+        owner = "ExperimentSettings"
+        if isinstance(self.direction, bool) or self.direction not in (1, -1):
+            raise SettingsError(f"{owner}: direction={self.direction!r} must be +1 or -1")
+        for name, (lo, hi, kind) in SETTING_RANGES.items():
+            check_range(owner, name, getattr(self, name), lo, hi, kind=kind)
+        if not self.force_n < self.force_limit_n:
+            raise SettingsError(
+                f"{owner}: force_n={self.force_n!r} must be below "
+                f"force_limit_n={self.force_limit_n!r} (the target would trip the limit)"
+            )
+        if not self.release_torque_nm < self.torque_limit_nm:
+            raise SettingsError(
+                f"{owner}: release_torque_nm={self.release_torque_nm!r} must be below "
+                f"torque_limit_nm={self.torque_limit_nm!r}"
+            )
+        if not isinstance(self.interpolate_fft, bool):
+            raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
         frac = self.consistency_fraction
+        if frac is not None and (isinstance(frac, bool) or not isinstance(frac, int | float)):
+            raise SettingsError(f"{owner}: consistency_fraction={frac!r} must be a number or None")
         if frac is not None and not frac > 0:
-            raise SettingsError(f"ExperimentSettings: consistency_fraction={frac!r} must be > 0")
+            raise SettingsError(
+                f"{owner}: consistency_fraction={frac!r} must be > 0 (inf: the paper's procedure)"
+            )
+
+
+RangeKind = Literal["float", "int"]
+
+SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
+    "force_n": (0.0, 10.0, "float"),
+    "sweep_speed_rad_s": (0.0, 10.0, "float"),
+    "sweep_ramp_s": (0.0, 10.0, "float"),
+    "push_rad": (0.0, 0.2, "float"),
+    "push_time_s": (0.0, 10.0, "float"),
+    "tare_s": (0.0, 60.0, "float"),
+    "force_s": (0.0, 600.0, "float"),
+    "sweep_timeout_s": (0.0, 600.0, "float"),
+    "torque_limit_nm": (0.0, 10.0, "float"),
+    "force_limit_n": (0.0, 100.0, "float"),
+    "limit_samples": (1, 100, "int"),
+    "angle_limit_rad": (0.0, math.pi, "float"),
+    "contact_lost_fraction": (0.0, 1.0, "float"),
+    "contact_lost_samples": (1, 10_000, "int"),
+    "retract_rad": (0.0, math.pi / 2, "float"),
+    "retract_s": (0.0, 10.0, "float"),
+    "release_torque_nm": (0.0, 10.0, "float"),
+}
+"""The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
+``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a
+force target of zero pushes on nothing) or meaningless (a sweep faster than the motors)."""
+
+
+def check_range(
+    owner: str, name: str, value: object, lo: float, hi: float, *, kind: RangeKind = "float"
+) -> None:
+    """Refuse ``value`` unless it is a number in ``(lo, hi]`` (an integer in ``[lo, hi]``).
+
+    Parameters
+    ----------
+    owner : str
+        The class or section (for the message).
+    name : str
+        The setting (for the message).
+    value : object
+        The value.
+    lo, hi : float
+        The range.
+    kind : {"float", "int"}
+        An integer setting refuses fractions.
+    """
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise SettingsError(f"{owner}: {name}={value!r} must be an integer in [{lo}, {hi}]")
+        return
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SettingsError(f"{owner}: {name}={value!r} must be a number in ({lo:g}, {hi:g}]")
+    if not (math.isfinite(value) and lo < value <= hi):
+        raise SettingsError(f"{owner}: {name}={value!r} must lie in ({lo:g}, {hi:g}]")

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +28,7 @@ from .estimator import ContactEstimate, estimate_contact, is_consistent
 from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
+from .log import RunLog
 from .safety import SafetyMonitor
 from .settings import (
     STAGES,
@@ -41,14 +41,14 @@ from .settings import (
 )
 
 __all__ = [
+    "BRAKE_ACCEL_RAD_S2",
+    "BRAKE_RATE_FACTOR",
     "CONTACT_LOST_GRACE_S",
     "MAX_CONTACT_FRACTION",
     "MAX_RETRACT_RAMPS",
     "REST_SAMPLES",
     "RETRACT_SETTLE_S",
-    "RunLog",
     "Supervisor",
-    "run_on_backend",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -69,6 +69,14 @@ more ``retract_rad`` (at most ``MAX_RETRACT_RAMPS`` ramps in all)."""
 MAX_RETRACT_RAMPS = 3
 """A retract backs off at most three times ``retract_rad`` before it gives up."""
 
+BRAKE_ACCEL_RAD_S2 = 20.0
+"""A retract's reference decelerates from its rate at most this fast (rad/s^2): a third of
+what the motor can at saturation (0.36 N m on 6.2e-3 kg m^2), so the loop tracks it."""
+
+BRAKE_RATE_FACTOR = 1.5
+"""The motor speed a retract brakes from is clipped to 1.5 x the sweep speed (the fastest
+the supervisor moves the motor on purpose; one encoder difference is noisy)."""
+
 MAX_CONTACT_FRACTION = 1.05
 """A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
 clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy)."""
@@ -77,22 +85,6 @@ clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy
 def _smoothstep(x: float) -> float:
     """``3 x^2 - 2 x^3``: from 0 to 1 on ``[0, 1]`` with zero slope at both ends."""
     return 3 * x * x - 2 * x**3
-
-
-@dataclass
-class RunLog:
-    """Time series recorded by the supervisor, one row per tick (lists while running)."""
-
-    columns: dict[str, list[float]] = field(default_factory=dict)
-
-    def add(self, **values: float) -> None:
-        """Append one row."""
-        for k, v in values.items():
-            self.columns.setdefault(k, []).append(v)
-
-    def arrays(self) -> dict[str, FloatArray]:
-        """The columns as arrays."""
-        return {k: np.asarray(v, dtype=float) for k, v in self.columns.items()}
 
 
 class _Measure(NamedTuple):
@@ -151,8 +143,8 @@ class Supervisor:
         self._lost = 0
         self._retract_from = 0.0
         self._retract_rad = settings.retract_rad
-        self._braking = False
-        self._axis_angle = 0.0
+        self._retract_rate = 0.0
+        self._prev_angle = 0.0
         self._contact_angle: float | None = None
         self._retract_ramps = 0
         self._rest = 0
@@ -211,6 +203,7 @@ class Supervisor:
         self._rest_counts = first.encoder_counts
         self._started = True
         self._ref = list(self._start)
+        self._prev_angle = self._start[self.k_axis]
         self.detector.reset(self._start[self.k_axis])
         for loop in self.inner:
             loop.reset()
@@ -220,17 +213,23 @@ class Supervisor:
         self._t_stage = t
 
     def _retract(self, reason: FinalState, m: _Measure) -> None:
-        """Stop the experiment: back away from where the motor is, at a bounded rate."""
+        """Stop the experiment: a smooth reference from where it was to behind the object."""
         if self.stage in ("retract", "done"):
             return
         self.final_state = reason
-        k, sigma = self.k_axis, self.settings.direction
-        self._retract_from = m.angles[k]
+        k, st = self.k_axis, self.settings
+        # A bumpless start from where the motor is and how fast it moves (clipped): the
+        # loop's state is set to rest there (whatever it was doing, saturated included),
+        # and the reference brakes that motion smoothly before it backs away.
+        r0 = m.angles[k]
+        cap = BRAKE_RATE_FACTOR * st.sweep_speed_rad_s
+        self._retract_rate = max(-cap, min(cap, (r0 - self._prev_angle) / self.ts))
+        self.inner[k].hold(r0)
+        self._retract_from = r0
         # Back to retract_rad behind where the rod first touched (if it did), so that the
         # rod ends out of contact however far it had pushed past that angle.
-        past = sigma * (m.angles[k] - self._contact_angle) if self._contact_angle is not None else 0
-        self._retract_rad = self.settings.retract_rad + max(0.0, past)
-        self._braking = True  # first stop where the motor is, then back away
+        past = st.direction * (r0 - self._contact_angle) if self._contact_angle is not None else 0
+        self._retract_rad = st.retract_rad + max(0.0, past)
         self._retract_ramps = 1
         self._rest = 0
         self._enter("retract", m.t)
@@ -326,37 +325,39 @@ class Supervisor:
             self._enter("done", m.t)
 
     def _retracting(self, m: _Measure, tau: float) -> None:
-        """The retract: the reference ramps back to ``retract_rad`` behind the first contact
-        (or behind where it is, without one), then waits for the motor at rest and the rod
-        released (or backs off again)."""
+        """The retract: the reference brakes from its rate to rest (``h``) while it ramps back
+        to ``retract_rad`` behind the first contact (or behind where it was, without one),
+        then waits for the motors at rest and the rod released (or backs off again)."""
         st = self.settings
         k = self.k_axis
-        if self._braking:
-            # Hold the reference where the stop began (the loop brakes as hard as it can);
-            # once the motor no longer moves towards the object, start the ramp from there,
-            # so that no position error is left for the loop to snap back.
-            if st.direction * (m.angles[k] - self._axis_angle) > 0:
-                return
-            self._braking = False
-            self._retract_from = m.angles[k]
-            self._enter("retract", m.t)
-            tau = 0.0
+        v0 = self._retract_rate
+        # h(t) = t - t^2/T_b + t^3/(3 T_b^2): unit initial rate, zero rate from T_b on, a
+        # deceleration of at most BRAKE_ACCEL_RAD_S2.
+        t_brake = 2.0 * abs(v0) / BRAKE_ACCEL_RAD_S2
+        tb = min(tau, t_brake)
+        coast = tb - tb * tb / t_brake + tb**3 / (3 * t_brake**2) if t_brake > 0 else 0.0
         # The ramp's duration grows with its length: its peak rate stays 1.5 retract_rad /
         # retract_s, however far it goes.
         duration = st.retract_s * self._retract_rad / st.retract_rad
         x = min(tau / duration, 1.0)
         back = self._retract_rad * _smoothstep(x)
-        self._ref[k] = self._retract_from - st.direction * back
+        ref = self._retract_from + v0 * coast - st.direction * back
+        if tau >= t_brake and st.direction * (ref - m.angles[k]) > 0:
+            # Once braked, a retract never pulls the motor towards the object: a motor that
+            # overshot backwards (a loop that had saturated) waits for the ramp to pass it.
+            ref = m.angles[k]
+        self._ref[k] = ref
         released = abs(m.torque_c) < st.release_torque_nm
-        if x < 1.0:
+        if x < 1.0 or tau < t_brake:
             return
         if self._rest >= REST_SAMPLES and released:
             self.retract_released = True
             self._enter("done", m.t)
-        elif tau >= duration + RETRACT_SETTLE_S:
+        elif tau >= max(duration, t_brake) + RETRACT_SETTLE_S:
             if not released and self._retract_ramps < MAX_RETRACT_RAMPS:
                 self._retract_ramps += 1
                 self._retract_from = self._ref[k]
+                self._retract_rate = 0.0
                 self._retract_rad = st.retract_rad
                 self._enter("retract", m.t)
             else:
@@ -392,7 +393,7 @@ class Supervisor:
         stage_step = self._stages.get(self.stage)
         if stage_step is not None:
             stage_step(m, tau)
-        self._axis_angle = m.angles[k]
+        self._prev_angle = m.angles[k]
         # Inner loops: both axes, each compensating its own measured coupling torque.
         tq = coupling_torques_nm(m.ft)
         volts = (
@@ -415,45 +416,3 @@ class Supervisor:
             voltage_elevation_v=volts[1],
         )
         return volts
-
-
-def run_on_backend(
-    backend: Backend,
-    supervisor: Supervisor,
-    *,
-    max_time_s: float,
-    on_tick: Callable[[Sample], None] | None = None,
-) -> Supervisor:
-    """Run the supervisor on a backend until it is done or ``max_time_s`` passes.
-
-    Every way out of the loop (done, the time limit, an exception, Ctrl-C) closes the
-    backend, which leaves both motors at zero volts (:meth:`Backend.close`).
-
-    Parameters
-    ----------
-    backend : Backend
-        The robot (the twin or the hardware).
-    supervisor : Supervisor
-        The controller.
-    max_time_s : float
-        Longest run (s); a run still going then ends as ``timeout``.
-    on_tick : callable, optional
-        Called with each sample after the controller has seen it.
-    """
-    try:
-        sample = backend.reset()
-        supervisor.start(backend, sample)
-        n = round(max_time_s / backend.sample_time_s)
-        for _ in range(n):
-            volts = supervisor.tick(sample)
-            if on_tick is not None:
-                on_tick(sample)
-            if supervisor.stage == "done":
-                break
-            sample = backend.step(*volts)
-        else:
-            if supervisor.final_state == "running":
-                supervisor.final_state = "timeout"
-    finally:
-        backend.close()
-    return supervisor

@@ -12,8 +12,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
+from ..control.loop import run_on_backend
 from ..control.settings import AxisName, ExperimentSettings, axis_index
-from ..control.supervisor import Supervisor, run_on_backend
+from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
 from ..params import SystemParams
 from ..params.toml_io import read_toml

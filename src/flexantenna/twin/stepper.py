@@ -120,6 +120,10 @@ class PlaneState:
             return mode
         return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
 
+    def evaluate_full_sample(self) -> list[float]:
+        """The outputs of the present state in its full-sample mode."""
+        return self._evaluate(self._mode(self.ts))
+
     def _evaluate(self, mode: Mode) -> list[float]:
         xu = self.xu
         xu[: self.nx] = self.x

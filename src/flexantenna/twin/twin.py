@@ -156,6 +156,25 @@ class DigitalTwin(Backend):
         self._active = True
         return self._sample()
 
+    def remove_object(self, axis: Axis) -> None:
+        """Take the object away from ``axis``'s plane, now (the rod springs free).
+
+        For fault experiments: an object that is knocked over or moved out of reach during
+        a run.  It stays away for the rest of this twin's life, resets included.
+
+        Parameters
+        ----------
+        axis : {"azimuth", "elevation"}
+            The plane whose object goes.
+        """
+        plane = self._planes[AXIS_ORDER.index(axis)]
+        if plane.spring is None:
+            raise UserError(f"DigitalTwin.remove_object: there is no object in {axis!r}")
+        plane.spring = None
+        plane.in_contact = False
+        plane.y = plane.evaluate_full_sample()
+        self.objects = tuple(o for o in self.objects if o.axis != axis)
+
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
         self._active = False

@@ -1,0 +1,124 @@
+"""Issue G: bad input is a clear error (a UserError naming the key and its range), never a
+crash and never accepted; property tests over the settings, parameter and campaign
+validators with hypothesis."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from flexantenna.control.settings import SETTING_RANGES, ExperimentSettings, SettingsError
+from flexantenna.errors import UserError
+from flexantenna.experiments.campaign import CampaignError, campaign_from_dict
+from flexantenna.params import BeamParams, ParameterError, SystemParams, params_from_dict
+
+ANY_VALUE = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(10**12), max_value=10**12),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=5),
+)
+
+
+@pytest.mark.parametrize("name", sorted(SETTING_RANGES))
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(value=ANY_VALUE)
+def test_every_setting_is_in_its_range_or_refused_by_name(name: str, value: object) -> None:
+    lo, hi, kind = SETTING_RANGES[name]
+    try:
+        s = ExperimentSettings(**{name: value})  # type: ignore[arg-type]
+    except SettingsError as exc:
+        assert name in str(exc)
+        return
+    accepted = getattr(s, name)
+    assert not isinstance(accepted, bool)
+    assert (lo <= accepted <= hi) if kind == "int" else (lo < accepted <= hi)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"retract_rad": -0.05}, "retract_rad=-0.05 must lie in (0, 1.5708]"),
+        ({"limit_samples": 0}, "limit_samples=0 must be an integer in [1, 100]"),
+        ({"limit_samples": 2.5}, "limit_samples=2.5 must be an integer"),
+        ({"contact_lost_samples": -1}, "contact_lost_samples=-1"),
+        ({"push_rad": -0.01}, "push_rad=-0.01"),
+        ({"contact_lost_fraction": 1.5}, "contact_lost_fraction=1.5 must lie in (0, 1]"),
+        ({"force_n": 0.0}, "force_n=0.0"),
+        ({"force_n": 2.0}, "must be below force_limit_n=1.5"),
+        ({"force_s": "long"}, "force_s='long' must be a number"),
+        ({"direction": True}, "direction=True"),
+        ({"consistency_fraction": "x"}, "consistency_fraction='x'"),
+    ],
+)
+def test_unsafe_settings_are_refused_with_their_range(
+    changes: dict[str, object], message: str
+) -> None:
+    with pytest.raises(SettingsError) as info:
+        ExperimentSettings(**changes)  # type: ignore[arg-type]
+    assert message in str(info.value)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    field=st.sampled_from([f.name for f in dataclasses.fields(BeamParams)]),
+    value=ANY_VALUE,
+)
+def test_beam_parameters_are_valid_or_refused_by_name(field: str, value: object) -> None:
+    try:
+        beam = BeamParams(**{field: value})  # type: ignore[arg-type]
+    except ParameterError as exc:
+        assert field in str(exc)
+        return
+    assert math.isfinite(getattr(beam, field)) and getattr(beam, field) > 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    section=st.sampled_from(["beam", "control", "azimuth", "layout", "twin"]),
+    key=st.text(min_size=1, max_size=12),
+    value=ANY_VALUE,
+)
+def test_parameter_files_are_valid_or_a_user_error(section: str, key: str, value: object) -> None:
+    try:
+        params_from_dict({section: {key: value}}, source="p.toml")
+    except UserError as exc:
+        assert "p.toml" in str(exc)
+
+
+GRID_VALUES = st.one_of(ANY_VALUE, st.lists(ANY_VALUE, max_size=3))
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    key=st.sampled_from(["axes", "contact", "force_n", "touch_angle_rad", "repetitions", "seed"]),
+    value=GRID_VALUES,
+)
+def test_campaign_grids_are_valid_or_refused_by_name(key: str, value: object) -> None:
+    try:
+        campaign = campaign_from_dict({"name": "c", "grid": [{key: value}]}, source="c.toml")
+    except CampaignError as exc:
+        assert "c.toml" in str(exc)
+        return
+    assert campaign.experiments()
+
+
+def test_an_absurd_repetition_count_is_refused_before_anything_is_built() -> None:
+    with pytest.raises(CampaignError, match="at most"):
+        campaign_from_dict({"grid": [{"repetitions": 10**8}]}, source="c.toml")
+
+
+def test_a_params_file_that_is_not_a_name_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(CampaignError, match="params_file=5"):
+        campaign_from_dict({"params_file": 5, "grid": [{}]}, source="c.toml", base_dir=tmp_path)
+
+
+def test_system_params_validate_the_twin() -> None:
+    with pytest.raises(ParameterError, match="twin"):
+        SystemParams(twin="no")  # type: ignore[arg-type]
