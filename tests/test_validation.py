@@ -122,3 +122,64 @@ def test_a_params_file_that_is_not_a_name_is_refused(tmp_path: Path) -> None:
 def test_system_params_validate_the_twin() -> None:
     with pytest.raises(ParameterError, match="twin"):
         SystemParams(twin="no")  # type: ignore[arg-type]
+
+
+# ------------------------------------------------- defect 6: crashes and misreports
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["modes", "--params", "{beam_huge}"], "length_m=1e+300 must lie in [0.001, 10]"),
+        (["modes", "--params", "{beam_tiny}"], "length_m=5e-324"),
+        (["modes", "--params", "{binary}"], "not a TOML parameter file"),
+        (["fit", "--masses", "40"], "must be an integer in [1, 12]"),
+        (["twin", "modes", "--contact", "1e-6"], "too close to the clamp"),
+        (["run", "--settings", "{long}", "--out", "{tmp}"], "force_s='long'"),
+        (["campaign", "{escape}", "--out", "{tmp}"], "must be a plain name"),
+        (["modes", "--params", "{fast}"], "sample_time_s=0.5 must lie in"),
+        (["modes", "--params", "{counts}"], "counts_per_rev=10 must be an integer in"),
+        (["modes", "--params", "{late}"], "latency_samples=1000"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_file_and_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    from flexantenna.cli import main
+
+    files = {
+        "beam_huge": "[beam]\nlength_m = 1e300\n",
+        "beam_tiny": "[beam]\nlength_m = 5e-324\n",
+        "long": "[settings]\nforce_s = 'long'\n",
+        "escape": "name = '../../escaped'\n[[grid]]\n",
+        "fast": "[control]\nsample_time_s = 0.5\n",
+        "counts": "[twin]\ncounts_per_rev = 10\n",
+        "late": "[twin.sensor]\nlatency_samples = 1000\n",
+    }
+    paths = {"tmp": str(tmp_path)}
+    for key, text in files.items():
+        (tmp_path / f"{key}.toml").write_text(text)
+        paths[key] = str(tmp_path / f"{key}.toml")
+    (tmp_path / "binary.toml").write_bytes(b"\x00\x01\xff\xfe")
+    paths["binary"] = str(tmp_path / "binary.toml")
+    argv = [a.format(**paths) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flexantenna: error:") and err.count("\n") == 1
+    assert message in err
+    file_args = [a for a in argv if a.endswith(".toml")]
+    if file_args:
+        assert file_args[0] in err  # the message names the file
+    assert not (tmp_path.parent / "escaped").exists()
+
+
+def test_a_negative_seed_is_refused_before_anything_runs(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import time
+
+    from flexantenna.cli import main
+
+    start = time.perf_counter()
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--seed", "-1"])
+    assert exc.value.code == 2 and time.perf_counter() - start < 1.0  # no calibration first
+    assert "--seed" in capsys.readouterr().err

@@ -37,6 +37,7 @@ from .flexibility import influence, influence_matrix
 
 __all__ = [
     "FINE_GRID_STEP",
+    "MAX_MASSES",
     "PAPER_GRID_STEP",
     "FitMethod",
     "FitResult",
@@ -47,6 +48,10 @@ __all__ = [
     "model_w1",
     "score_layout",
 ]
+
+MAX_MASSES = 12
+"""The fit takes at most 12 masses: its cost grows with n^2 starts of an n-dimensional
+search (40 masses ran for hours), and beyond 5 the fit gains nothing (test_fit)."""
 
 FloatArray = NDArray[np.float64]
 FitMethod = Literal["optimize", "grid"]
@@ -383,8 +388,8 @@ def fit_layout(
     progress : bool
         Show a progress bar on stderr.
     """
-    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise UserError(f"number of masses {n=} must be an integer >= 1")
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_MASSES:
+        raise UserError(f"number of masses {n=} must be an integer in [1, {MAX_MASSES}]")
     t0 = time.perf_counter()
     if method == "grid":
         layout, evaluations = grid_search(_grid_masses(n), _grid_positions(n), progress=progress)

@@ -28,6 +28,7 @@ __all__ = [
     "positive_int",
     "print_json",
     "progress_on",
+    "seed",
 ]
 
 EXIT_OK = 0
@@ -116,6 +117,23 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in [0, 2**32) (an argparse type, refused before anything runs).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 2**32)")
     return value
 
 

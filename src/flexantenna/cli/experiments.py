@@ -22,6 +22,7 @@ from .common import (
     positive_int,
     print_json,
     progress_on,
+    seed,
 )
 
 __all__ = ["add_commands"]
@@ -252,7 +253,7 @@ def add_commands(
         metavar="FILE",
         help="TOML file of ExperimentSettings (the procedure: speeds, windows, limits)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the sensor noise")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")

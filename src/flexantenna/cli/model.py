@@ -19,6 +19,7 @@ from .common import (
     positive_int,
     print_json,
     progress_on,
+    seed,
 )
 
 __all__ = ["add_commands"]
@@ -225,7 +226,7 @@ def add_commands(
         default="optimize",
         help="optimize (fast) or grid (the paper's exhaustive search, n <= 3)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the optimiser's random starts")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the optimiser's random starts")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_fit)
 

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
-from ..control.settings import AxisName, ExperimentSettings, axis_index
+from ..control.settings import AxisName, ExperimentSettings, SettingsError, axis_index
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
 from ..params import SystemParams
@@ -53,7 +53,10 @@ def load_settings(path: str | Path) -> ExperimentSettings:
     data = read_toml(path, "settings")
     if set(data) == {"settings"}:
         data = data["settings"]
-    return build_dataclass(ExperimentSettings, data, str(path))
+    try:
+        return build_dataclass(ExperimentSettings, data, str(path))
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from exc
 
 
 def controller_config(params: SystemParams) -> ControllerConfig:

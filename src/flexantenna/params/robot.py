@@ -14,6 +14,8 @@ from ..units import G_STANDARD_M_S2, Scales
 from .validate import ParameterError, finite, negative, nonnegative, positive
 
 __all__ = [
+    "BEAM_RANGES",
+    "SAMPLE_TIME_RANGE_S",
     "BeamParams",
     "ControlParams",
     "LumpedLayout",
@@ -24,6 +26,21 @@ __all__ = [
 
 _LAYOUT_SUM_TOL = 1e-9
 """Tolerance on ``sum(masses) == 1`` and ``positions[-1] == 1`` (round-off of decimal input)."""
+
+
+SAMPLE_TIME_RANGE_S = (1e-5, 0.01)
+"""The loop's period: at most 10 ms (the inner loop is designed for a 60 rad/s pole and a
+rod that rings at 20-300 Hz), at least 10 us."""
+
+BEAM_RANGES = {
+    "length_m": (1e-3, 10.0),
+    "diameter_m": (1e-6, 0.1),
+    "youngs_modulus_pa": (1e5, 1e13),
+    "area_moment_m4": (1e-24, 1e-4),
+    "linear_density_kg_m": (1e-7, 100.0),
+}
+"""What a rod may be (SI): from a 1 mm whisker to a 10 m pole, from a rubber to a diamond.
+Outside, the scales overflow (a length of 1e300 m) or vanish (5e-324 m)."""
 
 
 @dataclass(frozen=True)
@@ -51,14 +68,11 @@ class BeamParams:
     linear_density_kg_m: float = 5e-3
 
     def __post_init__(self) -> None:
-        for name in (
-            "length_m",
-            "diameter_m",
-            "youngs_modulus_pa",
-            "area_moment_m4",
-            "linear_density_kg_m",
-        ):
-            positive("BeamParams", name, getattr(self, name))
+        for name, (lo, hi) in BEAM_RANGES.items():
+            v = getattr(self, name)
+            positive("BeamParams", name, v)
+            if not lo <= v <= hi:
+                raise ParameterError(f"BeamParams: {name}={v!r} must lie in [{lo:g}, {hi:g}]")
 
     @property
     def flexural_rigidity_nm2(self) -> float:
@@ -178,6 +192,12 @@ class ControlParams:
             )
         for name in ("sample_time_s", "impact_threshold_nm_s", "window_s"):
             positive("ControlParams", name, getattr(self, name))
+        lo, hi = SAMPLE_TIME_RANGE_S
+        if not lo <= self.sample_time_s <= hi:
+            raise ParameterError(
+                f"ControlParams: sample_time_s={self.sample_time_s!r} "
+                f"must lie in [{lo:g}, {hi:g}] s"
+            )
         for name in ("inner_pole_rad_s", "outer_pole_rad_s"):
             negative("ControlParams", name, getattr(self, name))
         if self.window_s < 4 * self.sample_time_s:

@@ -68,6 +68,10 @@ def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ParameterError(f"cannot read {kind} file {str(path)!r}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(
+            f"{path}: not a TOML {kind} file (not UTF-8 text: byte {exc.start})"
+        ) from exc
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -7,7 +7,22 @@ from dataclasses import dataclass, field
 
 from .validate import ParameterError, finite, nonnegative, positive
 
-__all__ = ["ContactParams", "FrictionParams", "RodParams", "SensorParams", "TwinParams"]
+__all__ = [
+    "COUNTS_RANGE",
+    "MAX_LATENCY_SAMPLES",
+    "ContactParams",
+    "FrictionParams",
+    "RodParams",
+    "SensorParams",
+    "TwinParams",
+]
+
+MAX_LATENCY_SAMPLES = 50
+"""A sensor more than 50 samples late (50 ms at 1 kHz) is no force sensor for this loop."""
+
+COUNTS_RANGE = (1000, 2**31 - 1)
+"""Encoder counts per output revolution: below 1000 (6 mrad a count) the inner loop has no
+position to hold at the resolution a force of 0.05 N needs near the clamp."""
 
 
 @dataclass(frozen=True)
@@ -132,10 +147,11 @@ class SensorParams:
         if (
             isinstance(self.latency_samples, bool)
             or not isinstance(self.latency_samples, int)
-            or self.latency_samples < 0
+            or not 0 <= self.latency_samples <= MAX_LATENCY_SAMPLES
         ):
             raise ParameterError(
-                f"SensorParams: latency_samples={self.latency_samples!r} must be an integer >= 0"
+                f"SensorParams: latency_samples={self.latency_samples!r} must be an integer "
+                f"in [0, {MAX_LATENCY_SAMPLES}]"
             )
 
     @classmethod
@@ -197,7 +213,7 @@ class TwinParams:
     event_substeps: int = 20
 
     def __post_init__(self) -> None:
-        for name in ("counts_per_rev", "event_substeps"):
+        for name, (lo, hi) in (("counts_per_rev", COUNTS_RANGE), ("event_substeps", (1, 1000))):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ParameterError(f"TwinParams: {name}={v!r} must be an integer >= 1")
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ParameterError(f"TwinParams: {name}={v!r} must be an integer in [{lo}, {hi}]")

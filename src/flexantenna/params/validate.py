@@ -131,7 +131,10 @@ def build_dataclass(cls: type[T], data: Any, where: str) -> T:
             kwargs[name] = tuple(value)
         else:
             kwargs[name] = value
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except UserError as exc:  # a value out of range: say in which file and section
+        raise ParameterError(f"{where}: {exc}") from exc
 
 
 def dataclass_to_dict(obj: Any) -> Any:

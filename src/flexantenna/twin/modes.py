@@ -39,4 +39,10 @@ def twin_frequencies_nd(
         n_w = plane.mesh.shape_vector(contact_nd * beam.length_m)
         K += params.twin.contact.stiffness_n_m * np.outer(n_w, n_w)
     w2 = scipy.linalg.eigh(K, plane.mesh.mass, eigvals_only=True, subset_by_index=[0, modes - 1])
+    if not np.all(np.isfinite(w2) & (w2 > 0)):
+        # A node this close to the clamp makes the mesh's matrices singular to round-off.
+        raise UserError(
+            f"the twin's rod cannot resolve a contact at {contact_nd=}: it is too close to "
+            "the clamp for its mesh (issue G, defect 4)"
+        )
     return np.asarray(beam.scales.to_nd(np.sqrt(w2), "frequency"), dtype=np.float64)

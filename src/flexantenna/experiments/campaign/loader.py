@@ -26,6 +26,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ from ...params.toml_io import load_params, read_toml
 from ..scenario import Scenario
 from .definition import Campaign, CampaignError, Grid, canonical_json
 
-__all__ = ["campaign_from_dict", "load_campaign"]
+__all__ = ["NAME_PATTERN", "campaign_from_dict", "load_campaign"]
 
 _GRID_KEYS = {
     "name",
@@ -50,6 +51,9 @@ _GRID_KEYS = {
     "settings",
 }
 _TOP_KEYS = {"name", "description", "params_file", "params", "settings", "grid"}
+NAME_PATTERN = re.compile(r"[A-Za-z0-9._-]{1,64}")
+"""A campaign's name: it becomes a directory (``out/<name>``), so no path of its own."""
+
 _GRID_SETTINGS = {"force_n"}
 """Settings that the grid's own keys give (one experiment each), not ``[settings]``."""
 
@@ -95,8 +99,11 @@ def campaign_from_dict(
     """
     _refuse_unknown(data, _TOP_KEYS, source)
     name = data.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise CampaignError(f"{source}: name={name!r} must be a non-empty string")
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or name in (".", ".."):
+        raise CampaignError(
+            f"{source}: name={name!r} must be a plain name (letters, digits, '.', '_', '-'): "
+            "it names the results directory"
+        )
     description = data.get("description", "")
     base = params if params is not None else SystemParams()
     if "params_file" in data:
