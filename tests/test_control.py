@@ -356,11 +356,13 @@ def test_motor_limit_retracts(params: SystemParams) -> None:
     assert not twin.ground_truth().in_contact[:, 0].any()
 
 
-def test_invalid_sensor_data_retracts(params: SystemParams) -> None:
+def test_a_saturated_sensor_retracts(params: SystemParams) -> None:
     tight = dataclasses.replace(params.twin.sensor, range_torque_nm=0.004)
     p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=tight))
     sup, twin = _run(p, ExperimentSettings())
-    assert sup.final_state == "invalid_sensor"
+    assert sup.final_state == "sensor_saturated"
+    assert sup.trip is not None and sup.trip.reaction == "retract_then_off"
+    assert sup.trip.limit == pytest.approx(0.004) and sup.trip.value >= sup.trip.limit
     _retracted(sup, twin)
 
 
@@ -449,6 +451,12 @@ def test_a_run_that_aborts_exits_3_and_still_writes_its_summary(
     assert main(["run", *argv, "--out", str(out), "--json"]) == 3
     printed = json.loads(capsys.readouterr().out)
     assert printed["final_state"] == final_state
+    assert printed["reaction"] == "retract" and printed["trip_time_s"] > 0
+    assert printed["ended_out_of_contact"] and printed["ended_at_rest"]
+    if final_state == "force_limit":  # what tripped it, and for how long it was over
+        assert printed["trip_value"] > printed["trip_limit"] == 1.5
+        assert 0 < printed["peak_force_1ms_n"] <= printed["max_force_n"]
+        assert printed["time_over_limit_ms"] >= 1.0
     assert json.loads((out / "summary.json").read_text()) == printed
     assert (out / "timeseries.parquet").is_file() and (out / "fig8_complete.png").is_file()
 

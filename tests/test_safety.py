@@ -189,3 +189,57 @@ def test_faults_refuse_nonsense() -> None:
         Fault("latency", 0.0, magnitude=0.5)
     with pytest.raises(fa.UserError, match="channels"):
         Fault("nan", 0.0, channels=(7,))
+
+
+# -------------------------------------------------------- the sensor's health, late loops
+@pytest.mark.parametrize(
+    ("fault", "state", "reaction"),
+    [
+        (Fault("dropout", start_s=2.0, duration_s=5e-3), "sensor_stale", "retract_then_off"),
+        (Fault("frozen", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
+        (Fault("zeroed", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
+        (Fault("missed_deadline", start_s=2.0, duration_s=1e-3), "late_loop", "retract_then_off"),
+        (Fault("nan", start_s=0.4, duration_s=1e-3, channels=(0,)), "invalid_sensor", None),
+        # A slow bias ramp in the free sweep: the residual grows, not its rate.
+        (Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,)), "sensor_drift", None),
+    ],
+)
+def test_sensor_faults_stop_with_a_named_state(
+    params: SystemParams, fault: Fault, state: str, reaction: str | None
+) -> None:
+    sup, twin = _run(params, ExperimentSettings(), [fault])
+    assert sup.final_state == state
+    trip = sup.trip
+    assert trip is not None and trip.state == state
+    ts = twin.sample_time_s
+    assert fault.start_s <= trip.sample * ts <= fault.start_s + 0.2  # a dropout's time is stale
+    assert trip.reaction == (reaction or "retract_then_off")
+    _check_safe_retract(sup, twin)
+
+
+def test_a_one_sample_dropout_is_ridden_through(params: SystemParams) -> None:
+    sup, _ = _run(params, ExperimentSettings(), [Fault("dropout", start_s=2.0, duration_s=1e-3)])
+    assert sup.final_state == "completed" and sup.trip is None
+
+
+def test_an_encoder_jump_cuts_the_drives_at_once(params: SystemParams) -> None:
+    glitch = Fault("encoder_glitch", start_s=0.4, duration_s=1e-3, magnitude=2000)
+    sup, _ = _run(params, ExperimentSettings(), [glitch])
+    assert sup.final_state == "speed_limit"
+    trip = sup.trip
+    assert trip is not None and trip.reaction == "power_off"
+    log = sup.log.arrays()
+    after = log["time_s"] >= trip.time_s
+    assert np.all(log["voltage_azimuth_v"][after] == 0) and np.all(
+        log["voltage_elevation_v"][after] == 0
+    )
+    assert log["stage"][-1] == 5.0
+
+
+def test_longest_run_counts_the_longest_stretch() -> None:
+    from flexantenna.experiments.scoring import longest_run
+
+    assert longest_run(np.array([], dtype=bool)) == 0
+    assert longest_run(np.array([False, False])) == 0
+    assert longest_run(np.array([True, False, True, True, False, True])) == 2
+    assert longest_run(np.ones(7, dtype=bool)) == 7

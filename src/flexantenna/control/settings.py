@@ -45,7 +45,12 @@ FinalState = Literal[
     "no_contact",
     "force_limit",
     "motor_limit",
+    "speed_limit",
     "invalid_sensor",
+    "sensor_saturated",
+    "sensor_stale",
+    "sensor_drift",
+    "late_loop",
     "contact_lost",
     "estimation_failed",
 ]
@@ -115,6 +120,15 @@ class ExperimentSettings:
         See above.
     retract_rad, retract_s : float
         The retract: how far back, and how fast.
+    speed_limit_rad_s : float
+        Largest speed of either motor (rad/s); beyond it (a runaway, or an encoder jump)
+        the drives are switched off at once.
+    max_stale_samples : int
+        Samples in a row that may repeat the last one (a DAQ dropout, a frozen reading)
+        before the sensor counts as stale.
+    drift_limit_nm : float
+        In the free sweep, the detector's residual (measured minus predicted torque) may
+        not exceed this: beyond it the sensor's bias has drifted since the tare.
     release_torque_nm : float
         A retract ends only when the measured torque is below this (out of contact), with
         the motor at rest; 10 x the torque noise of the prototype's sensor.
@@ -147,6 +161,9 @@ class ExperimentSettings:
     contact_lost_samples: int = 40
     retract_rad: float = 3.0 * DEG
     retract_s: float = 0.3
+    speed_limit_rad_s: float = 3.0
+    max_stale_samples: int = 2
+    drift_limit_nm: float = 0.02
     release_torque_nm: float = 0.005
     interpolate_fft: bool = True
     consistency_fraction: float | None = 0.2
@@ -198,6 +215,9 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "retract_rad": (0.0, math.pi / 2, "float"),
     "retract_s": (0.0, 10.0, "float"),
     "release_torque_nm": (0.0, 10.0, "float"),
+    "speed_limit_rad_s": (0.0, 100.0, "float"),
+    "max_stale_samples": (1, 100, "int"),
+    "drift_limit_nm": (0.0, 10.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
 ``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a

@@ -29,7 +29,7 @@ from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
 from .log import RunLog
-from .safety import SafetyMonitor
+from .safety import SafetyMonitor, Trip
 from .settings import (
     STAGES,
     AxisName,
@@ -122,7 +122,10 @@ class Supervisor:
         self.ts = self.robot.control.sample_time_s
         self.inner = [DiscreteInnerLoop(d, self.ts) for d in config.inner]
         self.detector = ImpactDetector(self.robot, with_gravity=self.k_axis == 1)
-        self.safety = SafetyMonitor(settings, config.sensor_range)
+        self.safety = SafetyMonitor(settings, config.sensor_range, self.ts)
+        self.trip: Trip | None = None
+        self._sample = -1
+        self._prev_angles = (0.0, 0.0)
         self.stage: Stage = "tare"
         self.final_state: FinalState = "running"
         self.log = RunLog()
@@ -200,6 +203,7 @@ class Supervisor:
         """
         self._cpr = backend.counts_per_rev
         self._start = self._angles(first)
+        self._prev_angles = self._start
         self._rest_counts = first.encoder_counts
         self._started = True
         self._ref = list(self._start)
@@ -347,7 +351,9 @@ class Supervisor:
             # overshot backwards (a loop that had saturated) waits for the ramp to pass it.
             ref = m.angles[k]
         self._ref[k] = ref
-        released = abs(m.torque_c) < st.release_torque_nm
+        # With the force sensor in doubt (a category-1 stop) only the encoders decide.
+        trusted = self.trip is None or self.trip.reaction == "retract"
+        released = not trusted or abs(m.torque_c) < st.release_torque_nm
         if x < 1.0 or tau < t_brake:
             return
         if self._rest >= REST_SAMPLES and released:
@@ -378,6 +384,9 @@ class Supervisor:
         m = self._measure(s)
         tau = m.t - self._t_stage
         k = self.k_axis
+        self._sample += 1
+        speed = max(abs(a - b) for a, b in zip(m.angles, self._prev_angles, strict=True)) / self.ts
+        self._prev_angles = m.angles
         counts = s.encoder_counts  # at rest: within one count of where it stopped
         if max(abs(a - b) for a, b in zip(counts, self._rest_counts, strict=True)) <= 1:
             self._rest += 1
@@ -386,20 +395,38 @@ class Supervisor:
         if self.stage == "tare":
             tau = self._tare_step(s, m, tau)
         elif self.stage not in ("done", "retract"):
-            tripped = self.safety.check(s.ft, m.torque_c, m.force_c, m.angles[k] - self._start[k])
-            if tripped is not None:
-                self._retract(tripped, m)
-                tau = 0.0  # the retract starts now, whatever the last stage's clock said
+            trip = self.safety.check(
+                self._sample,
+                m.t,
+                s.ft,
+                m.torque_c,
+                m.force_c,
+                m.angles[k] - self._start[k],
+                speed,
+                self.detector.residual_nm if self.stage == "sweep" else None,
+            )
+            if trip is not None:
+                self.trip = trip
+                if trip.reaction == "power_off":
+                    self.final_state = trip.state
+                    self._enter("done", m.t)
+                else:
+                    self._retract(trip.state, m)
+                    tau = 0.0  # the retract starts now, whatever the last stage's clock said
         stage_step = self._stages.get(self.stage)
         if stage_step is not None:
             stage_step(m, tau)
         self._prev_angle = m.angles[k]
         # Inner loops: both axes, each compensating its own measured coupling torque.
         tq = coupling_torques_nm(m.ft)
+        if self.trip is not None and self.trip.reaction != "retract":
+            tq = (0.0, 0.0)  # the force sensor is not to be trusted: no feed-forward from it
         volts = (
             self.inner[0].update(self._ref[0], m.angles[0], tq[0]),
             self.inner[1].update(self._ref[1], m.angles[1], tq[1]),
         )
+        if self.trip is not None and self.trip.reaction == "power_off":
+            volts = (0.0, 0.0)  # category 0: the drives off at once
         self.log.add(
             time_s=m.t,
             stage=float(STAGES.index(self.stage)),

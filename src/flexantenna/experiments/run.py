@@ -171,6 +171,7 @@ def run_scenario(
     series.update(
         true_in_contact=truth.in_contact[:n, k].astype(float),
         true_contact_force_n=truth.contact_force_n[:n, k],
+        true_contact_force_1ms_n=truth.contact_force_mean_n[:n, k],
         true_coupling_torque_nm=truth.coupling_torque_nm[:n, k],
         true_motor_angle_rad=truth.motor_angle_rad[:n, k],
         true_tip_deflection_m=truth.tip_deflection_m[:n, k],

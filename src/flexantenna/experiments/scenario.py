@@ -14,7 +14,7 @@ import math
 import types
 import typing
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
+from typing import TYPE_CHECKING, Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,6 +162,19 @@ class RunMetrics:
         Standard deviation of the true force about its period mean, last 0.5 s (N).
     contact_lost_pct : float
         Share of the last 0.5 s out of contact (%).
+    peak_force_1ms_n : float
+        The largest true contact force averaged over one sample (1 ms) (N): the raw peak of
+        a rigid impact (``max_force_n``) is not physical at any sampling.
+    time_over_limit_ms : float
+        The longest stretch of that 1 ms force above the force limit, impact included (ms).
+    reaction : str
+        The stop the run ended in: ``none`` (it completed or timed out), ``retract``,
+        ``retract_then_off`` or ``power_off``.
+    trip_time_s, trip_value, trip_limit : float
+        When the limit tripped (s), what was read and the limit (its units; NaN: no trip).
+    ended_out_of_contact, ended_at_rest : bool
+        The twin's truth at the end: the rod touching nothing, both motors still (within two
+        encoder counts over the last 20 samples).
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -188,6 +201,14 @@ class RunMetrics:
     settled_instant: bool = False
     ripple_n: float = math.nan
     contact_lost_pct: float = math.nan
+    peak_force_1ms_n: float = math.nan
+    time_over_limit_ms: float = 0.0
+    reaction: Literal["none", "retract", "retract_then_off", "power_off"] = "none"
+    trip_time_s: float = math.nan
+    trip_value: float = math.nan
+    trip_limit: float = math.nan
+    ended_out_of_contact: bool = False
+    ended_at_rest: bool = False
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

@@ -18,18 +18,43 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.settings import ExperimentSettings, axis_index
-from ..control.supervisor import Supervisor
+from ..control.supervisor import REST_SAMPLES, Supervisor
 from ..params import SystemParams
 from ..twin import GroundTruth, twin_frequencies_nd
 from .scenario import MeasuredMetrics, RunMetrics, Scenario
 
-__all__ = ["FINAL_WINDOW_S", "SETTLING_BAND", "period_mean", "score_run", "settling_time"]
+__all__ = [
+    "FINAL_WINDOW_S",
+    "REST_COUNTS",
+    "SETTLING_BAND",
+    "longest_run",
+    "period_mean",
+    "score_run",
+    "settling_time",
+]
 
 FloatArray = NDArray[np.float64]
 SETTLING_BAND = 0.05
 """The settling band: 5 % of the final value (the paper's)."""
 FINAL_WINDOW_S = 0.5
 """The final value is the mean of the last 0.5 s."""
+REST_COUNTS = 2
+"""At rest at the end: each motor within two encoder counts over the last REST_SAMPLES."""
+
+
+def longest_run(flags: NDArray[np.bool_]) -> int:
+    """The length of the longest run of True in ``flags`` (samples).
+
+    Parameters
+    ----------
+    flags : ndarray of bool, shape (N,)
+        One flag per sample.
+    """
+    if not flags.any():
+        return 0
+    padded = np.concatenate([[False], flags, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return int(np.max(edges[1::2] - edges[::2]))
 
 
 def settling_time(time_s: FloatArray, value: FloatArray, start_s: float) -> tuple[float, bool]:
@@ -138,6 +163,12 @@ def score_run(
     mode_hz = float(params.beam.scales.from_nd(w1, "frequency")) / (2 * math.pi)
     period = 1.0 / mode_hz
     t_avg, f_avg = period_mean(t, force, period)
+    ts = params.control.sample_time_s
+    force_1ms = series["true_contact_force_1ms_n"]
+    over = force_1ms > settings.force_limit_n
+    trip = sup.trip
+    angles = truth.motor_angle_rad[-REST_SAMPLES:]
+    count_rad = 2 * math.pi / params.twin.counts_per_rev
     base = RunMetrics(
         final_state=sup.final_state,
         impact_threshold_nm_s=params.control.impact_threshold_nm_s,
@@ -153,6 +184,14 @@ def score_run(
         estimate_source=sup.estimate_source,
         mode_frequency_hz=mode_hz,
         max_force_n=float(np.max(force)) if force.size else math.nan,
+        peak_force_1ms_n=float(np.max(force_1ms)) if force_1ms.size else math.nan,
+        time_over_limit_ms=longest_run(over) * ts * 1e3,
+        reaction=trip.reaction if trip is not None else "none",
+        trip_time_s=trip.time_s if trip is not None else math.nan,
+        trip_value=trip.value if trip is not None else math.nan,
+        trip_limit=trip.limit if trip is not None else math.nan,
+        ended_out_of_contact=not bool(truth.in_contact[-1].any()),
+        ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
     )
     if sup.force_start_s is None or sup.final_state != "completed":
         return base, (t_avg, f_avg)

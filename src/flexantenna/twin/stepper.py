@@ -107,6 +107,7 @@ class PlaneState:
         self.stuck = self.stiction_nm > 0
         self.direction = 0.0
         self.first_contact: float | None = None
+        self.force_mean_n = 0.0  # the contact force averaged over the last sample (N)
         self.y = self._evaluate(self._mode(self.ts))
 
     # -- helpers ---------------------------------------------------------------------
@@ -180,7 +181,9 @@ class PlaneState:
     # -- stepping --------------------------------------------------------------------
     def _advance_fine(self, voltage: float, t0: float) -> None:
         h = self.ts / self.n_fine
+        force_sum = 0.0
         for i in range(self.n_fine):
+            force_before = self.normal_force
             gap_old = self.side * self.y[Y_GAP]
             mode = self._choose(voltage, h)
             self.xu[: self.nx] = self.x
@@ -211,6 +214,8 @@ class PlaneState:
                     self.in_contact = False
                     y = self._evaluate(self._mode(h))
             self.y = y
+            force_sum += 0.5 * (force_before + self.normal_force)
+        self.force_mean_n = force_sum / self.n_fine  # trapezoid over the substeps
         # Leave y consistent with a full-sample mode for the next stick check.
         self.y = self._evaluate(self._mode(self.ts))
 

@@ -45,6 +45,8 @@ _TRUTH_COLUMNS = (
     "tip_el",
     "torque_az",
     "torque_el",
+    "force_mean_az",
+    "force_mean_el",
 )
 """The columns of the twin's per-sample record (:meth:`DigitalTwin.ground_truth`)."""
 
@@ -66,6 +68,10 @@ class GroundTruth:
         Rod touching an object in each plane.
     contact_force_n : ndarray, shape (N, 2)
         Normal force the rod exerts on the object (N, >= 0).
+    contact_force_mean_n : ndarray, shape (N, 2)
+        The contact force averaged over the sample interval that ends at each sample (N):
+        over its substeps when the sample held an event (an impact is resolved to 1/20 of
+        a sample), the mean of its ends otherwise; 0 for the first sample.
     contact_point_m : ndarray, shape (N, 2)
         Contact point from the base (m); NaN when not touching.
     tip_deflection_m : ndarray, shape (N, 2)
@@ -80,6 +86,7 @@ class GroundTruth:
     motor_angle_rad: FloatArray
     in_contact: NDArray[np.bool_]
     contact_force_n: FloatArray
+    contact_force_mean_n: FloatArray
     contact_point_m: FloatArray
     tip_deflection_m: FloatArray
     coupling_torque_nm: FloatArray
@@ -214,8 +221,10 @@ class DigitalTwin(Backend):
             if plane._events(y):
                 plane._advance_fine(voltage, self._t)
             else:
+                force_before = plane.normal_force
                 plane.x = z[lo : lo + n]
                 plane.y = y
+                plane.force_mean_n = 0.5 * (force_before + plane.normal_force)
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
@@ -244,6 +253,8 @@ class DigitalTwin(Backend):
                 ye[Y_TIP],
                 ya[Y_TORQUE],
                 ye[Y_TORQUE],
+                az.force_mean_n,
+                el.force_mean_n,
             )
         )
         counts = (
@@ -268,6 +279,7 @@ class DigitalTwin(Backend):
             motor_angle_rad=pair("angle"),
             in_contact=in_contact,
             contact_force_n=pair("force"),
+            contact_force_mean_n=pair("force_mean"),
             contact_point_m=points,
             tip_deflection_m=pair("tip"),
             coupling_torque_nm=pair("torque"),
