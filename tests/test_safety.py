@@ -10,7 +10,7 @@ import pytest
 
 import flexantenna as fa
 from flexantenna.control import ExperimentSettings, Supervisor
-from flexantenna.control.supervisor import REST_SAMPLES
+from flexantenna.control.retract import REST_SAMPLES
 from flexantenna.experiments import calibrated_params, controller_config
 from flexantenna.faults import Fault, FaultyBackend
 from flexantenna.params import SystemParams

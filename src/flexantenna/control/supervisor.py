@@ -29,6 +29,7 @@ from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
 from .log import RunLog
+from .retract import REST_SAMPLES, RetractPlan, smoothstep
 from .safety import SafetyMonitor, Trip
 from .settings import (
     STAGES,
@@ -41,13 +42,8 @@ from .settings import (
 )
 
 __all__ = [
-    "BRAKE_ACCEL_RAD_S2",
-    "BRAKE_RATE_FACTOR",
     "CONTACT_LOST_GRACE_S",
     "MAX_CONTACT_FRACTION",
-    "MAX_RETRACT_RAMPS",
-    "REST_SAMPLES",
-    "RETRACT_SETTLE_S",
     "Supervisor",
 ]
 
@@ -57,34 +53,10 @@ CONTACT_LOST_GRACE_S = 0.2
 """Stage 3 counts no sample as "contact lost" during its first 0.2 s: the force loop starts
 from the hold's load, which may lie below the lost-contact fraction of the target."""
 
-REST_SAMPLES = 20
-"""The retract ends only after both motors have stayed within one encoder count for 20
-samples (at rest: slower than 1 count in 20 ms, 0.8 mrad/s) with the torque below
-``release_torque_nm`` (out of contact)."""
-
-RETRACT_SETTLE_S = 0.5
-"""After its ramp, a retract waits up to 0.5 s for rest and release, then backs off one
-more ``retract_rad`` (at most ``MAX_RETRACT_RAMPS`` ramps in all)."""
-
-MAX_RETRACT_RAMPS = 3
-"""A retract backs off at most three times ``retract_rad`` before it gives up."""
-
-BRAKE_ACCEL_RAD_S2 = 20.0
-"""A retract's reference decelerates from its rate at most this fast (rad/s^2): a third of
-what the motor can at saturation (0.36 N m on 6.2e-3 kg m^2), so the loop tracks it."""
-
-BRAKE_RATE_FACTOR = 1.5
-"""The motor speed a retract brakes from is clipped to 1.5 x the sweep speed (the fastest
-the supervisor moves the motor on purpose; one encoder difference is noisy)."""
 
 MAX_CONTACT_FRACTION = 1.05
 """A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
 clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy)."""
-
-
-def _smoothstep(x: float) -> float:
-    """``3 x^2 - 2 x^3``: from 0 to 1 on ``[0, 1]`` with zero slope at both ends."""
-    return 3 * x * x - 2 * x**3
 
 
 class _Measure(NamedTuple):
@@ -144,12 +116,9 @@ class Supervisor:
         self._window_f: list[float] = []
         self._force_pi: DiscreteForcePI | None = None
         self._lost = 0
-        self._retract_from = 0.0
-        self._retract_rad = settings.retract_rad
-        self._retract_rate = 0.0
+        self._plan: RetractPlan | None = None
         self._prev_angle = 0.0
         self._contact_angle: float | None = None
-        self._retract_ramps = 0
         self._rest = 0
         self._rest_counts: tuple[int, int] = (0, 0)
         self.retract_released: bool | None = None
@@ -216,26 +185,24 @@ class Supervisor:
         self.stage = stage
         self._t_stage = t
 
-    def _retract(self, reason: FinalState, m: _Measure) -> None:
-        """Stop the experiment: a smooth reference from where it was to behind the object."""
+    def _retract(
+        self, reason: FinalState, m: _Measure, value: float = math.nan, limit: float = math.nan
+    ) -> None:
+        """Stop the experiment: a bumpless, smooth retract from where the motor is.
+
+        A stop the safety monitor did not call (no contact, contact lost, a failed
+        estimate) is recorded as a trip too, with what was read and its limit.
+        """
         if self.stage in ("retract", "done"):
             return
+        if self.trip is None:
+            self.trip = Trip(reason, "retract", self._sample, m.t, value, limit)
         self.final_state = reason
-        k, st = self.k_axis, self.settings
-        # A bumpless start from where the motor is and how fast it moves (clipped): the
-        # loop's state is set to rest there (whatever it was doing, saturated included),
-        # and the reference brakes that motion smoothly before it backs away.
-        r0 = m.angles[k]
-        cap = BRAKE_RATE_FACTOR * st.sweep_speed_rad_s
-        self._retract_rate = max(-cap, min(cap, (r0 - self._prev_angle) / self.ts))
-        self.inner[k].hold(r0)
-        self._retract_from = r0
-        # Back to retract_rad behind where the rod first touched (if it did), so that the
-        # rod ends out of contact however far it had pushed past that angle.
-        past = st.direction * (r0 - self._contact_angle) if self._contact_angle is not None else 0
-        self._retract_rad = st.retract_rad + max(0.0, past)
-        self._retract_ramps = 1
-        self._rest = 0
+        k = self.k_axis
+        speed = (m.angles[k] - self._prev_angle) / self.ts
+        self._plan = RetractPlan.begin(self.settings, m.angles[k], speed, self._contact_angle)
+        # The loop's state is set to rest there, whatever it was doing (saturated included).
+        self.inner[k].hold(m.angles[k])
         self._enter("retract", m.t)
 
     # ------------------------------------------------------------------- the stages
@@ -264,12 +231,12 @@ class Supervisor:
             self._hold_target = m.angles[k] + st.direction * st.push_rad
             self._enter("hold", m.t)
         elif tau > st.sweep_timeout_s:
-            self._retract("no_contact", m)
+            self._retract("no_contact", m, tau, st.sweep_timeout_s)
 
     def _hold(self, m: _Measure, tau: float) -> None:
         """Stage 2: push on, record the window, then estimate and start stage 3."""
         st = self.settings
-        blend = _smoothstep(min(tau / st.push_time_s, 1.0))
+        blend = smoothstep(min(tau / st.push_time_s, 1.0))
         self._ref[self.k_axis] = self._hold_from + (self._hold_target - self._hold_from) * blend
         self._window_t.append(m.torque_c)
         self._window_f.append(m.force_c)
@@ -298,7 +265,7 @@ class Supervisor:
         k, L = self.k_axis, self.robot.beam.length_m
         lc_m = est.contact_m
         if not (math.isfinite(lc_m) and 0 < lc_m <= L * MAX_CONTACT_FRACTION):
-            self._retract("estimation_failed", m)
+            self._retract("estimation_failed", m, lc_m, L * MAX_CONTACT_FRACTION)
             return
         lc_nd = min(lc_m / L, 1.0)
         pi = self.config.tables.gains(lc_nd, m.angles[k] if k == 1 else 0.0)
@@ -320,7 +287,12 @@ class Supervisor:
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
             if self._lost >= st.contact_lost_samples:
-                self._retract("contact_lost", m)
+                self._retract(
+                    "contact_lost",
+                    m,
+                    st.direction * m.torque_c,
+                    st.contact_lost_fraction * abs(self.torque_reference_nm),
+                )
                 return
         else:
             self._lost = 0
@@ -329,46 +301,24 @@ class Supervisor:
             self._enter("done", m.t)
 
     def _retracting(self, m: _Measure, tau: float) -> None:
-        """The retract: the reference brakes from its rate to rest (``h``) while it ramps back
-        to ``retract_rad`` behind the first contact (or behind where it was, without one),
-        then waits for the motors at rest and the rod released (or backs off again)."""
-        st = self.settings
-        k = self.k_axis
-        v0 = self._retract_rate
-        # h(t) = t - t^2/T_b + t^3/(3 T_b^2): unit initial rate, zero rate from T_b on, a
-        # deceleration of at most BRAKE_ACCEL_RAD_S2.
-        t_brake = 2.0 * abs(v0) / BRAKE_ACCEL_RAD_S2
-        tb = min(tau, t_brake)
-        coast = tb - tb * tb / t_brake + tb**3 / (3 * t_brake**2) if t_brake > 0 else 0.0
-        # The ramp's duration grows with its length: its peak rate stays 1.5 retract_rad /
-        # retract_s, however far it goes.
-        duration = st.retract_s * self._retract_rad / st.retract_rad
-        x = min(tau / duration, 1.0)
-        back = self._retract_rad * _smoothstep(x)
-        ref = self._retract_from + v0 * coast - st.direction * back
-        if tau >= t_brake and st.direction * (ref - m.angles[k]) > 0:
-            # Once braked, a retract never pulls the motor towards the object: a motor that
-            # overshot backwards (a loop that had saturated) waits for the ramp to pass it.
-            ref = m.angles[k]
-        self._ref[k] = ref
-        # With the force sensor in doubt (a category-1 stop) only the encoders decide.
+        """The retract (:class:`~.retract.RetractPlan`) until the motors rest and the rod is
+        released; with the force sensor in doubt (a category-1 stop) only the encoders
+        decide."""
+        plan, k = self._plan, self.k_axis
+        if plan is None:  # pragma: no cover - _retract makes one before entering the stage
+            raise RuntimeError("Supervisor: a retract without a plan")
+        self._ref[k] = plan.reference(tau, m.angles[k])
         trusted = self.trip is None or self.trip.reaction == "retract"
-        released = not trusted or abs(m.torque_c) < st.release_torque_nm
-        if x < 1.0 or tau < t_brake:
-            return
-        if self._rest >= REST_SAMPLES and released:
-            self.retract_released = True
+        released = not trusted or abs(m.torque_c) < self.settings.release_torque_nm
+        verdict = plan.verdict(tau, self._rest >= REST_SAMPLES, released)
+        if verdict == "again":
+            self._plan = RetractPlan(
+                self.settings, self._ref[k], 0.0, self.settings.retract_rad, plan.ramps + 1
+            )
+            self._enter("retract", m.t)
+        elif verdict != "going":
+            self.retract_released = released
             self._enter("done", m.t)
-        elif tau >= max(duration, t_brake) + RETRACT_SETTLE_S:
-            if not released and self._retract_ramps < MAX_RETRACT_RAMPS:
-                self._retract_ramps += 1
-                self._retract_from = self._ref[k]
-                self._retract_rate = 0.0
-                self._retract_rad = st.retract_rad
-                self._enter("retract", m.t)
-            else:
-                self.retract_released = released
-                self._enter("done", m.t)
 
     # --------------------------------------------------------------------- the tick
     def tick(self, s: Sample) -> tuple[float, float]:

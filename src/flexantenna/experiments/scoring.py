@@ -17,8 +17,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..control.retract import REST_SAMPLES
 from ..control.settings import ExperimentSettings, axis_index
-from ..control.supervisor import REST_SAMPLES, Supervisor
+from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import GroundTruth, twin_frequencies_nd
 from .scenario import MeasuredMetrics, RunMetrics, Scenario

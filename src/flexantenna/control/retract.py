@@ -1,0 +1,166 @@
+"""The controlled stop (ISO 10218 category 2, and the motion of category 1): a reference
+that starts bumpless from where the motor is, brakes its motion smoothly, backs away to
+``retract_rad`` behind the first contact, and ends only with the motors at rest and the rod
+released (backing off again if it is not)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from .settings import ExperimentSettings
+
+__all__ = [
+    "BRAKE_ACCEL_RAD_S2",
+    "BRAKE_RATE_FACTOR",
+    "MAX_RETRACT_RAMPS",
+    "REST_SAMPLES",
+    "RETRACT_SETTLE_S",
+    "RetractPlan",
+    "smoothstep",
+]
+
+REST_SAMPLES = 20
+"""The retract ends only after both motors have stayed within one encoder count for 20
+samples (at rest: slower than 1 count in 20 ms, 0.8 mrad/s) with the torque below
+``release_torque_nm`` (out of contact)."""
+
+RETRACT_SETTLE_S = 0.5
+"""After its ramp, a retract waits up to 0.5 s for rest and release, then backs off one
+more ``retract_rad`` (at most ``MAX_RETRACT_RAMPS`` ramps in all)."""
+
+MAX_RETRACT_RAMPS = 3
+"""A retract backs off at most three times ``retract_rad`` before it gives up."""
+
+BRAKE_ACCEL_RAD_S2 = 20.0
+"""A retract's reference decelerates from its rate at most this fast (rad/s^2): a third of
+what the motor can at saturation (0.36 N m on 6.2e-3 kg m^2), so the loop tracks it."""
+
+BRAKE_RATE_FACTOR = 1.5
+"""The motor speed a retract brakes from is clipped to 1.5 x the sweep speed (the fastest
+the supervisor moves the motor on purpose; one encoder difference is noisy)."""
+
+
+def smoothstep(x: float) -> float:
+    """``3 x^2 - 2 x^3``: from 0 to 1 on ``[0, 1]`` with zero slope at both ends.
+
+    Parameters
+    ----------
+    x : float
+        The fraction of the way, in [0, 1].
+    """
+    return 3 * x * x - 2 * x**3
+
+
+@dataclass
+class RetractPlan:
+    """One retract's reference, from its start.
+
+    Attributes
+    ----------
+    settings : ExperimentSettings
+        ``retract_rad``, ``retract_s``, ``direction``, ``sweep_speed_rad_s``.
+    start_rad : float
+        The motor angle it starts from (rad).
+    rate_rad_s : float
+        The motor's speed then (rad/s), clipped to ``BRAKE_RATE_FACTOR`` x the sweep speed.
+    back_rad : float
+        How far it backs away (rad).
+    ramps : int
+        How many ramps it has begun (at most ``MAX_RETRACT_RAMPS``).
+    """
+
+    settings: ExperimentSettings
+    start_rad: float
+    rate_rad_s: float
+    back_rad: float
+    ramps: int = 1
+
+    @classmethod
+    def begin(
+        cls,
+        settings: ExperimentSettings,
+        angle_rad: float,
+        speed_rad_s: float,
+        contact_angle_rad: float | None,
+    ) -> RetractPlan:
+        """Plan a retract from ``angle_rad`` moving at ``speed_rad_s``.
+
+        Parameters
+        ----------
+        settings : ExperimentSettings
+            The procedure.
+        angle_rad : float
+            The sweeping motor's angle (rad).
+        speed_rad_s : float
+            Its speed (rad/s, signed).
+        contact_angle_rad : float or None
+            Where the rod first touched (rad); it backs away to ``retract_rad`` behind it,
+            so that it ends out of contact however far it had pushed past it.
+        """
+        cap = BRAKE_RATE_FACTOR * settings.sweep_speed_rad_s
+        past = 0.0
+        if contact_angle_rad is not None:
+            past = max(0.0, settings.direction * (angle_rad - contact_angle_rad))
+        return cls(
+            settings, angle_rad, max(-cap, min(cap, speed_rad_s)), settings.retract_rad + past
+        )
+
+    @property
+    def brake_s(self) -> float:
+        """How long the braking of the initial motion lasts (s)."""
+        return 2.0 * abs(self.rate_rad_s) / BRAKE_ACCEL_RAD_S2
+
+    @property
+    def ramp_s(self) -> float:
+        """How long the ramp back lasts (s): its peak rate stays 1.5 retract_rad / retract_s,
+        however far it goes."""
+        st = self.settings
+        return st.retract_s * self.back_rad / st.retract_rad
+
+    def reference(self, tau_s: float, angle_rad: float) -> float:
+        """The reference ``tau_s`` after the start, with the motor at ``angle_rad``.
+
+        ``h(t) = t - t^2/T_b + t^3/(3 T_b^2)`` carries the initial rate down to zero over
+        ``T_b`` (a deceleration of at most ``BRAKE_ACCEL_RAD_S2``) while the smoothstep
+        ramp backs away.  Once braked, the reference never pulls the motor towards the
+        object: a motor that overshot backwards waits for the ramp to pass it.
+
+        Parameters
+        ----------
+        tau_s : float
+            Time since the start (s).
+        angle_rad : float
+            The motor's measured angle (rad).
+        """
+        sigma = self.settings.direction
+        t_brake = self.brake_s
+        tb = min(tau_s, t_brake)
+        coast = tb - tb * tb / t_brake + tb**3 / (3 * t_brake**2) if t_brake > 0 else 0.0
+        back = self.back_rad * smoothstep(min(tau_s / self.ramp_s, 1.0))
+        ref = self.start_rad + self.rate_rad_s * coast - sigma * back
+        if tau_s >= t_brake and sigma * (ref - angle_rad) > 0:
+            ref = angle_rad
+        return ref
+
+    def verdict(
+        self, tau_s: float, at_rest: bool, released: bool
+    ) -> Literal["going", "done", "again", "gave_up"]:
+        """What the retract does next.
+
+        Parameters
+        ----------
+        tau_s : float
+            Time since the start (s).
+        at_rest : bool
+            Both motors at rest (``REST_SAMPLES`` within a count).
+        released : bool
+            The rod out of contact (or the force sensor not to be trusted).
+        """
+        if tau_s < max(self.ramp_s, self.brake_s):
+            return "going"
+        if at_rest and released:
+            return "done"
+        if tau_s < max(self.ramp_s, self.brake_s) + RETRACT_SETTLE_S:
+            return "going"
+        return "again" if not released and self.ramps < MAX_RETRACT_RAMPS else "gave_up"
