@@ -67,7 +67,13 @@ def _check_safe_retract(sup: Supervisor, twin: fa.DigitalTwin) -> None:
     steps = np.diff(angle[stop:]) / twin.sample_time_s
     counts = 2 * math.pi / twin.counts_per_rev
     assert np.all(np.diff(angle[stop:]) <= REST_COUNTS * counts)
-    assert -steps.min() <= RATE_MARGIN * 1.5 * st.retract_rad / st.retract_s
+    if sup.final_state == "force_limit":
+        # The reflex backs off at full reverse voltage: bounded by what the drive can do.
+        motor = sup.robot.azimuth
+        bound = motor.saturation_v / (motor.gear_ratio * motor.torque_constant_nm_per_v)
+    else:
+        bound = RATE_MARGIN * 1.5 * st.retract_rad / st.retract_s
+    assert -steps.min() <= bound
     # It ended with the rod out of contact and the motor at rest.
     assert not truth.in_contact[-REST_SAMPLES:, 0].any()
     assert np.ptp(truth.motor_angle_rad[-REST_SAMPLES:, 0]) <= REST_COUNTS * counts
@@ -243,3 +249,29 @@ def test_longest_run_counts_the_longest_stretch() -> None:
     assert longest_run(np.array([False, False])) == 0
     assert longest_run(np.array([True, False, True, True, False, True])) == 2
     assert longest_run(np.ones(7, dtype=bool)) == 7
+
+
+# ----------------------------------------------------- defect 2: stiff contacts near the clamp
+STOP_FROM_SWEEP_MS = 30.0
+"""The force limit near the clamp (issue G, defect 2; docs/safety.md): at 1 rad/s the motor
+needs 17 ms at full reverse voltage (58 rad/s^2 at 1.2 V) just to stop, and the rod there is
+stiff enough (about 1 N per mrad at lc = 0.05) that the stopping distance alone exceeds the
+limit.  The reflex brings the force under the limit about 20 ms after the impact; issue G's
+goal of 2 ms is not met (it needs a slower approach, which is a procedure change)."""
+
+
+@pytest.mark.parametrize("contact_nd", [0.05, 0.07, 0.1])
+def test_near_the_clamp_the_force_limit_reflex_unloads_the_rod(
+    params: SystemParams, contact_nd: float
+) -> None:
+    result = fa.run_scenario(params, fa.Scenario(contact_nd=contact_nd))
+    m = result.metrics
+    assert m.time_over_limit_ms <= STOP_FROM_SWEEP_MS
+    if m.final_state == "force_limit":
+        assert m.ended_out_of_contact and m.ended_at_rest
+        # The reflex: full reverse voltage on the pushing axis right after the trip.
+        s = result.series
+        i = int(np.searchsorted(s["time_s"], m.trip_time_s))
+        assert s["voltage_azimuth_v"][i] == pytest.approx(-params.azimuth.saturation_v)
+    else:
+        assert m.final_state == "completed" and abs(m.force_error_pct) < 5.0

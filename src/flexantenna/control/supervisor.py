@@ -44,6 +44,10 @@ from .settings import (
 __all__ = [
     "CONTACT_LOST_GRACE_S",
     "MAX_CONTACT_FRACTION",
+    "PUSH_FORCE_FRACTION",
+    "REFLEX_CLEAR_SAMPLES",
+    "REFLEX_MAX_S",
+    "REFLEX_RELEASE",
     "Supervisor",
 ]
 
@@ -53,6 +57,21 @@ CONTACT_LOST_GRACE_S = 0.2
 """Stage 3 counts no sample as "contact lost" during its first 0.2 s: the force loop starts
 from the hold's load, which may lie below the lost-contact fraction of the target."""
 
+
+PUSH_FORCE_FRACTION = 0.5
+"""Stage 2's push stops growing once the measured force reaches half the force limit: near
+the clamp the rod is so stiff (about 1 N per mrad at lc = 0.05) that the paper's 1 deg push
+would press with several newtons.  Not in the paper; elsewhere the push is the paper's."""
+
+REFLEX_RELEASE = 0.8
+"""A force-limit reflex (full reverse voltage) lasts until the measured force and torque are
+below 0.8 x their limits for ``REFLEX_CLEAR_SAMPLES`` samples; the smooth retract follows."""
+
+REFLEX_CLEAR_SAMPLES = 2
+"""Samples below the release level that end the reflex (one could be noise)."""
+
+REFLEX_MAX_S = 0.1
+"""A reflex lasts at most 0.1 s (or ``retract_rad`` of travel), whatever the sensor says."""
 
 MAX_CONTACT_FRACTION = 1.05
 """A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
@@ -117,6 +136,10 @@ class Supervisor:
         self._force_pi: DiscreteForcePI | None = None
         self._lost = 0
         self._plan: RetractPlan | None = None
+        self._reflex = False
+        self._push_capped = False
+        self._reflex_ok = 0
+        self._reflex_from = 0.0
         self._prev_angle = 0.0
         self._contact_angle: float | None = None
         self._rest = 0
@@ -198,12 +221,22 @@ class Supervisor:
         if self.trip is None:
             self.trip = Trip(reason, "retract", self._sample, m.t, value, limit)
         self.final_state = reason
+        self._enter("retract", m.t)
+        if reason == "force_limit":
+            # A reflex first: full reverse voltage until the load is off (then the retract).
+            self._reflex_from = m.angles[self.k_axis]
+            self._reflex = True
+        else:
+            self._plan_retract(m)
+
+    def _plan_retract(self, m: _Measure) -> None:
+        """Start the smooth retract from where the motor is and how fast it moves."""
         k = self.k_axis
         speed = (m.angles[k] - self._prev_angle) / self.ts
         self._plan = RetractPlan.begin(self.settings, m.angles[k], speed, self._contact_angle)
         # The loop's state is set to rest there, whatever it was doing (saturated included).
         self.inner[k].hold(m.angles[k])
-        self._enter("retract", m.t)
+        self._t_stage = m.t
 
     # ------------------------------------------------------------------- the stages
     def _tare_step(self, s: Sample, m: _Measure, tau: float) -> float:
@@ -236,8 +269,12 @@ class Supervisor:
     def _hold(self, m: _Measure, tau: float) -> None:
         """Stage 2: push on, record the window, then estimate and start stage 3."""
         st = self.settings
-        blend = smoothstep(min(tau / st.push_time_s, 1.0))
-        self._ref[self.k_axis] = self._hold_from + (self._hold_target - self._hold_from) * blend
+        k = self.k_axis
+        if not self._push_capped:
+            blend = smoothstep(min(tau / st.push_time_s, 1.0))
+            self._ref[k] = self._hold_from + (self._hold_target - self._hold_from) * blend
+            # A stiff contact (near the clamp): the push stops where it is, short of the limit.
+            self._push_capped = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
         self._window_t.append(m.torque_c)
         self._window_f.append(m.force_c)
         if tau < self.robot.control.window_s:
@@ -304,9 +341,22 @@ class Supervisor:
         """The retract (:class:`~.retract.RetractPlan`) until the motors rest and the rod is
         released; with the force sensor in doubt (a category-1 stop) only the encoders
         decide."""
-        plan, k = self._plan, self.k_axis
-        if plan is None:  # pragma: no cover - _retract makes one before entering the stage
+        st, k = self.settings, self.k_axis
+        if self._reflex:
+            below = (
+                abs(m.force_c) < REFLEX_RELEASE * st.force_limit_n
+                and abs(m.torque_c) < REFLEX_RELEASE * st.torque_limit_nm
+            )
+            self._reflex_ok = self._reflex_ok + 1 if below else 0
+            backed = st.direction * (self._reflex_from - m.angles[k]) > st.retract_rad
+            if self._reflex_ok >= REFLEX_CLEAR_SAMPLES or backed or tau > REFLEX_MAX_S:
+                self._reflex = False
+                self._plan_retract(m)
+            return
+        plan = self._plan
+        if plan is None:  # pragma: no cover - _plan_retract makes one first
             raise RuntimeError("Supervisor: a retract without a plan")
+        tau = m.t - self._t_stage
         self._ref[k] = plan.reference(tau, m.angles[k])
         trusted = self.trip is None or self.trip.reaction == "retract"
         released = not trusted or abs(m.torque_c) < self.settings.release_torque_nm
@@ -377,6 +427,9 @@ class Supervisor:
         )
         if self.trip is not None and self.trip.reaction == "power_off":
             volts = (0.0, 0.0)  # category 0: the drives off at once
+        elif self._reflex:  # full reverse on the pushing axis, bypassing its loop
+            reverse = -self.settings.direction * self.inner[k].v_sat
+            volts = (reverse, volts[1]) if k == 0 else (volts[0], reverse)
         self.log.add(
             time_s=m.t,
             stage=float(STAGES.index(self.stage)),
