@@ -395,3 +395,82 @@ def test_cli_campaign_reports_and_writes_csv(
     assert out["total"] == 1 and out["ran"] == 1 and out["failed"] == {}
     lines = (tmp_path / "o" / "results.csv").read_text().splitlines()
     assert len(lines) == 2 and lines[0].startswith('"key","campaign","grid","axis"')
+
+
+# -- data that is damaged, foreign or orphaned (issue G, defect 7) --------------------------
+def test_corrupt_foreign_rows_and_calibrations_are_set_aside_and_run_again(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    import pyarrow.parquet as pq
+
+    text = SMALL.replace("contact = [0.4, 0.8]", "contact = 0.6").replace(
+        "force_n = [0.05, 0.15]", "force_n = [0.05, 0.1]"
+    )
+    campaign = load_campaign(_write(tmp_path, text))
+    out = tmp_path / "out"
+    run_campaign(campaign, out, workers=1, progress=False)
+    results = out / "results"
+    rows = sorted(results.glob("*.parquet"))
+    assert len(rows) == 2
+    truncated, _ = rows
+    truncated.write_bytes(truncated.read_bytes()[:100])  # a crash or a full disk
+    pq.write_table(pa.table({"colour": ["red"]}), results / "foreign.parquet")
+    (out / "calibrations.json").write_text('{"abc": {"threshold')  # cut short
+    with caplog.at_level("WARNING"):
+        report = run_campaign(campaign, out, workers=1, progress=False)
+    assert report.failed == {} and report.ran == 1 and report.done_before == 1
+    quarantine = results / "_quarantine"
+    assert {p.name for p in quarantine.iterdir()} >= {truncated.name, "foreign.parquet"}
+    assert any(p.name.startswith("calibrations.") for p in quarantine.iterdir())
+    assert "runs again" in caplog.text
+    table = ResultStore(out).table()
+    assert table.num_rows == 2 and None not in table.column("final_state").to_pylist()
+    # The dataset stays readable: discovery skips the quarantine.
+    import pyarrow.dataset as ds
+
+    assert ds.dataset(results, format="parquet").to_table().num_rows == 2
+
+
+def test_pool_workers_exit_when_their_parent_is_killed(tmp_path: Path) -> None:
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, sys, time\n"
+        "from flexantenna.experiments.campaign import PoolExecutor\n"
+        "if __name__ == '__main__':\n"
+        "    ex = PoolExecutor(2)\n"
+        "    ex.start()\n"
+        "    list(ex.map(time.sleep, [(0.01,), (0.01,)]))\n"
+        "    print(' '.join(map(str, ex._pool._processes)), flush=True)\n"  # type: ignore
+        "    list(ex.map(time.sleep, [(60,), (60,)]))\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        assert proc.stdout is not None
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        assert len(pids) == 2
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only, not its group
+        proc.wait(timeout=10)
+
+        def alive(pid: int) -> bool:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                return False
+            # A zombie (exited, not yet reaped by init) is gone for our purpose.
+            try:
+                with open(f"/proc/{pid}/stat") as f:
+                    return f.read().split()[2] != "Z"
+            except OSError:
+                return False
+
+        deadline = time.monotonic() + 10
+        while any(alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(p) for p in pids), "workers outlived their parent"
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass

@@ -4,6 +4,7 @@ against (FaultyBackend, a bad setting, a missing object) and asserts the safe ou
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -275,3 +276,26 @@ def test_near_the_clamp_the_force_limit_reflex_unloads_the_rod(
         assert s["voltage_azimuth_v"][i] == pytest.approx(-params.azimuth.saturation_v)
     else:
         assert m.final_state == "completed" and abs(m.force_error_pct) < 5.0
+
+
+def test_a_run_that_cannot_write_leaves_the_old_outputs_whole(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import errno
+
+    from flexantenna.cli import main
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"old": true}\n')
+
+    def disk_full(*args: object, **kwargs: object) -> list[str]:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("flexantenna.reports.run.save_figures", disk_full)
+    assert main(["run", "--contact", "0.6", "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "No space left on device" in err and err.count("\n") == 1
+    # Nothing of the new run appeared: the old summary is whole, no half-written series.
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert (out / "summary.json").read_text() == '{"old": true}\n'

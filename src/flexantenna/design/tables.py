@@ -8,6 +8,7 @@ parameters is refused.
 from __future__ import annotations
 
 import dataclasses
+import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ import tomli_w
 from numpy.typing import NDArray
 
 from ..beam.grids import contact_grid
+from ..files import write_atomic
 from ..linear.transfer import TruncationKind, truncation_coefficients
 from ..linear.truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
 from ..params.robot import ControlParams, RobotParams
@@ -181,8 +183,9 @@ class DesignTables:
             "w1_rad_s": self.w1_rad_s,
             **(extra or {}),
         }
-        with open(Path(path), "wb") as f:
-            np.savez_compressed(f, **arrays)  # type: ignore[arg-type]
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        write_atomic(Path(path), buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path, *, expected: RobotParams | None = None) -> DesignTables:

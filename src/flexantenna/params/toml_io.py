@@ -21,6 +21,7 @@ from typing import Any
 
 import tomli_w
 
+from ..files import write_text
 from .robot import RobotParams
 from .system import SystemParams
 from .validate import ParameterError, build_dataclass, dataclass_to_dict
@@ -102,4 +103,4 @@ def save_params(params: SystemParams, path: str | Path) -> None:
     path : str or Path
         The TOML file (written atomically).
     """
-    Path(path).write_text(tomli_w.dumps(params_to_dict(params)), encoding="utf-8")
+    write_text(path, tomli_w.dumps(params_to_dict(params)))

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from ..experiments.scenario import RunResult
-from ..files import write_atomic, write_text
+from ..files import staging, write_atomic, write_text
 from ..jsonutil import jsonable
 from ..plots.run import plot_run_figures
 from .files import save_figures
@@ -29,10 +29,13 @@ def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    sink = pa.BufferOutputStream()
-    pq.write_table(result.to_arrow(), sink)
-    write_atomic(out / "timeseries.parquet", sink.getvalue().to_pybytes())
-    write_text(out / "summary.json", json.dumps(jsonable(result.summary), indent=2) + "\n")
-    names = ["timeseries.parquet", "summary.json"]
-    names += save_figures(plot_run_figures(result), out)
+    # Everything is written to a staging directory first and then renamed into place: a
+    # full disk or a crash while writing leaves the old outputs, never half of the new.
+    with staging(out) as stage:
+        sink = pa.BufferOutputStream()
+        pq.write_table(result.to_arrow(), sink)
+        write_atomic(stage / "timeseries.parquet", sink.getvalue().to_pybytes())
+        write_text(stage / "summary.json", json.dumps(jsonable(result.summary), indent=2) + "\n")
+        names = ["timeseries.parquet", "summary.json"]
+        names += save_figures(plot_run_figures(result), stage)
     return names

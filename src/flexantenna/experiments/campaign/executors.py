@@ -13,6 +13,8 @@ from __future__ import annotations
 import importlib
 import multiprocessing
 import os
+import threading
+import time
 import traceback
 import uuid
 from collections.abc import Callable, Iterator, Sequence
@@ -24,11 +26,13 @@ from ..._version import __version__
 from .definition import CampaignError
 
 __all__ = [
+    "PARENT_POLL_S",
     "DaskExecutor",
     "Executor",
     "PoolExecutor",
     "SerialExecutor",
     "default_workers",
+    "exit_with_parent",
     "make_executor",
 ]
 
@@ -110,6 +114,28 @@ process per core, each with one BLAS thread, instead of every process contending
 cores.  The experiments' matrices are small; more threads only cost."""
 
 
+PARENT_POLL_S = 0.5
+"""How often a pool worker checks that the process that started it is still there."""
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """In a pool worker: end this process soon after ``parent_pid`` dies (SIGKILLed, say),
+    so that no worker goes on computing for nobody.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The process that started the pool.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 class PoolExecutor:
     """A pool of ``workers`` fresh processes on this machine (started with ``spawn``).
 
@@ -134,7 +160,10 @@ class PoolExecutor:
                     self._saved_env[var] = None
                     os.environ[var] = "1"
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=exit_with_parent,
+                initargs=(os.getpid(),),
             )
 
     def map(self, fn: Task, args: Sequence[tuple[Any, ...]]) -> Iterator[Outcome]:

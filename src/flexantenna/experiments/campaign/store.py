@@ -3,6 +3,8 @@
 Layout of a results directory::
 
     DIR/results/<key>.parquet   one row each (ROW_SCHEMA); together one Parquet dataset
+    DIR/results/_quarantine/    row files (and calibrations) found corrupt or foreign, set
+                                aside with a warning; their experiments run again
     DIR/calibrations.json       impact thresholds, by calibration key
     DIR/failures.jsonl          experiments that raised (retried on the next run)
     DIR/campaign.json           the definition last run here
@@ -21,7 +23,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import logging
 import math
+import os
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -37,6 +41,8 @@ from .definition import Campaign, Experiment
 from .tasks import DEFINITION_COLUMNS
 
 __all__ = ["ROW_SCHEMA", "ResultStore", "StoreLockedError"]
+
+logger = logging.getLogger(__name__)
 
 _KINDS = {
     "float": pa.float64(),
@@ -69,6 +75,21 @@ class StoreLockedError(OSError):
     """Another campaign is running in the same directory."""
 
 
+def _row_problem(path: Path) -> str | None:
+    """What is wrong with a row file (None: a whole row of ``ROW_SCHEMA``)."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        return f"not a readable Parquet file ({exc})"
+    if table.num_rows != 1:
+        return f"{table.num_rows} rows, not one"
+    if table.schema.names != ROW_SCHEMA.names:
+        return "not a row of this schema (a foreign or older file)"
+    if table.column("key")[0].as_py() != path.stem:
+        return "its key is not its file name"
+    return None
+
+
 def _none_for_nan(x: Any) -> Any:
     return None if isinstance(x, float) and not math.isfinite(x) else x
 
@@ -79,6 +100,9 @@ class ResultStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self.results = self.root / "results"
+        # "_quarantine": pyarrow's dataset discovery skips names that start with "_", so
+        # pyarrow.dataset.dataset(results) still reads only whole rows.
+        self.quarantine = self.results / "_quarantine"
         self.results.mkdir(parents=True, exist_ok=True)
 
     @contextlib.contextmanager
@@ -98,6 +122,7 @@ class ResultStore:
         try:
             for tmp in self.results.glob(".*.tmp"):
                 tmp.unlink(missing_ok=True)
+            self.quarantine_bad_rows()
             yield self
         finally:
             lock.release()
@@ -106,6 +131,24 @@ class ResultStore:
     def keys(self) -> set[str]:
         """Keys of the experiments with a stored row."""
         return {p.stem for p in self.results.glob("*.parquet")}
+
+    def quarantine_bad_rows(self) -> list[Path]:
+        """Move every row file that is not a whole row of this schema (truncated by a crash
+        or a full disk, or a foreign Parquet file) to ``results/_quarantine/``; return them.
+
+        Their experiments have no row then, so the next run does them again.
+        """
+        moved = []
+        for path in sorted(self.results.glob("*.parquet")):
+            problem = _row_problem(path)
+            if problem is None:
+                continue
+            self.quarantine.mkdir(exist_ok=True)
+            target = self.quarantine / path.name
+            os.replace(path, target)
+            moved.append(target)
+            logger.warning("%s: %s; moved to %s, its experiment runs again", path, problem, target)
+        return moved
 
     def append(self, row: dict[str, Any]) -> Path:
         """Store one experiment's row (atomically); return its file."""
@@ -142,7 +185,9 @@ class ResultStore:
             ),
         )
         path = Path(path)
-        pcsv.write_csv(flat, path)
+        sink = pa.BufferOutputStream()
+        pcsv.write_csv(flat, sink)
+        write_atomic(path, sink.getvalue().to_pybytes())
         return path
 
     def table(self, keys: Iterable[str] | None = None) -> pa.Table:
@@ -160,8 +205,25 @@ class ResultStore:
         path = self.root / "calibrations.json"
         if not path.exists():
             return {}
-        data: dict[str, dict[str, Any]] = json.loads(path.read_text())
-        return data
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(data, dict) or not all(
+                isinstance(v, dict) and "threshold_nm_s" in v for v in data.values()
+            ):
+                raise ValueError("not a table of calibrations")
+        except (ValueError, UnicodeDecodeError) as exc:
+            self.quarantine.mkdir(parents=True, exist_ok=True)
+            target = self.quarantine / f"calibrations.{time.strftime('%Y%m%dT%H%M%S')}.json"
+            os.replace(path, target)
+            logger.warning(
+                "%s is unreadable (%s); moved to %s, the calibrations run again",
+                path,
+                exc,
+                target,
+            )
+            return {}
+        out: dict[str, dict[str, Any]] = data
+        return out
 
     def add_calibration(self, record: dict[str, Any]) -> None:
         """Store one calibration (atomically)."""
