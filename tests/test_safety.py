@@ -3,6 +3,7 @@ against (FaultyBackend, a bad setting, a missing object) and asserts the safe ou
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -208,7 +209,7 @@ def test_faults_refuse_nonsense() -> None:
         (Fault("missed_deadline", start_s=2.0, duration_s=1e-3), "late_loop", "retract_then_off"),
         (Fault("nan", start_s=0.4, duration_s=1e-3, channels=(0,)), "invalid_sensor", None),
         # A slow bias ramp in the free sweep: the residual grows, not its rate.
-        (Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,)), "sensor_drift", None),
+        (Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,)), "unexpected_load", None),
     ],
 )
 def test_sensor_faults_stop_with_a_named_state(
@@ -299,3 +300,36 @@ def test_a_run_that_cannot_write_leaves_the_old_outputs_whole(
     # Nothing of the new run appeared: the old summary is whole, no half-written series.
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
     assert (out / "summary.json").read_text() == '{"old": true}\n'
+
+
+# --------------------------------------------- defect 3: completed without ever touching
+def test_a_false_impact_in_a_noisy_sweep_is_not_a_completed_run(params: SystemParams) -> None:
+    """The threshold calibrated for the prototype's sensor, then five times its noise: the
+    detector fires in the air.  The hold window shows no static load, so the run stops as a
+    false impact instead of pushing on nothing and reporting completed with 100 % error."""
+    sensor = params.twin.sensor
+    noisy = dataclasses.replace(
+        sensor,
+        noise_force_n=tuple(5 * v for v in sensor.noise_force_n),
+        noise_torque_nm=5 * sensor.noise_torque_nm,
+    )
+    p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=noisy))
+    for seed in (0, 1):
+        result = fa.run_scenario(p, fa.Scenario(seed=seed))
+        m = result.metrics
+        assert m.false_impacts == 1
+        assert m.final_state == "false_impact" and m.reaction == "retract"
+        assert m.ended_out_of_contact and m.ended_at_rest
+
+
+def test_a_force_loop_that_never_reaches_its_target_is_not_completed(
+    params: SystemParams,
+) -> None:
+    # Drives too weak to push hard enough (0.5 V, just above the 0.4 V dead zone) from
+    # stage 3 on: the torque stays at 60 % of its target; the run must say so.
+    weak = Fault("voltage_limit", start_s=1.1, magnitude=0.5)
+    sup, twin = _run(params, ExperimentSettings(), [weak])
+    assert sup.final_state == "target_not_reached"
+    trip = sup.trip
+    assert trip is not None and trip.value < (1 - 0.05) * trip.limit
+    assert not twin.ground_truth().in_contact[-1, 0]  # it backed away

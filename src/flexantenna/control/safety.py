@@ -6,7 +6,8 @@ Modelled on libfranka's reflexes and ISO 10218's stop categories:
 - category 0 (``power_off``): the drives are switched off at once (a runaway motor or an
   encoder that jumped: the position cannot be trusted to drive a retract);
 - category 1 (``retract_then_off``): a controlled retract on the encoders alone, then off
-  (the force sensor cannot be trusted: invalid, saturated, stale, drifted);
+  (the force sensor cannot be trusted: invalid, saturated, stale, or loaded in the free
+  sweep, which a drifted bias and a contact too gentle to detect both look like);
 - category 2 (``retract``): a controlled retract, ending only with the rod released and the
   motors at rest (force or torque over a limit, travel, a lost contact, no contact, ...).
 """
@@ -37,7 +38,7 @@ REACTIONS: dict[FinalState, Reaction] = {
     "invalid_sensor": "retract_then_off",
     "sensor_saturated": "retract_then_off",
     "sensor_stale": "retract_then_off",
-    "sensor_drift": "retract_then_off",
+    "unexpected_load": "retract_then_off",
 }
 """The stop of each state that is not a plain retract (category 2)."""
 
@@ -168,7 +169,7 @@ class SafetyMonitor:
             self._drift += 1
             if self._drift >= st.limit_samples:
                 return self._trip(
-                    "sensor_drift", sample, time_s, abs(residual_nm), st.drift_limit_nm
+                    "unexpected_load", sample, time_s, abs(residual_nm), st.drift_limit_nm
                 )
         else:
             self._drift = 0

@@ -49,10 +49,12 @@ FinalState = Literal[
     "invalid_sensor",
     "sensor_saturated",
     "sensor_stale",
-    "sensor_drift",
+    "unexpected_load",
     "late_loop",
+    "false_impact",
     "contact_lost",
     "estimation_failed",
+    "target_not_reached",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
@@ -128,7 +130,8 @@ class ExperimentSettings:
         before the sensor counts as stale.
     drift_limit_nm : float
         In the free sweep, the detector's residual (measured minus predicted torque) may
-        not exceed this: beyond it the sensor's bias has drifted since the tare.
+        not exceed this: beyond it the rod is loaded when the model says it is free (a
+        contact too gentle for the detector, or the sensor's bias drifted since the tare).
     release_torque_nm : float
         A retract ends only when the measured torque is below this (out of contact), with
         the motor at rest; 10 x the torque noise of the prototype's sensor.

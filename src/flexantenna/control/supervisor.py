@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -29,6 +30,16 @@ from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
 from .log import RunLog
+from .procedure import (
+    CONTACT_LOST_GRACE_S,
+    MAX_CONTACT_FRACTION,
+    PUSH_FORCE_FRACTION,
+    REFLEX_CLEAR_SAMPLES,
+    REFLEX_MAX_S,
+    REFLEX_RELEASE,
+    TARGET_BAND,
+    TARGET_CHECK_S,
+)
 from .retract import REST_SAMPLES, RetractPlan, smoothstep
 from .safety import SafetyMonitor, Trip
 from .settings import (
@@ -41,41 +52,9 @@ from .settings import (
     axis_index,
 )
 
-__all__ = [
-    "CONTACT_LOST_GRACE_S",
-    "MAX_CONTACT_FRACTION",
-    "PUSH_FORCE_FRACTION",
-    "REFLEX_CLEAR_SAMPLES",
-    "REFLEX_MAX_S",
-    "REFLEX_RELEASE",
-    "Supervisor",
-]
+__all__ = ["Supervisor"]
 
 FloatArray = NDArray[np.float64]
-
-CONTACT_LOST_GRACE_S = 0.2
-"""Stage 3 counts no sample as "contact lost" during its first 0.2 s: the force loop starts
-from the hold's load, which may lie below the lost-contact fraction of the target."""
-
-
-PUSH_FORCE_FRACTION = 0.5
-"""Stage 2's push stops growing once the measured force reaches half the force limit: near
-the clamp the rod is so stiff (about 1 N per mrad at lc = 0.05) that the paper's 1 deg push
-would press with several newtons.  Not in the paper; elsewhere the push is the paper's."""
-
-REFLEX_RELEASE = 0.8
-"""A force-limit reflex (full reverse voltage) lasts until the measured force and torque are
-below 0.8 x their limits for ``REFLEX_CLEAR_SAMPLES`` samples; the smooth retract follows."""
-
-REFLEX_CLEAR_SAMPLES = 2
-"""Samples below the release level that end the reflex (one could be noise)."""
-
-REFLEX_MAX_S = 0.1
-"""A reflex lasts at most 0.1 s (or ``retract_rad`` of travel), whatever the sensor says."""
-
-MAX_CONTACT_FRACTION = 1.05
-"""A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
-clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy)."""
 
 
 class _Measure(NamedTuple):
@@ -138,6 +117,7 @@ class Supervisor:
         self._plan: RetractPlan | None = None
         self._reflex = False
         self._push_capped = False
+        self._recent: deque[float] = deque(maxlen=max(1, round(TARGET_CHECK_S / self.ts)))
         self._reflex_ok = 0
         self._reflex_from = 0.0
         self._prev_angle = 0.0
@@ -279,6 +259,14 @@ class Supervisor:
         self._window_f.append(m.force_c)
         if tau < self.robot.control.window_s:
             return
+        # Confirm the contact before pushing with force control: the rod must bear a static
+        # load over the window's second half (in the air, after a false impact, the
+        # torque is noise about zero).
+        half = self._window_t[len(self._window_t) // 2 :]
+        load = st.direction * float(np.mean(half))
+        if load < st.release_torque_nm:
+            self._retract("false_impact", m, load, st.release_torque_nm)
+            return
         est = estimate_contact(
             self.config.tables,
             np.asarray(self._window_t),
@@ -333,7 +321,15 @@ class Supervisor:
                 return
         else:
             self._lost = 0
+        self._recent.append(m.torque_c)
         if tau >= st.force_s:
+            # Completed only if the measured torque got to its target: the mean of the
+            # last TARGET_CHECK_S within the 5 % band of Gamma*.
+            mean = float(np.mean(self._recent))
+            target = self.torque_reference_nm
+            if abs(mean - target) > TARGET_BAND * abs(target):
+                self._retract("target_not_reached", m, mean, target)
+                return
             self.final_state = "completed"
             self._enter("done", m.t)
 
