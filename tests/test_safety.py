@@ -333,3 +333,15 @@ def test_a_force_loop_that_never_reaches_its_target_is_not_completed(
     trip = sup.trip
     assert trip is not None and trip.value < (1 - 0.05) * trip.limit
     assert not twin.ground_truth().in_contact[-1, 0]  # it backed away
+
+
+# ------------------------------------------------ defect 4 (in part): a contact at the tip
+def test_a_contact_at_the_tip_completes_and_meets_the_acceptance(params: SystemParams) -> None:
+    """The paper's tip contact (a mass at lambda = 1): the cylinder placed for lc = 1 was
+    refused, its contact point 1e-16 beyond the tip by round-off."""
+    m = fa.run_scenario(params, fa.Scenario(contact_nd=1.0)).metrics
+    assert m.final_state == "completed" and m.false_impacts == 0
+    assert 0 <= m.impact_delay_ms <= 3.0  # issue D's acceptance
+    assert abs(m.contact_error_mm) <= 9.5
+    assert abs(m.force_error_pct) <= 5.0
+    assert m.settling_time_s <= 0.5

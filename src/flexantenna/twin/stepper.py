@@ -27,6 +27,10 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+REACH_TOL = 1e-9
+"""An object whose contact point lies within 1e-9 L beyond the tip touches the tip (the
+geometry's round-off, e.g. a cylinder placed for lc = 1)."""
+
 # Indices of a mode's outputs (twin.plane.OUT_ROWS), read by name in the hot loop.
 Y_TORQUE, Y_SHEAR, Y_FORCE, Y_GAP, Y_OMEGA, Y_TIP, Y_STICK, Y_STICK_X = (
     OUT_ROWS.index(n)
@@ -53,7 +57,10 @@ class PlaneState:
         points: tuple[float, ...] = ()
         if obj is not None:
             self.s_c = obj.contact_point_m(rod_r)
-            if self.s_c > params.beam.length_m:
+            L = params.beam.length_m
+            if L < self.s_c <= L * (1 + REACH_TOL):  # at the tip, but for round-off
+                self.s_c = L
+            if self.s_c > L:
                 raise UserError(
                     f"{axis} object at {obj.center_m} is beyond the rod's reach "
                     f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
