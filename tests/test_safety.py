@@ -12,6 +12,7 @@ import pytest
 
 import flexantenna as fa
 from flexantenna.control import ExperimentSettings, Supervisor
+from flexantenna.control.procedure import REFLEX_MAX_S
 from flexantenna.control.retract import REST_SAMPLES
 from flexantenna.experiments import calibrated_params, controller_config
 from flexantenna.faults import Fault, FaultyBackend
@@ -70,9 +71,13 @@ def _check_safe_retract(sup: Supervisor, twin: fa.DigitalTwin) -> None:
     counts = 2 * math.pi / twin.counts_per_rev
     assert np.all(np.diff(angle[stop:]) <= REST_COUNTS * counts)
     if sup.final_state == "force_limit":
-        # The reflex backs off at full reverse voltage: bounded by what the drive can do.
+        # The reflex backs off at full reverse voltage, for at most REFLEX_MAX_S: bounded by
+        # what the drive can do, then the smooth retract.
         motor = sup.robot.azimuth
         bound = motor.saturation_v / (motor.gear_ratio * motor.torque_constant_nm_per_v)
+        reverse = log["voltage_azimuth_v"][retract] == -st.direction * motor.saturation_v
+        assert 0 < reverse.sum() * twin.sample_time_s <= REFLEX_MAX_S
+        assert not reverse[-REST_SAMPLES:].any()  # it ended in the smooth retract
     else:
         bound = RATE_MARGIN * 1.5 * st.retract_rad / st.retract_s
     assert -steps.min() <= bound

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field, replace
-from types import TracebackType
 from typing import Literal, get_args
 
 from .backend import Backend, Sample
@@ -160,19 +159,6 @@ class FaultyBackend(Backend):
     def close(self) -> None:
         """Close the wrapped backend."""
         self.inner.close()
-
-    def __enter__(self) -> FaultyBackend:
-        """Use as a context manager."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        """Close, whatever ended the block."""
-        self.close()
 
     # ------------------------------------------------------------------------------
     def _count(self, kind: FaultKind) -> None:

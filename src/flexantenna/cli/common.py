@@ -103,6 +103,16 @@ def number(text: str) -> float:
     return value
 
 
+def _integer(text: str, lo: int, hi: int | None, bounds: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < lo or (hi is not None and value >= hi):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {bounds}")
+    return value
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1 (an argparse type).
 
@@ -111,13 +121,7 @@ def positive_int(text: str) -> int:
     text : str
         The option's value.
     """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
+    return _integer(text, 1, None, ">= 1")
 
 
 def seed(text: str) -> int:
@@ -128,13 +132,7 @@ def seed(text: str) -> int:
     text : str
         The option's value.
     """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 2**32)")
-    return value
+    return _integer(text, 0, 2**32, "in [0, 2**32)")
 
 
 def print_json(obj: dict[str, Any]) -> None:
