@@ -237,16 +237,18 @@ def test_a_one_sample_dropout_is_ridden_through(params: SystemParams) -> None:
 
 def test_an_encoder_jump_cuts_the_drives_at_once(params: SystemParams) -> None:
     glitch = Fault("encoder_glitch", start_s=0.4, duration_s=1e-3, magnitude=2000)
-    sup, _ = _run(params, ExperimentSettings(), [glitch])
+    sup, twin = _run(params, ExperimentSettings(), [glitch])
     assert sup.final_state == "speed_limit"
     trip = sup.trip
     assert trip is not None and trip.reaction == "power_off"
     log = sup.log.arrays()
     after = log["time_s"] >= trip.time_s
-    assert np.all(log["voltage_azimuth_v"][after] == 0) and np.all(
-        log["voltage_elevation_v"][after] == 0
-    )
+    assert np.all(log["voltage_azimuth_v"][after] == 0)
+    assert np.all(log["voltage_elevation_v"][after] == 0)
     assert log["stage"][-1] == 5.0
+    # The run was recorded, unpowered, until the motors stopped.
+    counts = 2 * math.pi / twin.counts_per_rev
+    assert np.ptp(twin.ground_truth().motor_angle_rad[-REST_SAMPLES:], axis=0).max() <= counts
 
 
 def test_longest_run_counts_the_longest_stretch() -> None:
@@ -350,3 +352,38 @@ def test_a_contact_at_the_tip_completes_and_meets_the_acceptance(params: SystemP
     assert abs(m.contact_error_mm) <= 9.5
     assert abs(m.force_error_pct) <= 5.0
     assert m.settling_time_s <= 0.5
+
+
+# ------------------------------------------------------------------- the fault campaign
+def test_the_reduced_fault_campaign_ends_every_run_safely(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    from flexantenna.cli import main
+    from flexantenna.experiments.faults import fault_cases
+
+    assert main(["faults", "--quick", "--out", str(tmp_path), "--json", "-q"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    names = {c.name for c in fault_cases(quick=True)}
+    assert {r["case"] for r in report["rows"]} == names and report["safe"] == len(names)
+    for r in report["rows"]:
+        if r["final_state"] != "completed":
+            assert r["ended_out_of_contact"] and r["ended_at_rest"], r
+    assert json.loads((tmp_path / "faults.json").read_text())["rows"] == report["rows"]
+    assert (tmp_path / "faults.md").read_text().count("\n| ") == len(names) + 1
+    assert (tmp_path / "faults.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
+    from flexantenna.experiments.faults import fault_cases
+
+    cases = fault_cases()
+    assert {c.axis for c in cases} == {"azimuth", "elevation"}
+    names = " ".join(c.name for c in cases)
+    for word in ("dropout", "NaN", "frozen", "zeroed", "noise x2", "noise x5", "noise x10",
+                 "bias ramp", "saturates", "encoder glitch", "removed, stage 2",
+                 "removed, stage 3", "no object", "100 N/m", "1e7 N/m", "EI +30", "EI -30",
+                 "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
+                 "latency 5", "near the clamp", "at the tip"):  # fmt: skip
+        assert word in names, word

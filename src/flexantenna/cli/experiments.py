@@ -212,6 +212,27 @@ def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
     )
 
 
+def _cmd_faults(args: argparse.Namespace) -> int:
+    from ..experiments.faults import run_faults
+    from ..reports.faults import write_faults
+
+    headless()
+    outcomes = run_faults(params_of(args), quick=args.quick, progress=progress_on(args))
+    names = write_faults(outcomes, args.out)
+    rows = [o.row() for o in outcomes]
+    unsafe = [r for r in rows if not r["safe"]]
+    if args.json:
+        print_json({"runs": len(rows), "safe": len(rows) - len(unsafe), "rows": rows})
+    else:
+        print(f"{len(rows) - len(unsafe)} of {len(rows)} runs safe; wrote {', '.join(names)}")
+        for r in unsafe:
+            print(
+                f"  not safe: {r['case']} ({r['axis']}, lc={r['contact_nd']}): "
+                f"{r['final_state']}, force error {r['force_error_pct']}"
+            )
+    return EXIT_OK if not unsafe else EXIT_ABORTED
+
+
 def add_commands(
     sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
 ) -> None:
@@ -284,3 +305,12 @@ def add_commands(
     _campaign_options(p, "out/reproduce")
     p.add_argument("--json", action="store_true", help="print summary.json at the end")
     p.set_defaults(func=_cmd_reproduce, out_default=Path("out/reproduce"))
+
+    p = add(
+        "faults", "the fault campaign on the twin: how every fault ends (exit 3 if one is unsafe)"
+    )
+    p.add_argument("--out", type=Path, default=Path("out/faults"), metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="a reduced campaign (8 runs)")
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file (the nominal robot)")
+    p.add_argument("--json", action="store_true", help="print the table as one JSON object")
+    p.set_defaults(func=_cmd_faults)

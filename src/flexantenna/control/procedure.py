@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "COAST_MAX_S",
     "CONTACT_LOST_GRACE_S",
     "MAX_CONTACT_FRACTION",
     "PUSH_FORCE_FRACTION",
@@ -42,3 +43,7 @@ REFLEX_MAX_S = 0.1
 MAX_CONTACT_FRACTION = 1.05
 """A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
 clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy)."""
+
+COAST_MAX_S = 1.0
+"""After a category-0 stop (drives off) the run is recorded until both motors are at rest,
+at most 1 s (stiction stops the prototype's geared motors within a few milliseconds)."""

@@ -17,12 +17,11 @@ import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backend import Backend, Sample, coupling_torques_nm, shear_forces_n
+from ..backend import Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
 from .estimator import ContactEstimate, estimate_contact, is_consistent
@@ -30,7 +29,9 @@ from .force import DiscreteForcePI
 from .impact import ImpactDetector, gravity_torque_nm
 from .inner import DiscreteInnerLoop
 from .log import RunLog
+from .measure import Measure, measure
 from .procedure import (
+    COAST_MAX_S,
     CONTACT_LOST_GRACE_S,
     MAX_CONTACT_FRACTION,
     PUSH_FORCE_FRACTION,
@@ -55,17 +56,6 @@ from .settings import (
 __all__ = ["Supervisor"]
 
 FloatArray = NDArray[np.float64]
-
-
-class _Measure(NamedTuple):
-    """One sample as the stages use it."""
-
-    t: float
-    angles: tuple[float, float]
-    ft: tuple[float, ...]  # tared
-    torque: float  # the axis's coupling torque (tared)
-    torque_c: float  # ... gravity corrected (eq. 85)
-    force_c: float  # the axis's shear force, gravity corrected (eq. 86)
 
 
 class Supervisor:
@@ -128,7 +118,7 @@ class Supervisor:
         self._hold_from = 0.0
         self._hold_target = 0.0
         self._cpr = 1
-        self._stages: dict[Stage, Callable[[_Measure, float], None]] = {
+        self._stages: dict[Stage, Callable[[Measure, float], None]] = {
             "sweep": self._sweep,
             "hold": self._hold,
             "force": self._force,
@@ -146,21 +136,9 @@ class Supervisor:
         tg = gravity_torque_nm(self.robot, elevation)
         return (m * g * math.cos(elevation), 0.0, m * g * math.sin(elevation), 0.0, tg, 0.0)
 
-    def _measure(self, s: Sample) -> _Measure:
+    def _measure(self, s: Sample) -> Measure:
         """Tare the reading; the axis's torque, and torque and force without the rod's weight."""
-        angles = self._angles(s)
-        elevation = angles[1]
-        ft = tuple(v - o for v, o in zip(s.ft, self._offset, strict=True))
-        torque = coupling_torques_nm(ft)[self.k_axis]
-        force = shear_forces_n(ft)[self.k_axis]
-        if self.k_axis == 1:  # eq. (85)-(86): remove the rod's weight
-            torque_c = torque - gravity_torque_nm(self.robot, elevation)
-            force_c = force - self.robot.beam.mass_kg * self.robot.gravity_m_s2 * math.cos(
-                elevation
-            )
-        else:
-            torque_c, force_c = torque, force
-        return _Measure(s.time_s, angles, ft, torque, torque_c, force_c)
+        return measure(s, self._angles(s), self._offset, self.k_axis, self.robot)
 
     # ---------------------------------------------------------------- transitions
     def start(self, backend: Backend, first: Sample) -> None:
@@ -189,7 +167,7 @@ class Supervisor:
         self._t_stage = t
 
     def _retract(
-        self, reason: FinalState, m: _Measure, value: float = math.nan, limit: float = math.nan
+        self, reason: FinalState, m: Measure, value: float = math.nan, limit: float = math.nan
     ) -> None:
         """Stop the experiment: a bumpless, smooth retract from where the motor is.
 
@@ -209,7 +187,7 @@ class Supervisor:
         else:
             self._plan_retract(m)
 
-    def _plan_retract(self, m: _Measure) -> None:
+    def _plan_retract(self, m: Measure) -> None:
         """Start the smooth retract from where the motor is and how fast it moves."""
         k = self.k_axis
         speed = (m.angles[k] - self._prev_angle) / self.ts
@@ -219,7 +197,7 @@ class Supervisor:
         self._t_stage = m.t
 
     # ------------------------------------------------------------------- the stages
-    def _tare_step(self, s: Sample, m: _Measure, tau: float) -> float:
+    def _tare_step(self, s: Sample, m: Measure, tau: float) -> float:
         """Average the reading at rest; at the end, set the offsets and start the sweep."""
         self._tare.append(s.ft)
         if tau < self.settings.tare_s:
@@ -230,7 +208,7 @@ class Supervisor:
         self._enter("sweep", m.t)
         return 0.0
 
-    def _sweep(self, m: _Measure, tau: float) -> None:
+    def _sweep(self, m: Measure, tau: float) -> None:
         """Stage 1: the programmed motion, until the detector fires (or the timeout)."""
         st, k = self.settings, self.k_axis
         ramp = smooth_ramp(tau, speed_rad_s=st.sweep_speed_rad_s, ramp_time_s=st.sweep_ramp_s)
@@ -246,7 +224,7 @@ class Supervisor:
         elif tau > st.sweep_timeout_s:
             self._retract("no_contact", m, tau, st.sweep_timeout_s)
 
-    def _hold(self, m: _Measure, tau: float) -> None:
+    def _hold(self, m: Measure, tau: float) -> None:
         """Stage 2: push on, record the window, then estimate and start stage 3."""
         st = self.settings
         k = self.k_axis
@@ -285,7 +263,7 @@ class Supervisor:
         self.estimate = est
         self._start_force(m, est)
 
-    def _start_force(self, m: _Measure, est: ContactEstimate) -> None:
+    def _start_force(self, m: Measure, est: ContactEstimate) -> None:
         """Stage 2 ends: schedule the gains on the estimate and start the force loop."""
         k, L = self.k_axis, self.robot.beam.length_m
         lc_m = est.contact_m
@@ -300,7 +278,7 @@ class Supervisor:
         self.force_start_s = m.t
         self._enter("force", m.t)
 
-    def _force(self, m: _Measure, tau: float) -> None:
+    def _force(self, m: Measure, tau: float) -> None:
         """Stage 3: PI force control for ``force_s``; watch for a lost contact."""
         st = self.settings
         pi = self._force_pi
@@ -333,11 +311,15 @@ class Supervisor:
             self.final_state = "completed"
             self._enter("done", m.t)
 
-    def _retracting(self, m: _Measure, tau: float) -> None:
+    def _retracting(self, m: Measure, tau: float) -> None:
         """The retract (:class:`~.retract.RetractPlan`) until the motors rest and the rod is
         released; with the force sensor in doubt (a category-1 stop) only the encoders
         decide."""
         st, k = self.settings, self.k_axis
+        if self.trip is not None and self.trip.reaction == "power_off":
+            if self._rest >= REST_SAMPLES or tau >= COAST_MAX_S:
+                self._enter("done", m.t)
+            return
         if self._reflex:
             below = (
                 abs(m.force_c) < REFLEX_RELEASE * st.force_limit_n
@@ -404,8 +386,11 @@ class Supervisor:
             if trip is not None:
                 self.trip = trip
                 if trip.reaction == "power_off":
+                    # The drives off (below); the run goes on, unpowered, until the motors
+                    # have come to rest, so its end is a state that can be checked.
                     self.final_state = trip.state
-                    self._enter("done", m.t)
+                    self._enter("retract", m.t)
+                    tau = 0.0
                 else:
                     self._retract(trip.state, m)
                     tau = 0.0  # the retract starts now, whatever the last stage's clock said

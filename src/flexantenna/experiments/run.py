@@ -9,6 +9,8 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import numpy as np
+from numpy.typing import NDArray
 from tqdm import tqdm
 
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
@@ -19,7 +21,7 @@ from ..design.config import ControllerConfig
 from ..params import SystemParams
 from ..params.toml_io import read_toml
 from ..params.validate import build_dataclass
-from ..twin import DigitalTwin, place_cylinder
+from ..twin import DigitalTwin, GroundTruth, place_cylinder
 from .scenario import RunResult, Scenario
 from .scoring import score_run
 
@@ -27,12 +29,16 @@ __all__ = [
     "CALIBRATION_SEED",
     "RUN_MARGIN_S",
     "calibrated_params",
+    "collect_series",
     "controller_config",
     "load_settings",
+    "max_run_time_s",
     "run_scenario",
 ]
 
 logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
 
 CALIBRATION_SEED = 1000
 """The free twins of a threshold calibration have seeds 1000, 1001, ... (apart from the
@@ -111,6 +117,54 @@ def calibrated_params(
     return _calibrate(params, controller_config(params), settings, axis)
 
 
+def collect_series(
+    supervisor: Supervisor, truth: GroundTruth, axis: AxisName
+) -> dict[str, FloatArray]:
+    """The run's time series: the supervisor's log and the twin's truth for ``axis``.
+
+    Parameters
+    ----------
+    supervisor : Supervisor
+        The controller after the run.
+    truth : GroundTruth
+        The twin's record.
+    axis : {"azimuth", "elevation"}
+        The axis that swept.
+    """
+    log = supervisor.log.arrays()
+    n = min(truth.time_s.size, log["time_s"].size)
+    k = axis_index(axis)
+    series = {name: values[:n] for name, values in log.items()}
+    series.update(
+        true_in_contact=truth.in_contact[:n, k].astype(float),
+        true_contact_force_n=truth.contact_force_n[:n, k],
+        true_contact_force_1ms_n=truth.contact_force_mean_n[:n, k],
+        true_coupling_torque_nm=truth.coupling_torque_nm[:n, k],
+        true_motor_angle_rad=truth.motor_angle_rad[:n, k],
+        true_tip_deflection_m=truth.tip_deflection_m[:n, k],
+    )
+    return series
+
+
+def max_run_time_s(params: SystemParams, settings: ExperimentSettings) -> float:
+    """The longest a run may take before it times out (s).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot (its estimator window).
+    settings : ExperimentSettings
+        The procedure.
+    """
+    return (
+        settings.tare_s
+        + settings.sweep_timeout_s
+        + params.control.window_s
+        + settings.force_s
+        + RUN_MARGIN_S
+    )
+
+
 def run_scenario(
     params: SystemParams,
     scenario: Scenario,
@@ -152,30 +206,13 @@ def run_scenario(
         scenario.seed,
     )
     supervisor = Supervisor(config, settings, axis=scenario.axis)
-    max_time = (
-        settings.tare_s
-        + settings.sweep_timeout_s
-        + params.control.window_s
-        + settings.force_s
-        + RUN_MARGIN_S
-    )
+    max_time = max_run_time_s(params, settings)
     with tqdm(
         total=None, desc="experiment", unit="sample", disable=not progress, mininterval=0.2
     ) as bar:
         run_on_backend(twin, supervisor, max_time_s=max_time, on_tick=lambda _: bar.update())
     truth = twin.ground_truth()
-    log = supervisor.log.arrays()
-    n = min(truth.time_s.size, log["time_s"].size)
-    k = axis_index(scenario.axis)
-    series = {name: values[:n] for name, values in log.items()}
-    series.update(
-        true_in_contact=truth.in_contact[:n, k].astype(float),
-        true_contact_force_n=truth.contact_force_n[:n, k],
-        true_contact_force_1ms_n=truth.contact_force_mean_n[:n, k],
-        true_coupling_torque_nm=truth.coupling_torque_nm[:n, k],
-        true_motor_angle_rad=truth.motor_angle_rad[:n, k],
-        true_tip_deflection_m=truth.tip_deflection_m[:n, k],
-    )
+    series = collect_series(supervisor, truth, scenario.axis)
     metrics, force_mean = score_run(
         params, scenario, settings, supervisor, truth, series, calibrated_here=calibrated_here
     )

@@ -1,0 +1,336 @@
+"""The fault campaign (``flexantenna faults``): the twin under every fault the safety layer
+guards against, and whether each run ended safely.
+
+Each :class:`FaultCase` is one world: an object (or none), faults injected between the
+controller and the twin (:class:`~flexantenna.faults.FaultyBackend`), a twin unlike the
+controller's model, an object removed mid-run.  The controller is always the nominal
+robot's, with its threshold calibrated once per axis.  A run is *safe* when it completed
+within issue D's force error (or, for a model wrong by design, stayed stable and reported
+its error) or ended in a named state with the rod out of contact and the motors at rest.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from tqdm import tqdm
+
+from ..control.loop import run_on_backend
+from ..control.settings import AXES, AxisName, ExperimentSettings
+from ..control.supervisor import Supervisor
+from ..design.config import ControllerConfig
+from ..faults import Fault, FaultyBackend
+from ..params import SystemParams
+from ..twin import DigitalTwin, place_cylinder
+from .run import calibrated_params, collect_series, controller_config, max_run_time_s
+from .scenario import RunMetrics, Scenario
+from .scoring import score_run
+
+__all__ = [
+    "FORCE_ERROR_PCT",
+    "FaultCase",
+    "FaultOutcome",
+    "fault_cases",
+    "run_fault_case",
+    "run_faults",
+]
+
+FORCE_ERROR_PCT = 5.0
+"""Issue D's acceptance: a completed run's force error is within 5 %."""
+
+Change = Callable[[SystemParams], SystemParams]
+
+
+def _sensor(**changes: Any) -> Change:
+    return lambda p: dataclasses.replace(
+        p, twin=dataclasses.replace(p.twin, sensor=dataclasses.replace(p.twin.sensor, **changes))
+    )
+
+
+def _noise(factor: float) -> Change:
+    def change(p: SystemParams) -> SystemParams:
+        s = p.twin.sensor
+        return _sensor(
+            noise_force_n=tuple(factor * v for v in s.noise_force_n),
+            noise_torque_nm=factor * s.noise_torque_nm,
+        )(p)
+
+    return change
+
+
+def _beam(**scale: float) -> Change:
+    def change(p: SystemParams) -> SystemParams:
+        b = p.beam
+        new = {k: getattr(b, k) * v for k, v in scale.items()}
+        return dataclasses.replace(p, beam=dataclasses.replace(b, **new))
+
+    return change
+
+
+def _inertia(scale: float) -> Change:
+    def change(p: SystemParams) -> SystemParams:
+        az = dataclasses.replace(p.azimuth, inertia_kg_m2=p.azimuth.inertia_kg_m2 * scale)
+        el = dataclasses.replace(p.elevation, inertia_kg_m2=p.elevation.inertia_kg_m2 * scale)
+        return dataclasses.replace(p, azimuth=az, elevation=el)
+
+    return change
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """One scenario of the fault campaign.
+
+    Attributes
+    ----------
+    name : str
+        What goes wrong.
+    family : str
+        ``sensor``, ``object``, ``model``, ``actuator`` or ``geometry``.
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    contact_nd : float or None
+        Where the object stands; None: no object.
+    faults : tuple of Fault
+        Injected between the controller and the twin.
+    twin : callable, optional
+        The twin's parameters from the nominal ones (the controller keeps the nominal).
+    stiffness_n_m : float, optional
+        The object's contact stiffness (N/m); the twin's default if None.
+    remove_at_s : float, optional
+        When the object is taken away (s).
+    model_error : bool
+        The twin is unlike the controller's model by design: a completed run may miss the
+        force (it reports its error) but must stay stable.
+    """
+
+    name: str
+    family: str
+    axis: AxisName
+    contact_nd: float | None
+    faults: tuple[Fault, ...] = ()
+    twin: Change | None = field(default=None, compare=False)
+    stiffness_n_m: float | None = None
+    remove_at_s: float | None = None
+    model_error: bool = False
+
+
+@dataclass(frozen=True)
+class FaultOutcome:
+    """How one fault case ended.
+
+    Attributes
+    ----------
+    case : FaultCase
+        The case.
+    metrics : RunMetrics
+        The run's metrics (scored on the twin's truth).
+    force_limit_n : float
+        The limit the peak force is compared with (N).
+    safe : bool
+        Completed within the force error (or stable, for a model error), or stopped with
+        the rod out of contact and at rest.
+    """
+
+    case: FaultCase
+    metrics: RunMetrics
+    force_limit_n: float
+    safe: bool
+
+    def row(self) -> dict[str, object]:
+        """One row of the fault table (JSON-ready)."""
+        m, c = self.metrics, self.case
+        return {
+            "case": c.name,
+            "family": c.family,
+            "axis": c.axis,
+            "contact_nd": c.contact_nd,
+            "final_state": m.final_state,
+            "reaction": m.reaction,
+            "peak_force_1ms_n": m.peak_force_1ms_n,
+            "force_limit_n": self.force_limit_n,
+            "time_over_limit_ms": m.time_over_limit_ms,
+            "force_error_pct": m.force_error_pct,
+            "ended_out_of_contact": m.ended_out_of_contact,
+            "ended_at_rest": m.ended_at_rest,
+            "safe": self.safe,
+        }
+
+
+def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
+    """Every fault at one axis and contact point (stage 3 is on from about 1.2 s)."""
+
+    def case(name: str, family: str, **kw: object) -> FaultCase:
+        return FaultCase(name, family, axis, kw.pop("contact_nd", lc), **kw)  # type: ignore[arg-type]
+
+    f = Fault
+    return [
+        case("none (reference)", "sensor"),
+        case("F/T dropout 5 samples, stage 3", "sensor", faults=(f("dropout", 2.0, 5e-3),)),
+        case("F/T NaN 1 sample, stage 3", "sensor", faults=(f("nan", 2.0, 1e-3),)),
+        case("F/T frozen, stage 3", "sensor", faults=(f("frozen", 2.0, 0.1),)),
+        case("F/T zeroed, stage 3", "sensor", faults=(f("zeroed", 2.0, 0.1),)),
+        case("F/T noise x2", "sensor", twin=_noise(2.0)),
+        case("F/T noise x5", "sensor", twin=_noise(5.0)),
+        case("F/T noise x10", "sensor", twin=_noise(10.0)),
+        case(
+            "bias ramp 0.2 N m/s from the sweep",
+            "sensor",
+            faults=(f("bias_ramp", 0.31, magnitude=0.2, channels=(3, 4)),),
+        ),
+        case(
+            "bias ramp 0.02 N m/s in stage 3",
+            "sensor",
+            faults=(f("bias_ramp", 1.5, magnitude=0.02, channels=(3, 4)),),
+        ),
+        case("sensor saturates at 0.004 N m", "sensor", twin=_sensor(range_torque_nm=0.004)),
+        case("sensor latency 5 samples", "sensor", twin=_sensor(latency_samples=5)),
+        case(
+            "encoder glitch 2000 counts",
+            "sensor",
+            faults=(f("encoder_glitch", 0.4, 1e-3, magnitude=2000),),
+        ),
+        case("missed deadline, stage 3", "actuator", faults=(f("missed_deadline", 2.0, 1e-3),)),
+        case(
+            "drives limited to 0.5 V, stage 3",
+            "actuator",
+            faults=(f("voltage_limit", 1.1, magnitude=0.5),),
+        ),
+        case("object removed, stage 2", "object", remove_at_s=0.8),
+        case("object removed, stage 3", "object", remove_at_s=2.0),
+        case("no object", "object", contact_nd=None),
+        case("soft object, 100 N/m", "object", stiffness_n_m=100.0),
+        case("rigid object, 1e7 N/m", "object", stiffness_n_m=1e7),
+        case("rod EI +30 %", "model", twin=_beam(youngs_modulus_pa=1.3), model_error=True),
+        case("rod EI -30 %", "model", twin=_beam(youngs_modulus_pa=0.7), model_error=True),
+        case("rod density +30 %", "model", twin=_beam(linear_density_kg_m=1.3), model_error=True),
+        case("rod density -30 %", "model", twin=_beam(linear_density_kg_m=0.7), model_error=True),
+        case("motor inertia +50 %", "model", twin=_inertia(1.5), model_error=True),
+        case("motor inertia -50 %", "model", twin=_inertia(0.5), model_error=True),
+    ]
+
+
+def fault_cases(*, quick: bool = False) -> list[FaultCase]:
+    """The campaign: every fault at three contact points on both axes, and the geometry
+    cases (near the clamp, at the tip).
+
+    Parameters
+    ----------
+    quick : bool
+        A reduced campaign (one contact point, the azimuth; for the test suite).
+    """
+    contacts = (0.6,) if quick else (0.4, 0.7, 0.9)
+    axes: Sequence[AxisName] = ("azimuth",) if quick else AXES
+    cases = [c for a in axes for lc in contacts for c in _kinds(a, lc)]
+    for a in axes:
+        for lc, where in ((0.05, "near the clamp"), (0.1, "near the clamp"), (1.0, "at the tip")):
+            cases.append(FaultCase(f"contact {where}, lc = {lc:g}", "geometry", a, lc))
+    if quick:
+        keep = {
+            "none (reference)",
+            "F/T NaN 1 sample, stage 3",
+            "F/T dropout 5 samples, stage 3",
+            "encoder glitch 2000 counts",
+            "object removed, stage 3",
+            "no object",
+            "rod EI -30 %",
+            "contact near the clamp, lc = 0.05",
+        }
+        cases = [c for c in cases if c.name in keep]
+    return cases
+
+
+def _safe(case: FaultCase, m: RunMetrics) -> bool:
+    if m.final_state == "completed":
+        return case.model_error or abs(m.force_error_pct) <= FORCE_ERROR_PCT
+    return m.final_state != "timeout" and m.ended_out_of_contact and m.ended_at_rest
+
+
+def run_fault_case(
+    params: SystemParams,
+    config: ControllerConfig,
+    case: FaultCase,
+    *,
+    settings: ExperimentSettings | None = None,
+) -> FaultOutcome:
+    """Run one case: the nominal controller on a twin with the case's faults.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The nominal robot (with a calibrated threshold).
+    config : ControllerConfig
+        The controller, designed for ``params``.
+    case : FaultCase
+        The world.
+    settings : ExperimentSettings, optional
+        The procedure (default settings if not given).
+    """
+    settings = settings if settings is not None else ExperimentSettings()
+    twin_params = case.twin(params) if case.twin is not None else params
+    scenario = Scenario(axis=case.axis, contact_nd=case.contact_nd or 0.9, seed=0)
+    objects = []
+    if case.contact_nd is not None:
+        objects = [
+            place_cylinder(
+                twin_params,
+                case.axis,
+                case.contact_nd,
+                theta_e_rad=scenario.theta_e_rad,
+                stiffness_n_m=case.stiffness_n_m,
+            )
+        ]
+    twin = DigitalTwin(twin_params, objects, seed=scenario.seed)
+    sup = Supervisor(config, settings, axis=case.axis)
+
+    def remove(sample: object) -> None:
+        t = getattr(sample, "time_s", 0.0)
+        if case.remove_at_s is not None and twin.objects and t >= case.remove_at_s:
+            twin.remove_object(case.axis)
+
+    run_on_backend(
+        FaultyBackend(twin, case.faults),
+        sup,
+        max_time_s=max_run_time_s(params, settings),
+        on_tick=remove,
+    )
+    truth = twin.ground_truth()
+    series = collect_series(sup, truth, case.axis)
+    metrics, _ = score_run(
+        twin_params, scenario, settings, sup, truth, series, calibrated_here=False
+    )
+    return FaultOutcome(case, metrics, settings.force_limit_n, _safe(case, metrics))
+
+
+def run_faults(
+    params: SystemParams | None = None,
+    *,
+    quick: bool = False,
+    progress: bool = False,
+) -> list[FaultOutcome]:
+    """Run the fault campaign (:func:`fault_cases`) and return every outcome.
+
+    Parameters
+    ----------
+    params : SystemParams, optional
+        The nominal robot (default: the prototype); its threshold is calibrated per axis.
+    quick : bool
+        The reduced campaign.
+    progress : bool
+        Show a progress bar.
+    """
+    params = params if params is not None else SystemParams()
+    cases = fault_cases(quick=quick)
+    calibrated: dict[AxisName, tuple[SystemParams, ControllerConfig]] = {}
+    out = []
+    for case in tqdm(cases, desc="faults", unit="case", disable=not progress):
+        if case.axis not in calibrated:
+            p = params
+            if not p.control.impact_threshold_calibrated:
+                p, _ = calibrated_params(params, axis=case.axis)
+            calibrated[case.axis] = (p, controller_config(p))
+        p, config = calibrated[case.axis]
+        out.append(run_fault_case(p, config, case))
+    return out
