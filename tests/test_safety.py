@@ -387,3 +387,18 @@ def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
                  "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
                  "latency 5", "near the clamp", "at the tip"):  # fmt: skip
         assert word in names, word
+
+
+def test_a_drift_during_force_control_is_caught_by_the_lever_arm(params: SystemParams) -> None:
+    """A torque bias ramping in stage 3: the loop tracks the biased torque and the true force
+    falls away (it completed with 25 % error); the static lever arm, torque over force,
+    walks away from the estimate and the run stops."""
+    ramp = Fault("bias_ramp", start_s=1.5, magnitude=0.02, channels=(3, 4))
+    sup, twin = _run(params, ExperimentSettings(), [ramp])
+    assert sup.final_state == "estimate_inconsistent"
+    trip = sup.trip
+    assert trip is not None
+    fraction = sup.settings.consistency_fraction
+    assert fraction is not None
+    assert abs(trip.value - trip.limit) > fraction * params.beam.length_m
+    _check_safe_retract(sup, twin)

@@ -9,7 +9,7 @@ from ..backend import Sample, coupling_torques_nm, shear_forces_n
 from ..params.robot import RobotParams
 from .impact import gravity_torque_nm
 
-__all__ = ["Measure", "measure"]
+__all__ = ["Measure", "measure", "rod_weight_load"]
 
 
 class Measure(NamedTuple):
@@ -69,3 +69,18 @@ def measure(
     else:
         torque_c, force_c = torque, force
     return Measure(s.time_s, angles, ft, torque, torque_c, force_c)
+
+
+def rod_weight_load(robot: RobotParams, elevation_rad: float) -> tuple[float, ...]:
+    """The F/T load of the rod at rest, its weight, in the sensor frame (N, N m).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod's mass and length, gravity.
+    elevation_rad : float
+        The elevation angle (rad).
+    """
+    m, g = robot.beam.mass_kg, robot.gravity_m_s2
+    tg = gravity_torque_nm(robot, elevation_rad)
+    return (m * g * math.cos(elevation_rad), 0.0, m * g * math.sin(elevation_rad), 0.0, tg, 0.0)

@@ -54,6 +54,7 @@ FinalState = Literal[
     "false_impact",
     "contact_lost",
     "estimation_failed",
+    "estimate_inconsistent",
     "target_not_reached",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""

@@ -26,10 +26,10 @@ from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
 from .estimator import ContactEstimate, estimate_contact, is_consistent
 from .force import DiscreteForcePI
-from .impact import ImpactDetector, gravity_torque_nm
+from .impact import ImpactDetector
 from .inner import DiscreteInnerLoop
 from .log import RunLog
-from .measure import Measure, measure
+from .measure import Measure, measure, rod_weight_load
 from .procedure import (
     COAST_MAX_S,
     CONTACT_LOST_GRACE_S,
@@ -42,7 +42,7 @@ from .procedure import (
     TARGET_CHECK_S,
 )
 from .retract import REST_SAMPLES, RetractPlan, smoothstep
-from .safety import SafetyMonitor, Trip
+from .safety import REACTIONS, SafetyMonitor, Trip
 from .settings import (
     STAGES,
     AxisName,
@@ -108,6 +108,8 @@ class Supervisor:
         self._reflex = False
         self._push_capped = False
         self._recent: deque[float] = deque(maxlen=max(1, round(TARGET_CHECK_S / self.ts)))
+        self._recent_f: deque[float] = deque(maxlen=self._recent.maxlen)
+        self.estimate_lever_m = math.nan
         self._reflex_ok = 0
         self._reflex_from = 0.0
         self._prev_angle = 0.0
@@ -129,12 +131,6 @@ class Supervisor:
     def _angles(self, s: Sample) -> tuple[float, float]:
         k = 2 * math.pi / self._cpr
         return s.encoder_counts[0] * k, s.encoder_counts[1] * k
-
-    def _expected_static(self, elevation: float) -> tuple[float, ...]:
-        """The F/T load of the rod at rest (its weight), in the sensor frame."""
-        m, g = self.robot.beam.mass_kg, self.robot.gravity_m_s2
-        tg = gravity_torque_nm(self.robot, elevation)
-        return (m * g * math.cos(elevation), 0.0, m * g * math.sin(elevation), 0.0, tg, 0.0)
 
     def _measure(self, s: Sample) -> Measure:
         """Tare the reading; the axis's torque, and torque and force without the rod's weight."""
@@ -177,7 +173,9 @@ class Supervisor:
         if self.stage in ("retract", "done"):
             return
         if self.trip is None:
-            self.trip = Trip(reason, "retract", self._sample, m.t, value, limit)
+            self.trip = Trip(
+                reason, REACTIONS.get(reason, "retract"), self._sample, m.t, value, limit
+            )
         self.final_state = reason
         self._enter("retract", m.t)
         if reason == "force_limit":
@@ -203,7 +201,7 @@ class Supervisor:
         if tau < self.settings.tare_s:
             return tau
         mean = np.mean(np.asarray(self._tare), axis=0)
-        expected = self._expected_static(m.angles[1])
+        expected = rod_weight_load(self.robot, m.angles[1])
         self._offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
         self._enter("sweep", m.t)
         return 0.0
@@ -274,6 +272,7 @@ class Supervisor:
         pi = self.config.tables.gains(lc_nd, m.angles[k] if k == 1 else 0.0)
         self._force_pi = DiscreteForcePI(pi, self.ts)
         self.torque_reference_nm = self.settings.direction * self.settings.force_n * lc_m
+        self.estimate_lever_m = lc_m
         self._hold_from = self._ref[k]
         self.force_start_s = m.t
         self._enter("force", m.t)
@@ -300,6 +299,11 @@ class Supervisor:
         else:
             self._lost = 0
         self._recent.append(m.torque_c)
+        self._recent_f.append(m.force_c)
+        if self._lever_arm_drifted(tau):
+            lever = float(np.mean(self._recent)) / float(np.mean(self._recent_f))
+            self._retract("estimate_inconsistent", m, lever, self.estimate_lever_m)
+            return
         if tau >= st.force_s:
             # Completed only if the measured torque got to its target: the mean of the
             # last TARGET_CHECK_S within the 5 % band of Gamma*.
@@ -310,6 +314,19 @@ class Supervisor:
                 return
             self.final_state = "completed"
             self._enter("done", m.t)
+
+    def _lever_arm_drifted(self, tau: float) -> bool:
+        """Stage 3's static lever arm (torque / force, last ``TARGET_CHECK_S``) is off the
+        estimate by more than ``consistency_fraction`` L: a drifted sensor or estimate."""
+        frac = self.settings.consistency_fraction
+        full = len(self._recent_f) == self._recent_f.maxlen
+        if frac is None or not full or tau < CONTACT_LOST_GRACE_S:
+            return False
+        force = float(np.mean(self._recent_f)) * self.settings.direction
+        if force <= 0:
+            return False
+        lever = float(np.mean(self._recent)) * self.settings.direction / force
+        return abs(lever - self.estimate_lever_m) > frac * self.robot.beam.length_m
 
     def _retracting(self, m: Measure, tau: float) -> None:
         """The retract (:class:`~.retract.RetractPlan`) until the motors rest and the rod is
