@@ -283,6 +283,9 @@ def run_fault_case(
             )
         ]
     twin = DigitalTwin(twin_params, objects, seed=scenario.seed)
+    # The controller knows the robot's nominal model, but its DAQ configuration knows the
+    # sensor actually fitted (its range).
+    config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
     sup = Supervisor(config, settings, axis=case.axis)
 
     def remove(sample: object) -> None:
