@@ -1,12 +1,12 @@
-"""The three-stage supervisor (Sec. 6, 7.2) and the loop that runs it on a Backend.
+"""The three-stage supervisor (Sec. 6, 7.2).
 
 Stages: ``tare`` (at rest: zero the F/T offsets), ``sweep`` (stage 1: programmed motion
 until the impact detector fires), ``hold`` (stage 2: push on a little, hold for the
-window, estimate the contact point), ``force`` (stage 3: PI force control with
-``Gamma* = F* l_c``), then ``done``.  Safety limits (:mod:`.safety`: torque or force over a
-limit, the sensor saturated or invalid, the motor beyond its range), contact lost in
-stage 3 and no contact in the sweep end the run with a ``retract``: the reference ramps
-back, away from the object.  The supervisor is built from a
+window, confirm the contact, estimate the contact point), ``force`` (stage 3: PI force
+control with ``Gamma* = F* l_c``), then ``done``.  Every sample of stages 1-3 goes through
+the safety layer (:mod:`.safety`); a stop is a force-limit reflex, a ``retract``
+(:mod:`.retract`) or the drives switched off, by stop category (``docs/safety.md``).  The
+loop that runs it on a backend is :mod:`.loop`.  The supervisor is built from a
 :class:`~flexantenna.design.config.ControllerConfig` and sees only
 :class:`~flexantenna.backend.Sample`: it designs nothing and never imports the twin.
 """
