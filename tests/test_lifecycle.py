@@ -179,3 +179,34 @@ def test_scheduler_without_the_cluster_extra_is_one_line(
     assert main([*argv, "-q"]) == 2
     err = capsys.readouterr().err
     assert "flexantenna[cluster]" in err and err.count("\n") == 1
+
+
+def test_a_run_written_over_an_older_one_leaves_none_of_its_figures(
+    tmp_path: Path, params: SystemParams
+) -> None:
+    from flexantenna.reports.run import write_run
+
+    out = tmp_path / "out"
+    done = fa.run_scenario(params, fa.Scenario(contact_nd=0.7))
+    assert "fig14_stage3_force_control.png" in write_run(done, out)
+    aborted = fa.run_scenario(
+        params, fa.Scenario(contact_nd=0.7), settings=fa.ExperimentSettings(sweep_timeout_s=0.05)
+    )
+    names = write_run(aborted, out)
+    assert aborted.metrics.final_state == "no_contact"
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)  # no stage-3 figure left
+
+
+def test_results_as_tables(params: SystemParams, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    result = fa.run_scenario(
+        params, fa.Scenario(contact_nd=0.7), settings=fa.ExperimentSettings(sweep_timeout_s=0.05)
+    )
+    table = result.to_arrow()
+    assert (
+        table.column_names == list(result.series) and table.num_rows == result.series["time_s"].size
+    )
+    monkeypatch.setitem(sys.modules, "pandas", None)  # pandas not installed
+    with pytest.raises(fa.UserError, match="pip install pandas"):
+        result.to_pandas()

@@ -11,7 +11,15 @@ from matplotlib.figure import Figure
 from ..control.settings import STAGES, Stage, axis_index
 from ..experiments.scenario import RunResult
 
-__all__ = ["plot_run", "plot_run_figures"]
+__all__ = ["RUN_FIGURES", "plot_run", "plot_run_figures"]
+
+RUN_FIGURES = (
+    "fig8_complete.png",
+    "fig10_stage1_free_motion.png",
+    "fig12_stage2_post_impact.png",
+    "fig14_stage3_force_control.png",
+)
+"""Every figure :func:`plot_run_figures` may draw (a stage the run never reached has none)."""
 
 _STAGE_COLORS = {
     "tare": "0.92",

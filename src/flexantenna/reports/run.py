@@ -8,7 +8,7 @@ from pathlib import Path
 from ..experiments.scenario import RunResult
 from ..files import staging, write_atomic, write_text
 from ..jsonutil import jsonable
-from ..plots.run import plot_run_figures
+from ..plots.run import RUN_FIGURES, plot_run_figures
 from .files import save_figures
 
 __all__ = ["write_run"]
@@ -38,4 +38,7 @@ def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
         write_text(stage / "summary.json", json.dumps(jsonable(result.summary), indent=2) + "\n")
         names = ["timeseries.parquet", "summary.json"]
         names += save_figures(plot_run_figures(result), stage)
+    # A figure of a stage this run never reached must not be left from an earlier run.
+    for stale in set(RUN_FIGURES) - set(names):
+        (out / stale).unlink(missing_ok=True)
     return names
