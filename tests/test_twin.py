@@ -304,3 +304,113 @@ def test_twin_modes_cli(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["twin", "modes", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["twin"][0] == pytest.approx(3.5160, rel=RTOL_FREQ)
+
+
+# ------------------------------------------------ issue G, defect 4: tip and stiff contacts
+@pytest.mark.parametrize(
+    "beam",
+    [BeamParams(), BeamParams(length_m=0.6, linear_density_kg_m=4e-3, youngs_modulus_pa=1.4e11)],
+)
+@pytest.mark.parametrize("lc", [0.99, 0.999, 0.9999])
+def test_a_contact_by_the_tip_is_right(beam: BeamParams, lc: float) -> None:
+    """lc = 0.999 made a 1e-3 L element, 1e9 times stiffer than the rest: the twin read 31 N
+    of contact force against 0.02 N m of torque.  Now the rod beyond such a contact is a
+    rigid overhang: its frequencies are the exact ones and its torque is F lc."""
+    params = _ideal(SystemParams(beam=beam, gravity_m_s2=0.0))
+    w = twin_frequencies_nd(params, lc, modes=3)
+    assert w == pytest.approx(exact_frequencies(lc)[:3], rel=RTOL_FREQ)
+    twin, torque = _push_and_hold(params, "azimuth", lc, seconds=1.5)
+    f = twin.ground_truth().contact_force_mean_n[-500:, 0].mean()
+    assert f > 0.01
+    assert torque[-500:].mean() == pytest.approx(f * lc * beam.length_m, rel=1e-4)
+
+
+def test_the_overhang_keeps_the_rods_mass_and_inertia() -> None:
+    """A second route: the mesh with a rigid overhang has the rod's exact mass, first and
+    second moments (the rigid rotation ``r`` through the full mass matrix)."""
+    from flexantenna.beam.fem import MIN_ELEMENT_FRACTION, BeamMesh
+
+    beam = BeamParams()
+    L, rho = beam.length_m, beam.linear_density_kg_m
+    for lc in (0.999, 0.9999, 0.5, 0.05):
+        mesh = BeamMesh.build(beam, 16, extra_nodes_m=[lc * L])
+        assert np.diff(mesh.nodes_m).min() >= MIN_ELEMENT_FRACTION * L / 16 - 1e-12
+        assert mesh.nodes_m[-1] + mesh.overhang_m == pytest.approx(L, rel=1e-12)
+        assert (mesh.overhang_m > 0) == (lc > 1 - MIN_ELEMENT_FRACTION / 16)
+        n = mesh.nodes_m.size
+        t = np.zeros(2 * n)
+        t[0::2] = 1.0
+        r = np.zeros(2 * n)
+        r[0::2], r[1::2] = mesh.nodes_m, 1.0
+        Mf = mesh.mass_full
+        assert t @ Mf @ t == pytest.approx(rho * L, rel=1e-12)
+        assert t @ Mf @ r == pytest.approx(rho * L**2 / 2, rel=1e-12)
+        assert r @ Mf @ r == pytest.approx(rho * L**3 / 3, rel=1e-12)
+        # On the overhang the displacement is the last node's plus its slope times the arm.
+        q = np.linalg.solve(mesh.stiffness, mesh.shape_vector(L))  # a unit tip load
+        tip = mesh.shape_vector(L) @ q
+        # (the overhang's own bending, (e / L)^3 of it, is what a rigid overhang leaves out)
+        exact = L**3 / (3 * beam.flexural_rigidity_nm2)
+        assert tip == pytest.approx(exact, rel=1e-10 + 3 * (mesh.overhang_m / L) ** 3)
+
+
+@pytest.mark.parametrize("stiffness", [1e6, 1e8, 1e12])
+def test_any_contact_stiffness_is_stable(stiffness: float) -> None:
+    """With a 1e8 N/m object the twin diverged (2.8e237 N): a spring stiffer than the
+    substep resolves is stepped at the stiffest it does (MAX_OMEGA_STEP), which the rod,
+    far softer, does not notice: the same static load, no energy gained at the touch."""
+    from flexantenna.twin.stepper import stepped_stiffness_n_m
+
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    assert stepped_stiffness_n_m(params, 1e6) == 1e6  # the default object is stepped as it is
+    assert 1e6 < stepped_stiffness_n_m(params, stiffness * 10) < 1e7
+    loads = []
+    for lc in (0.05, 0.7):
+        obj = place_cylinder(params, "azimuth", lc, theta_e_rad=0.02, stiffness_n_m=stiffness)
+        twin = DigitalTwin(params, [obj])
+        for k in range(1500):
+            twin.step(0.7 if k < 600 else 0.3, 0.0)
+        truth = twin.ground_truth()
+        f = truth.contact_force_mean_n[:, 0]
+        assert np.all(np.isfinite(f)) and truth.in_contact[-1, 0]
+        # Hit at up to 0.5 rad/s, the rod's 1 ms-mean force stays that of a gentle push.
+        assert f.max() < 20.0
+        loads.append(f[-300:].mean())
+    reference = []
+    for lc in (0.05, 0.7):
+        obj = place_cylinder(params, "azimuth", lc, theta_e_rad=0.02, stiffness_n_m=1e6)
+        twin = DigitalTwin(params, [obj])
+        for k in range(1500):
+            twin.step(0.7 if k < 600 else 0.3, 0.0)
+        reference.append(twin.ground_truth().contact_force_mean_n[-300:, 0].mean())
+    assert loads == pytest.approx(reference, rel=0.01)
+
+
+def test_the_mean_contact_force_of_a_step_is_its_integral() -> None:
+    """The twin's 1 ms mean force against a second route, a convergence study: the
+    trapezoid of the instantaneous force over N sub-steps of the same mode converges to it
+    as 1/N^2 (the trapezoid of a sample's two ends, used before, read 3.7 N for a 0.4 N
+    mean after the default impact)."""
+    from flexantenna.twin.plane import ContactSpring
+
+    params = _ideal(SystemParams())
+    L, ts = params.beam.length_m, params.control.sample_time_s
+    for lc in (0.3, 0.9):
+        model = PlaneModel(params.beam, params.azimuth, params.twin.rod, (lc * L,))
+        spring = ContactSpring(lc * L, 1e6, 24.0)
+        x = np.zeros(model.n_x)
+        x[model.nq] = 0.5  # the motor turning into the object, the rod touching it
+        u = np.array([0.1, 0.0, 0.0])
+        exact = model.mode(spring, False, ts).force_mean @ np.concatenate([x, u])
+        errors = []
+        for n in (250, 1000):
+            fine = model.mode(spring, False, ts / n)
+            xu = np.concatenate([x, u])
+            total = 0.0
+            for _ in range(n):
+                f0 = fine.out[2] @ xu
+                xu = np.concatenate([fine.G @ xu, u])
+                total += 0.5 * (f0 + fine.out[2] @ xu)
+            errors.append(abs(total / n - exact))
+        assert abs(exact) > 0.01
+        assert errors[1] < 5e-3 * abs(exact) and errors[0] / errors[1] > 10

@@ -16,9 +16,44 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..params.robot import BeamParams
 
-__all__ = ["BeamMesh", "element_matrices"]
+__all__ = ["MIN_ELEMENT_FRACTION", "BeamMesh", "element_matrices"]
 
 FloatArray = NDArray[np.float64]
+
+MIN_ELEMENT_FRACTION = 0.1
+"""No element is shorter than a tenth of the uniform one because of an extra node: an
+extra node that close to a uniform node moves it, and one that close to the tip ends the
+flexible mesh, the rest of the rod a rigid overhang.  (A 1e-3 L element beside 1/16 L ones
+is 1e9 times stiffer: the twin's torque, a difference of inertial terms, was lost to
+round-off at lc = 0.999.)"""
+
+
+def _place_nodes(length_m: float, n_elements: int, extra: FloatArray) -> FloatArray:
+    """The uniform nodes with ``extra`` added, no element shorter than
+    ``MIN_ELEMENT_FRACTION`` of the uniform length (see there); the last node is ``L`` but
+    for an overhang."""
+    L = length_m
+    h_min = MIN_ELEMENT_FRACTION * L / n_elements
+    nodes = [float(v) for v in np.linspace(0.0, L, n_elements + 1)]
+    fixed = {0.0, L}
+    last = L
+    for x in (float(v) for v in extra):
+        if 1e-9 * L < L - x < h_min:
+            last = min(last, x)  # the flexible mesh ends here; the rest is rigid
+            continue
+        i = int(np.argmin([abs(n - x) for n in nodes]))
+        if abs(nodes[i] - x) <= 1e-9 * L:
+            fixed.add(nodes[i])
+        elif abs(nodes[i] - x) < h_min and nodes[i] not in fixed:
+            nodes[i] = x  # move the uniform node onto it
+            fixed.add(x)
+        else:
+            nodes.append(x)
+            fixed.add(x)
+    nodes.sort()
+    if last < L:
+        nodes = [n for n in nodes if n < last - h_min] + [last]
+    return np.asarray(nodes)
 
 
 def element_matrices(
@@ -73,7 +108,7 @@ class BeamMesh:
     beam : BeamParams
         The rod.
     nodes_m : ndarray, shape (n_nodes,)
-        Node positions from the clamp (m), increasing, first 0, last ``L``.
+        Node positions from the clamp (m), increasing, first 0, last ``L - overhang_m``.
     stiffness : ndarray, shape (2 n_nodes - 2, 2 n_nodes - 2)
         Assembled stiffness (N/m, N, N m) on the free DOFs (clamp removed).
     mass : ndarray, shape like ``stiffness``
@@ -83,6 +118,10 @@ class BeamMesh:
         full mass matrix times a rigid translation, taken before the clamp is removed.
     mass_full : ndarray, shape (2 n_nodes, 2 n_nodes)
         Mass matrix including the clamp node's DOFs (for base motion).
+    overhang_m : float
+        A rigid segment beyond the last node (m): 0, or a contact point so close to the tip
+        that a flexible element between them would be too short to condition
+        (``MIN_ELEMENT_FRACTION``); its mass and inertia sit on the last node.
     """
 
     beam: BeamParams
@@ -91,6 +130,7 @@ class BeamMesh:
     mass: FloatArray
     translation_load_kg: FloatArray
     mass_full: FloatArray
+    overhang_m: float = 0.0
 
     @classmethod
     def build(cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()) -> BeamMesh:
@@ -103,19 +143,17 @@ class BeamMesh:
         n_elements : int
             Uniform elements along the rod, >= 1.
         extra_nodes_m : array_like
-            More node positions (m) in (0, L] (e.g. a contact point).
+            More node positions (m) in (0, L] (e.g. a contact point); see
+            ``MIN_ELEMENT_FRACTION`` for how they are placed.
         """
         if n_elements < 1:
             raise ValueError(f"{n_elements=} must be >= 1")
         L = beam.length_m
         extra = np.atleast_1d(np.asarray(extra_nodes_m, dtype=float))
-        if np.any((extra <= 0) | (extra > L)):
+        if np.any(~np.isfinite(extra) | (extra <= 0) | (extra > L)):
             raise ValueError(f"extra_nodes_m={extra_nodes_m!r} must lie in (0, L={L}]")
-        nodes = np.unique(np.concatenate([np.linspace(0.0, L, n_elements + 1), extra]))
-        # Merge nodes closer than 1e-9 L (an extra node on a mesh node).
-        keep = np.concatenate([[True], np.diff(nodes) > 1e-9 * L])
-        nodes = nodes[keep]
-        nodes[-1] = L
+        nodes = _place_nodes(L, n_elements, np.sort(extra))
+        overhang = L - float(nodes[-1])
         ndof = 2 * nodes.size
         K = np.zeros((ndof, ndof))
         M = np.zeros((ndof, ndof))
@@ -124,9 +162,13 @@ class BeamMesh:
             sl = slice(2 * e, 2 * e + 4)
             K[sl, sl] += ke
             M[sl, sl] += me
+        if overhang > 0:
+            # The rigid tail: displacement v + x theta over [0, a] from the last node.
+            rho, a = beam.linear_density_kg_m, overhang
+            M[-2:, -2:] += rho * np.array([[a, a * a / 2], [a * a / 2, a**3 / 3]])
         translation = np.zeros(ndof)
         translation[0::2] = 1.0
-        return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:], M)
+        return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:], M, overhang)
 
     def node_index(self, x_m: float) -> int:
         """Index of the node at ``x_m`` (must be a mesh node)."""
@@ -140,19 +182,20 @@ class BeamMesh:
         L = self.beam.length_m
         if not 0.0 <= x_m <= L * (1 + 1e-12):
             raise ValueError(f"{x_m=} must lie on the rod [0, {L}]")
+        full = np.zeros(2 * self.nodes_m.size)
+        if x_m > self.nodes_m[-1]:  # on the rigid overhang
+            full[-2:] = (1.0, x_m - self.nodes_m[-1])
+            tail: FloatArray = full[2:]
+            return tail
         e = int(np.clip(np.searchsorted(self.nodes_m, x_m) - 1, 0, self.nodes_m.size - 2))
         h = self.nodes_m[e + 1] - self.nodes_m[e]
         xi = (x_m - self.nodes_m[e]) / h
-        n = np.array(
-            [
-                1 - 3 * xi**2 + 2 * xi**3,
-                h * (xi - 2 * xi**2 + xi**3),
-                3 * xi**2 - 2 * xi**3,
-                h * (xi**3 - xi**2),
-            ]
+        full[2 * e : 2 * e + 4] = (
+            1 - 3 * xi**2 + 2 * xi**3,
+            h * (xi - 2 * xi**2 + xi**3),
+            3 * xi**2 - 2 * xi**3,
+            h * (xi**3 - xi**2),
         )
-        full = np.zeros(2 * self.nodes_m.size)
-        full[2 * e : 2 * e + 4] = n
         out: FloatArray = full[2:]
         return out
 

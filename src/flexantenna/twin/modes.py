@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 from ..errors import UserError
 from ..params import SystemParams
 from .plane import PlaneModel
+from .stepper import stepped_stiffness_n_m
 
 __all__ = ["twin_frequencies_nd"]
 
@@ -37,7 +38,7 @@ def twin_frequencies_nd(
     K = plane.mesh.stiffness.copy()
     if contact_nd is not None:
         n_w = plane.mesh.shape_vector(contact_nd * beam.length_m)
-        K += params.twin.contact.stiffness_n_m * np.outer(n_w, n_w)
+        K += stepped_stiffness_n_m(params, params.twin.contact.stiffness_n_m) * np.outer(n_w, n_w)
     w2 = scipy.linalg.eigh(K, plane.mesh.mass, eigvals_only=True, subset_by_index=[0, modes - 1])
     if not np.all(np.isfinite(w2) & (w2 > 0)):
         # A node this close to the clamp makes the mesh's matrices singular to round-off.

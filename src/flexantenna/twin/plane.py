@@ -31,12 +31,25 @@ from numpy.typing import NDArray
 from ..beam.fem import BeamMesh
 from ..params import BeamParams, MotorParams, RodParams
 
-__all__ = ["OUT_ROWS", "ContactSpring", "Mode", "PlaneModel"]
+__all__ = ["MAX_OMEGA_STEP", "N_OUT", "OUT_ROWS", "ContactSpring", "Mode", "PlaneModel"]
 
 FloatArray = NDArray[np.float64]
 N_INPUTS = 3  # tau, a_g, z_c
 OUT_ROWS = ("torque", "shear", "contact_force", "gap", "omega", "tip", "stick", "stick_x")
 """Rows of :attr:`Mode.out`."""
+N_OUT = len(OUT_ROWS)
+
+MAX_OMEGA_STEP = 8.0
+"""The stiffest contact spring the twin steps: ``omega h <= 8``, with ``omega = sqrt(k / m)``
+its frequency on the rod's local mass (one element) and ``h`` the event substep; a
+stiffer object is simulated with this stiffness (the twin's ``PlaneState``).
+The spring is exact between events but not at them: it is switched on at the end of the
+substep in which the rod touched, already compressed by up to ``v h``, and that energy,
+``k (v h)^2 / 2``, is ``(omega h)^2`` times the local mass's kinetic energy.  Up to
+``omega h = 8`` the spring's critical damping takes it out; at 1e8 N/m (``omega h = 41``)
+the rod gained energy at every touch and diverged, and from 1e7 the contact chattered.  The
+rod itself is far softer at the contact (2e4 N/m at lc = 0.05, 90 N/m at lc = 0.3), so the
+cap (3.8e6 N/m for the prototype) changes a static load by < 0.5 %."""
 
 
 @dataclass(frozen=True)
@@ -76,14 +89,19 @@ class Mode:
         and the same without the input terms.
     stick_u : tuple of float
         The input columns of the ``stick`` row of ``out`` (zeros when moving).
-    fused : ndarray, shape (n_x + 8, n_x + 3)
-        ``[G; out @ [G; 0 I]]``: the next state and its outputs from one product.
+    force_mean : ndarray, shape (n_x + 3,)
+        The contact force on the rod averaged over the step (N), from ``[x, u]`` at its
+        start (exact: the integral of the output along the step).
+    fused : ndarray, shape (n_x + 9, n_x + 3)
+        ``[G; out @ [G; 0 I]; force_mean]``: the next state, its outputs and the step's
+        mean contact force from one product.
     """
 
     step_s: float
     G: FloatArray
     out: FloatArray
     stick_u: tuple[float, float, float]
+    force_mean: FloatArray
     fused: FloatArray
 
 
@@ -210,8 +228,7 @@ class PlaneModel:
         aug = np.zeros((nx + N_INPUTS, nx + N_INPUTS))
         aug[:nx, :nx] = A
         aug[:nx, nx:] = Bx
-        E = scipy.linalg.expm(aug * step_s)
-        G = E[:nx, :]
+        G = scipy.linalg.expm(aug * step_s)[:nx, :]
         nq = self.nq
         # Accelerations as a function of [x, u]: a = A[nq:] x + Bx[nq:] u.
         acc = np.concatenate([A[nq:], Bx[nq:]], axis=1)  # (nq, nx + 3)
@@ -256,10 +273,21 @@ class PlaneModel:
         stick_x[nx:] = 0.0
         out = np.stack([torque, shear, contact_force, gap, omega, tip, stick_row, stick_x])
         su = stick_row[nx:]
+        # The contact force's mean over the step (exact: it rings far above the sample rate
+        # on a stiff contact, and the mean of its ends says little then).
+        # One more state, s' = f(x, u): d/dt [x, u, s] = [[A, B, 0], [0, 0, 0], [f, 0]].
+        ext = np.zeros((nx + N_INPUTS + 1, nx + N_INPUTS + 1))
+        ext[: nx + N_INPUTS, : nx + N_INPUTS] = aug
+        ext[-1, : nx + N_INPUTS] = contact_force
+        force_mean = scipy.linalg.expm(ext * step_s)[-1, : nx + N_INPUTS] / step_s
         fused = np.vstack(
-            [G, out[:, :nx] @ G + np.hstack([np.zeros((out.shape[0], nx)), out[:, nx:]])]
+            [
+                G,
+                out[:, :nx] @ G + np.hstack([np.zeros((out.shape[0], nx)), out[:, nx:]]),
+                force_mean,
+            ]
         )
-        mode = Mode(step_s, G, out, (float(su[0]), float(su[1]), float(su[2])), fused)
+        mode = Mode(step_s, G, out, (float(su[0]), float(su[1]), float(su[2])), force_mean, fused)
         self._cache[key] = mode
         return mode
 

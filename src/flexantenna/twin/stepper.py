@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import OUT_ROWS, ContactSpring, Mode, PlaneModel
+from .plane import MAX_OMEGA_STEP, OUT_ROWS, ContactSpring, Mode, PlaneModel
 
 __all__ = [
     "Y_FORCE",
@@ -23,6 +23,7 @@ __all__ = [
     "Y_TIP",
     "Y_TORQUE",
     "PlaneState",
+    "stepped_stiffness_n_m",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -36,6 +37,23 @@ Y_TORQUE, Y_SHEAR, Y_FORCE, Y_GAP, Y_OMEGA, Y_TIP, Y_STICK, Y_STICK_X = (
     OUT_ROWS.index(n)
     for n in ("torque", "shear", "contact_force", "gap", "omega", "tip", "stick", "stick_x")
 )
+
+
+def stepped_stiffness_n_m(params: SystemParams, stiffness_n_m: float) -> float:
+    """The contact stiffness the twin steps for an object of ``stiffness_n_m``: at most the
+    stiffest its event substep resolves (:data:`~.plane.MAX_OMEGA_STEP`).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The rod, its mesh, the sample time and the substeps.
+    stiffness_n_m : float
+        The object's contact stiffness (N/m).
+    """
+    beam = params.beam
+    local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
+    step_s = params.control.sample_time_s / params.twin.event_substeps
+    return min(stiffness_n_m, local_mass * (MAX_OMEGA_STEP / step_s) ** 2)
 
 
 class PlaneState:
@@ -69,7 +87,9 @@ class PlaneState:
         self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
         if obj is not None:
             c = params.twin.contact
-            k = obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
+            k = stepped_stiffness_n_m(
+                params, obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
+            )
             beam = params.beam
             local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
             damping = (
@@ -190,13 +210,14 @@ class PlaneState:
         h = self.ts / self.n_fine
         force_sum = 0.0
         for i in range(self.n_fine):
-            force_before = self.normal_force
             gap_old = self.side * self.y[Y_GAP]
             mode = self._choose(voltage, h)
             self.xu[: self.nx] = self.x
             self.xu[self.nx] = self.u[0]
             self.xu[self.nx + 1] = self.u[1]
             self.xu[self.nx + 2] = self.u[2]
+            if self.in_contact:
+                force_sum += max(0.0, -self.side * float(mode.force_mean @ self.xu))
             self.x = mode.G @ self.xu
             y = self._evaluate(mode)
             if self._stops(y):
@@ -221,8 +242,7 @@ class PlaneState:
                     self.in_contact = False
                     y = self._evaluate(self._mode(h))
             self.y = y
-            force_sum += 0.5 * (force_before + self.normal_force)
-        self.force_mean_n = force_sum / self.n_fine  # trapezoid over the substeps
+        self.force_mean_n = force_sum / self.n_fine  # the substeps' exact means
         # Leave y consistent with a full-sample mode for the next stick check.
         self.y = self._evaluate(self._mode(self.ts))
 

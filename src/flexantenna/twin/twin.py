@@ -23,7 +23,7 @@ from ..backend import Backend, Sample
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import PlaneModel
+from .plane import N_OUT, PlaneModel
 from .sensor import FTSensor
 from .stepper import Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
 
@@ -70,8 +70,9 @@ class GroundTruth:
         Normal force the rod exerts on the object (N, >= 0).
     contact_force_mean_n : ndarray, shape (N, 2)
         The contact force averaged over the sample interval that ends at each sample (N):
-        over its substeps when the sample held an event (an impact is resolved to 1/20 of
-        a sample), the mean of its ends otherwise; 0 for the first sample.
+        exactly (the integral of the linear model's output along the step, summed over its
+        substeps when the sample held an event, with the impulse of a rigid impact); 0 for
+        the first sample.
     contact_point_m : ndarray, shape (N, 2)
         Contact point from the base (m); NaN when not touching.
     tip_deflection_m : ndarray, shape (N, 2)
@@ -215,16 +216,16 @@ class DigitalTwin(Backend):
         z = joint @ xu
         for plane, lo, n, voltage in (
             (az, 0, na, voltage_azimuth_v),
-            (el, na + 8, ne, voltage_elevation_v),
+            (el, na + N_OUT + 1, ne, voltage_elevation_v),
         ):
-            y = z[lo + n : lo + n + 8].tolist()
+            y = z[lo + n : lo + n + N_OUT].tolist()
             if plane._events(y):
                 plane._advance_fine(voltage, self._t)
             else:
-                force_before = plane.normal_force
+                mean = -plane.side * float(z[lo + n + N_OUT])
+                plane.force_mean_n = max(0.0, mean) if plane.in_contact else 0.0
                 plane.x = z[lo : lo + n]
                 plane.y = y
-                plane.force_mean_n = 0.5 * (force_before + plane.normal_force)
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
