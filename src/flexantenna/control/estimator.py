@@ -13,19 +13,24 @@ the three highest bins), which resolves a clean ringing to a small fraction of a
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
+from .settings import EstimateSource
 
 __all__ = [
     "SEARCH_BAND",
     "ContactEstimate",
+    "choose_estimate",
     "estimate_contact",
     "is_consistent",
+    "lever_arm_drifted",
     "peak_frequency_hz",
 ]
 
@@ -166,3 +171,61 @@ def is_consistent(estimate: ContactEstimate, length_m: float, fraction: float) -
     if not estimate.candidates_m or not math.isfinite(estimate.static_m):
         return True
     return abs(estimate.contact_m - estimate.static_m) <= fraction * length_m
+
+
+def choose_estimate(
+    estimate: ContactEstimate, length_m: float, fraction: float | None
+) -> tuple[ContactEstimate, EstimateSource]:
+    """The estimate stage 3 uses, and where it came from: the frequency estimate, unless it
+    has no candidate or disagrees with the static one by more than ``fraction * L``
+    (:func:`is_consistent`; None: never), when the static one is used.
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The estimate of the hold window.
+    length_m : float
+        The rod's length L (m).
+    fraction : float or None
+        See :func:`is_consistent`; None gives the paper's procedure.
+    """
+    if not estimate.candidates_m:
+        return estimate, "static (no frequency candidate)"
+    if fraction is not None and not is_consistent(estimate, length_m, fraction):
+        return dataclasses.replace(estimate, contact_m=estimate.static_m), (
+            "static (frequency inconsistent)"
+        )
+    return estimate, "frequency"
+
+
+def lever_arm_drifted(
+    torque_nm: Sequence[float],
+    force_n: Sequence[float],
+    direction: int,
+    estimate_m: float,
+    fraction: float | None,
+    length_m: float,
+) -> bool:
+    """Whether the static lever arm (mean torque over mean force) is off the estimate by
+    more than ``fraction * L``: in stage 3, a drifted sensor or a wrong estimate.
+
+    Parameters
+    ----------
+    torque_nm, force_n : sequence of float
+        The recent measured torque (N m) and force (N).
+    direction : {+1, -1}
+        The push direction (the sign of a pushing load).
+    estimate_m : float
+        The lever arm the force loop is scheduled on (m).
+    fraction : float or None
+        The tolerance as a fraction of L; None: no check.
+    length_m : float
+        The rod's length L (m).
+    """
+    if fraction is None or not len(force_n):
+        return False
+    force = float(np.mean(force_n)) * direction
+    if force <= 0:
+        return False
+    lever = float(np.mean(torque_nm)) * direction / force
+    return abs(lever - estimate_m) > fraction * length_m

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from ..backend import Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
-from .estimator import ContactEstimate, estimate_contact, is_consistent
+from .estimator import ContactEstimate, choose_estimate, estimate_contact, lever_arm_drifted
 from .force import DiscreteForcePI
 from .impact import ImpactDetector
 from .inner import DiscreteInnerLoop
@@ -49,6 +49,7 @@ from .settings import (
     EstimateSource,
     ExperimentSettings,
     FinalState,
+    SettingsError,
     Stage,
     axis_index,
 )
@@ -69,11 +70,21 @@ class Supervisor:
         The procedure.
     axis : {"azimuth", "elevation"}
         The axis that sweeps and pushes.
+    estimate_scale : float
+        Fault injection: stage 3 uses the contact estimate times this (1: as estimated).
     """
 
     def __init__(
-        self, config: ControllerConfig, settings: ExperimentSettings, *, axis: AxisName
+        self,
+        config: ControllerConfig,
+        settings: ExperimentSettings,
+        *,
+        axis: AxisName,
+        estimate_scale: float = 1.0,
     ) -> None:
+        if not (isinstance(estimate_scale, int | float) and 0 < estimate_scale < math.inf):
+            raise SettingsError(f"Supervisor: estimate_scale={estimate_scale!r} must be > 0")
+        self._estimate_scale = float(estimate_scale)
         self.config = config
         self.robot = config.robot
         self.settings = settings
@@ -229,8 +240,12 @@ class Supervisor:
         if not self._push_capped:
             blend = smoothstep(min(tau / st.push_time_s, 1.0))
             self._ref[k] = self._hold_from + (self._hold_target - self._hold_from) * blend
-            # A stiff contact (near the clamp): the push stops where it is, short of the limit.
+            # A stiff contact (near the clamp): the push stops short of the limit, where the
+            # motor is (the reference leads it by the tracking lag, which near the clamp is
+            # worth more than the limit: 0.75 N grew to 1.57 N at lc = 0.1).
             self._push_capped = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
+            if self._push_capped:
+                self._ref[k] = m.angles[k]
         self._window_t.append(m.torque_c)
         self._window_f.append(m.force_c)
         if tau < self.robot.control.window_s:
@@ -250,14 +265,10 @@ class Supervisor:
             self.ts,
             interpolate=st.interpolate_fft,
         )
-        frac = st.consistency_fraction
-        if not est.candidates_m:
-            self.estimate_source = "static (no frequency candidate)"
-        elif frac is not None and not is_consistent(est, self.robot.beam.length_m, frac):
-            est = dataclasses.replace(est, contact_m=est.static_m)
-            self.estimate_source = "static (frequency inconsistent)"
-        else:
-            self.estimate_source = "frequency"
+        L = self.robot.beam.length_m
+        est, self.estimate_source = choose_estimate(est, L, st.consistency_fraction)
+        if self._estimate_scale != 1.0:
+            est = dataclasses.replace(est, contact_m=est.contact_m * self._estimate_scale)
         self.estimate = est
         self._start_force(m, est)
 
@@ -289,18 +300,23 @@ class Supervisor:
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
             if self._lost >= st.contact_lost_samples:
-                self._retract(
-                    "contact_lost",
-                    m,
-                    st.direction * m.torque_c,
-                    st.contact_lost_fraction * abs(self.torque_reference_nm),
-                )
+                limit = st.contact_lost_fraction * abs(self.torque_reference_nm)
+                self._retract("contact_lost", m, st.direction * m.torque_c, limit)
                 return
         else:
             self._lost = 0
         self._recent.append(m.torque_c)
         self._recent_f.append(m.force_c)
-        if self._lever_arm_drifted(tau):
+        full = len(self._recent_f) == self._recent_f.maxlen
+        frac = st.consistency_fraction if full and tau >= CONTACT_LOST_GRACE_S else None
+        if lever_arm_drifted(
+            self._recent,
+            self._recent_f,
+            st.direction,
+            self.estimate_lever_m,
+            frac,
+            self.robot.beam.length_m,
+        ):
             lever = float(np.mean(self._recent)) / float(np.mean(self._recent_f))
             self._retract("estimate_inconsistent", m, lever, self.estimate_lever_m)
             return
@@ -314,19 +330,6 @@ class Supervisor:
                 return
             self.final_state = "completed"
             self._enter("done", m.t)
-
-    def _lever_arm_drifted(self, tau: float) -> bool:
-        """Stage 3's static lever arm (torque / force, last ``TARGET_CHECK_S``) is off the
-        estimate by more than ``consistency_fraction`` L: a drifted sensor or estimate."""
-        frac = self.settings.consistency_fraction
-        full = len(self._recent_f) == self._recent_f.maxlen
-        if frac is None or not full or tau < CONTACT_LOST_GRACE_S:
-            return False
-        force = float(np.mean(self._recent_f)) * self.settings.direction
-        if force <= 0:
-            return False
-        lever = float(np.mean(self._recent)) * self.settings.direction / force
-        return abs(lever - self.estimate_lever_m) > frac * self.robot.beam.length_m
 
     def _retracting(self, m: Measure, tau: float) -> None:
         """The retract (:class:`~.retract.RetractPlan`) until the motors rest and the rod is

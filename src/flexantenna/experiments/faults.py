@@ -12,10 +12,13 @@ its error) or ended in a named state with the rod out of contact and the motors 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
 from tqdm import tqdm
 
 from ..control.loop import run_on_backend
@@ -30,6 +33,7 @@ from .scenario import RunMetrics, Scenario
 from .scoring import score_run
 
 __all__ = [
+    "AFTER_TRIP_MS",
     "FORCE_ERROR_PCT",
     "FaultCase",
     "FaultOutcome",
@@ -40,6 +44,9 @@ __all__ = [
 
 FORCE_ERROR_PCT = 5.0
 """Issue D's acceptance: a completed run's force error is within 5 %."""
+
+AFTER_TRIP_MS = 2.0
+"""Issue G: after a trip, the 1 ms-averaged true force is back under the limit within 2 ms."""
 
 Change = Callable[[SystemParams], SystemParams]
 
@@ -104,6 +111,8 @@ class FaultCase:
     model_error : bool
         The twin is unlike the controller's model by design: a completed run may miss the
         force (it reports its error) but must stay stable.
+    estimate_scale : float
+        Stage 3 uses the contact estimate times this (a wrong estimate, by design).
     """
 
     name: str
@@ -115,6 +124,7 @@ class FaultCase:
     stiffness_n_m: float | None = None
     remove_at_s: float | None = None
     model_error: bool = False
+    estimate_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -129,14 +139,19 @@ class FaultOutcome:
         The run's metrics (scored on the twin's truth).
     force_limit_n : float
         The limit the peak force is compared with (N).
+    over_limit_after_trip_ms : float
+        How long the 1 ms-averaged true force stayed over the limit after the trip (ms; 0
+        without a trip).
     safe : bool
         Completed within the force error (or stable, for a model error), or stopped with
-        the rod out of contact and at rest.
+        the rod out of contact and at rest; and never over the force limit for more than
+        ``AFTER_TRIP_MS`` after a trip.
     """
 
     case: FaultCase
     metrics: RunMetrics
     force_limit_n: float
+    over_limit_after_trip_ms: float
     safe: bool
 
     def row(self) -> dict[str, object]:
@@ -152,6 +167,7 @@ class FaultOutcome:
             "peak_force_1ms_n": m.peak_force_1ms_n,
             "force_limit_n": self.force_limit_n,
             "time_over_limit_ms": m.time_over_limit_ms,
+            "over_limit_after_trip_ms": self.over_limit_after_trip_ms,
             "force_error_pct": m.force_error_pct,
             "ended_out_of_contact": m.ended_out_of_contact,
             "ended_at_rest": m.ended_at_rest,
@@ -209,6 +225,8 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
         case("rod density -30 %", "model", twin=_beam(linear_density_kg_m=0.7), model_error=True),
         case("motor inertia +50 %", "model", twin=_inertia(1.5), model_error=True),
         case("motor inertia -50 %", "model", twin=_inertia(0.5), model_error=True),
+        case("contact estimate +20 %", "model", estimate_scale=1.2, model_error=True),
+        case("contact estimate -20 %", "model", estimate_scale=0.8, model_error=True),
     ]
 
 
@@ -236,16 +254,48 @@ def fault_cases(*, quick: bool = False) -> list[FaultCase]:
             "object removed, stage 3",
             "no object",
             "rod EI -30 %",
+            "contact estimate +20 %",
             "contact near the clamp, lc = 0.05",
         }
         cases = [c for c in cases if c.name in keep]
     return cases
 
 
-def _safe(case: FaultCase, m: RunMetrics) -> bool:
+def _safe(case: FaultCase, m: RunMetrics, after_trip_ms: float) -> bool:
+    if after_trip_ms > AFTER_TRIP_MS:
+        return False
     if m.final_state == "completed":
         return case.model_error or abs(m.force_error_pct) <= FORCE_ERROR_PCT
     return m.final_state != "timeout" and m.ended_out_of_contact and m.ended_at_rest
+
+
+def over_limit_after_trip_ms(
+    truth_time_s: NDArray[np.float64],
+    force_1ms_n: NDArray[np.float64],
+    limit_n: float,
+    trip_time_s: float,
+) -> float:
+    """How long the force stays over ``limit_n`` from the trip on (ms): the samples from the
+    trip to the first one back under the limit.
+
+    Parameters
+    ----------
+    truth_time_s : ndarray
+        Sample times (s).
+    force_1ms_n : ndarray
+        The 1 ms-averaged true force (N).
+    limit_n : float
+        The force limit (N).
+    trip_time_s : float
+        When the limit tripped (s); NaN without a trip.
+    """
+    if not math.isfinite(trip_time_s):
+        return 0.0
+    after = force_1ms_n[truth_time_s > trip_time_s + 1e-12] > limit_n
+    under = np.flatnonzero(~after)
+    n = int(under[0]) if under.size else int(after.size)
+    ts = float(truth_time_s[1] - truth_time_s[0]) if truth_time_s.size > 1 else 0.0
+    return n * ts * 1e3
 
 
 def run_fault_case(
@@ -286,7 +336,7 @@ def run_fault_case(
     # The controller knows the robot's nominal model, but its DAQ configuration knows the
     # sensor actually fitted (its range).
     config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
-    sup = Supervisor(config, settings, axis=case.axis)
+    sup = Supervisor(config, settings, axis=case.axis, estimate_scale=case.estimate_scale)
 
     def remove(sample: object) -> None:
         t = getattr(sample, "time_s", 0.0)
@@ -304,7 +354,11 @@ def run_fault_case(
     metrics, _ = score_run(
         twin_params, scenario, settings, sup, truth, series, calibrated_here=False
     )
-    return FaultOutcome(case, metrics, settings.force_limit_n, _safe(case, metrics))
+    k = 0 if case.axis == "azimuth" else 1
+    after = over_limit_after_trip_ms(
+        truth.time_s, truth.contact_force_mean_n[:, k], settings.force_limit_n, metrics.trip_time_s
+    )
+    return FaultOutcome(case, metrics, settings.force_limit_n, after, _safe(case, metrics, after))
 
 
 def run_faults(

@@ -41,6 +41,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("peak_force_1ms_n", "peak 1 ms force (N)"),
         ("force_limit_n", "limit (N)"),
         ("time_over_limit_ms", "over limit (ms)"),
+        ("over_limit_after_trip_ms", "after trip (ms)"),
         ("force_error_pct", "force error (%)"),
         ("ended_out_of_contact", "out of contact"),
         ("ended_at_rest", "at rest"),
@@ -50,7 +51,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     lines = [
         f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within 5 % force "
         "error, or a model wrong by design that stayed stable, or stopped with the rod out of "
-        "contact and the motors at rest)",
+        "contact and the motors at rest; and under the force limit within 2 ms of a trip)",
         "",
         "| " + " | ".join(label for _, label in cols) + " |",
         "|" + "|".join("---" for _ in cols) + "|",
