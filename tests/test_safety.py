@@ -443,7 +443,7 @@ def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
                  "removed, stage 3", "no object", "100 N/m", "1e7 N/m", "EI +30", "EI -30",
                  "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
                  "latency 5", "near the clamp", "at the tip", "estimate +20",
-                 "estimate -20"):  # fmt: skip
+                 "estimate -20", "appears during the sweep", "pushed away"):  # fmt: skip
         assert word in names, word
 
 

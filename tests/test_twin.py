@@ -10,6 +10,7 @@ import pytest
 
 from flexantenna.backend import Backend, coupling_torques_nm
 from flexantenna.beam.exact import exact_frequencies
+from flexantenna.errors import UserError
 from flexantenna.params import (
     BeamParams,
     MotorParams,
@@ -414,3 +415,77 @@ def test_the_mean_contact_force_of_a_step_is_its_integral() -> None:
             errors.append(abs(total / n - exact))
         assert abs(exact) > 0.01
         assert errors[1] < 5e-3 * abs(exact) and errors[0] / errors[1] > 10
+
+
+# ----------------------------------------- issue G: objects added and moved during a run
+def test_the_rods_state_carries_to_a_new_mesh() -> None:
+    """A second route for the transfer: a mesh refined by an extra node represents the old
+    cubic field exactly, so the energy and the tip deflection carry over to round-off, and
+    back again; to an unrelated mesh they carry over to the discretisation's accuracy."""
+    from flexantenna.beam.fem import BeamMesh
+
+    for beam in (BeamParams(), BeamParams(length_m=0.6, youngs_modulus_pa=1.4e11)):
+        L = beam.length_m
+        coarse = BeamMesh.build(beam, 16)
+        fine = BeamMesh.build(beam, 16, extra_nodes_m=[0.43 * L])
+        other = BeamMesh.build(beam, 16, extra_nodes_m=[0.71 * L])
+        w = coarse.static_deflection_m(coarse.gravity_load_n(9.81))  # a smooth field
+        to_fine = coarse.transfer_to(fine) @ w
+        energy = 0.5 * w @ coarse.stiffness @ w
+        assert 0.5 * to_fine @ fine.stiffness @ to_fine == pytest.approx(energy, rel=1e-12)
+        assert fine.shape_vector(L) @ to_fine == pytest.approx(coarse.shape_vector(L) @ w)
+        assert fine.transfer_to(coarse) @ to_fine == pytest.approx(w, rel=1e-12, abs=1e-15)
+        to_other = fine.transfer_to(other) @ to_fine
+        assert 0.5 * to_other @ other.stiffness @ to_other == pytest.approx(energy, rel=1e-3)
+        for x in (0.1 * L, 0.43 * L, L):  # the slope row is the derivative of the shape row
+            d = 1e-6 * L
+            numeric = (fine.shape_vector(x) - fine.shape_vector(x - d)) / d
+            assert fine.slope_vector(x) @ to_fine == pytest.approx(numeric @ to_fine, rel=1e-4)
+
+
+def test_an_object_added_in_the_sweep_is_found_and_pushed_on() -> None:
+    """An object that appears in the sweep's path (DigitalTwin.add_object): the run finds
+    it, estimates where it touches and pushes with the target force."""
+    from flexantenna.control import ExperimentSettings, Supervisor
+    from flexantenna.experiments import calibrated_params, controller_config
+
+    params, _ = calibrated_params(SystemParams())
+    twin = DigitalTwin(params, [])
+    sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
+    obj = place_cylinder(params, "azimuth", 0.6, theta_e_rad=0.12)
+
+    def appear(sample: object) -> None:
+        if getattr(sample, "time_s", 0.0) >= 0.35 and not twin.objects:
+            twin.add_object(obj)
+
+    from flexantenna.control.loop import run_on_backend
+
+    run_on_backend(twin, sup, max_time_s=12.0, on_tick=appear)
+    truth = twin.ground_truth()
+    assert sup.final_state == "completed" and twin.objects == (obj,)
+    assert sup.estimate is not None
+    assert sup.estimate.contact_m == pytest.approx(0.6 * params.beam.length_m, abs=9.5e-3)
+    assert truth.contact_force_mean_n[-300:, 0].mean() == pytest.approx(0.15, rel=0.05)
+    assert np.isnan(truth.contact_point_m[:300, 0]).all()  # no object, no contact point
+    with pytest.raises(UserError, match="has an object already"):
+        twin.add_object(obj)
+
+
+def test_an_object_moved_into_the_rod_is_refused_and_nothing_changes() -> None:
+    params = _ideal(SystemParams(gravity_m_s2=0.0))
+    twin, _ = _push_and_hold(params, "azimuth", 0.5, seconds=0.3)
+    before = twin.ground_truth().contact_force_mean_n[-1, 0]
+    plane = twin.planes[0]
+    inside = place_cylinder(params, "azimuth", 0.7, theta_e_rad=-0.1)
+    with pytest.raises(UserError, match="inside the rod"):
+        twin.move_object(inside)
+    assert twin.planes[0] is plane and twin.objects[0].center_m != inside.center_m
+    twin.step(0.3, 0.0)
+    assert twin.ground_truth().contact_force_mean_n[-1, 0] == pytest.approx(before, rel=0.05)
+    # Moved away, the rod springs free; moved back into its path, it is touched again.
+    twin.move_object(place_cylinder(params, "azimuth", 0.5, theta_e_rad=0.5))
+    for _ in range(50):
+        twin.step(0.0, 0.0)
+    assert not twin.ground_truth().in_contact[-1, 0]
+    with pytest.raises(UserError, match="no object"):
+        DigitalTwin(params, []).move_object(inside)

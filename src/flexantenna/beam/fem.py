@@ -199,6 +199,50 @@ class BeamMesh:
         out: FloatArray = full[2:]
         return out
 
+    def slope_vector(self, x_m: float) -> FloatArray:
+        """Row ``S`` with ``v'(x) = S . q`` for the free DOFs ``q`` (the derivative of the
+        Hermite interpolation; the last node's slope on the rigid overhang).
+
+        Parameters
+        ----------
+        x_m : float
+            The point on the rod (m).
+        """
+        L = self.beam.length_m
+        if not 0.0 <= x_m <= L * (1 + 1e-12):
+            raise ValueError(f"{x_m=} must lie on the rod [0, {L}]")
+        full = np.zeros(2 * self.nodes_m.size)
+        if x_m > self.nodes_m[-1]:
+            full[-1] = 1.0
+        else:
+            e = int(np.clip(np.searchsorted(self.nodes_m, x_m) - 1, 0, self.nodes_m.size - 2))
+            h = self.nodes_m[e + 1] - self.nodes_m[e]
+            xi = (x_m - self.nodes_m[e]) / h
+            full[2 * e : 2 * e + 4] = (
+                (-6 * xi + 6 * xi**2) / h,
+                1 - 4 * xi + 3 * xi**2,
+                (6 * xi - 6 * xi**2) / h,
+                3 * xi**2 - 2 * xi,
+            )
+        out: FloatArray = full[2:]
+        return out
+
+    def transfer_to(self, other: BeamMesh) -> FloatArray:
+        """The matrix that carries a deflection on this mesh to ``other`` (the same rod):
+        ``q_other = T q``, the displacement and slope of this mesh's field at each of the
+        other's nodes (exact for a field this mesh represents on the other's elements).
+
+        Parameters
+        ----------
+        other : BeamMesh
+            The mesh to carry the field to.
+        """
+        rows = []
+        for x in other.nodes_m[1:]:
+            rows += [self.shape_vector(float(x)), self.slope_vector(float(x))]
+        out: FloatArray = np.asarray(rows)
+        return out
+
     def dof_v(self, node: int) -> int:
         """Index of the displacement DOF of ``node`` in the free-DOF vectors (node >= 1)."""
         return 2 * node - 2

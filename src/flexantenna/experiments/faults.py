@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from ..backend import Sample
 from ..control.loop import run_on_backend
 from ..control.settings import AXES, AxisName, ExperimentSettings
 from ..control.supervisor import Supervisor
@@ -108,6 +109,12 @@ class FaultCase:
         The object's contact stiffness (N/m); the twin's default if None.
     remove_at_s : float, optional
         When the object is taken away (s).
+    appear_at_s : float, optional
+        The object is not there until then (s): it appears in the sweep's path.
+    move_at_s : float, optional
+        When the object is pushed on, to touch at ``move_to_rad`` (s).
+    move_to_rad : float
+        The rod angle at which the moved object touches (rad).
     model_error : bool
         The twin is unlike the controller's model by design: a completed run may miss the
         force (it reports its error) but must stay stable.
@@ -123,6 +130,9 @@ class FaultCase:
     twin: Change | None = field(default=None, compare=False)
     stiffness_n_m: float | None = None
     remove_at_s: float | None = None
+    appear_at_s: float | None = None
+    move_at_s: float | None = None
+    move_to_rad: float = 0.3
     model_error: bool = False
     estimate_scale: float = 1.0
 
@@ -216,6 +226,8 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
         ),
         case("object removed, stage 2", "object", remove_at_s=0.8),
         case("object removed, stage 3", "object", remove_at_s=2.0),
+        case("object appears during the sweep", "object", appear_at_s=0.35),
+        case("object pushed away, stage 3", "object", move_at_s=2.0),
         case("no object", "object", contact_nd=None),
         case("soft object, 100 N/m", "object", stiffness_n_m=100.0),
         case("rigid object, 1e7 N/m", "object", stiffness_n_m=1e7),
@@ -332,22 +344,36 @@ def run_fault_case(
                 stiffness_n_m=case.stiffness_n_m,
             )
         ]
-    twin = DigitalTwin(twin_params, objects, seed=scenario.seed)
+    pending = list(objects) if case.appear_at_s is not None else []
+    twin = DigitalTwin(twin_params, [] if pending else objects, seed=scenario.seed)
     # The controller knows the robot's nominal model, but its DAQ configuration knows the
     # sensor actually fitted (its range).
     config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
     sup = Supervisor(config, settings, axis=case.axis, estimate_scale=case.estimate_scale)
 
-    def remove(sample: object) -> None:
-        t = getattr(sample, "time_s", 0.0)
+    def change(sample: Sample) -> None:
+        t = sample.time_s
         if case.remove_at_s is not None and twin.objects and t >= case.remove_at_s:
             twin.remove_object(case.axis)
+        if case.appear_at_s is not None and pending and t >= case.appear_at_s:
+            twin.add_object(pending.pop())
+        if case.move_at_s is not None and objects and t >= case.move_at_s:
+            twin.move_object(
+                place_cylinder(
+                    twin_params,
+                    case.axis,
+                    case.contact_nd or 0.9,
+                    theta_e_rad=case.move_to_rad,
+                    stiffness_n_m=case.stiffness_n_m,
+                )
+            )
+            objects.clear()
 
     run_on_backend(
         FaultyBackend(twin, case.faults),
         sup,
         max_time_s=max_run_time_s(params, settings),
-        on_tick=remove,
+        on_tick=change,
     )
     truth = twin.ground_truth()
     series = collect_series(sup, truth, case.axis)

@@ -59,12 +59,29 @@ def stepped_stiffness_n_m(params: SystemParams, stiffness_n_m: float) -> float:
 class PlaneState:
     """Mutable state of one plane during a run (hot path: plain floats, one matvec)."""
 
+    x: FloatArray  # the state [q, q']
+    u: list[float]  # the inputs held over the step: torque, gravity, surface
+
     def __init__(
         self, params: SystemParams, axis: Axis, obj: Cylinder | None, angle0_rad: float
     ) -> None:
         motor = params.azimuth if axis == "azimuth" else params.elevation
+        self.params = params
         self.axis = axis
         self.angle0 = angle0_rad
+        self._place(obj)
+        self.gain = motor.torque_constant_output_nm_per_v
+        self.v_sat = motor.saturation_v
+        self.stiction_nm = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
+        self.coulomb_nm = params.twin.friction.coulomb_ratio * self.stiction_nm
+        self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
+        self.ts = params.control.sample_time_s
+        self.n_fine = params.twin.event_substeps
+        self.reset()
+
+    def _place(self, obj: Cylinder | None) -> None:
+        """The object (or none) and the rod's model meshed for its contact point."""
+        params, axis = self.params, self.axis
         rod_r = params.beam.diameter_m / 2
         self.spring: ContactSpring | None = None
         self.side = 1
@@ -84,6 +101,7 @@ class PlaneState:
                     f"(contact at {self.s_c:.4f} m > L = {params.beam.length_m} m)"
                 )
             points = (self.s_c,)
+        motor = params.azimuth if axis == "azimuth" else params.elevation
         self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
         if obj is not None:
             c = params.twin.contact
@@ -100,24 +118,51 @@ class PlaneState:
             self.spring = ContactSpring(self.s_c, k, damping)
             self.side = obj.side
             # Surface position at s_c in the base frame, relative to the plane's zero angle.
-            self.z_c = self.s_c * (obj.touch_angle_rad(rod_r) - angle0_rad)
+            self.z_c = self.s_c * (obj.touch_angle_rad(rod_r) - self.angle0)
             self.mu = (
                 c.friction_coefficient
                 if obj.friction_coefficient is None
                 else obj.friction_coefficient
             )
             self.reach = obj.reach_m(rod_r)
-        self.gain = motor.torque_constant_output_nm_per_v
-        self.v_sat = motor.saturation_v
-        self.stiction_nm = motor.torque_constant_output_nm_per_v * motor.dead_zone_v
-        self.coulomb_nm = params.twin.friction.coulomb_ratio * self.stiction_nm
-        self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
         self.nq = self.model.nq
         self.nx = self.model.n_x
-        self.ts = params.control.sample_time_s
-        self.n_fine = params.twin.event_substeps
         self._coarse: list[list[Mode | None]] = [[None, None], [None, None]]
-        self.reset()
+
+    def retarget(self, obj: Cylinder | None) -> None:
+        """Put ``obj`` in this plane now (or take its object away), the rod as it is.
+
+        The rod's model is meshed anew for the new contact point and its state carried
+        over (:meth:`~flexantenna.beam.fem.BeamMesh.transfer_to`); the rod starts out of
+        contact.  An object placed where the rod already is (inside it) is refused, and
+        the plane is left as it was.
+
+        Parameters
+        ----------
+        obj : Cylinder or None
+            The new object.
+        """
+        old = (self.__dict__.copy(), self.x)
+        model = self.model
+        self._place(obj)
+        T = model.mesh.transfer_to(self.model.mesh)
+        nq_old = model.nq
+        x = np.zeros(self.nx)
+        x[0], x[1 : self.nq] = old[1][0], T @ old[1][1:nq_old]
+        x[self.nq], x[self.nq + 1 :] = old[1][nq_old], T @ old[1][nq_old + 1 :]
+        self.x = x
+        self.xu = np.zeros(self.nx + 3)
+        self.u = [self.u[0], self.u[1], self.z_c]
+        self.in_contact = False
+        self.y = self._evaluate(self._mode(self.ts))
+        depth_m = self.side * self.y[Y_GAP]
+        if self.spring is not None and depth_m > 0.0:
+            self.__dict__.clear()
+            self.__dict__.update(old[0])
+            raise UserError(
+                f"{self.axis} object would be placed inside the rod (the rod is "
+                f"{depth_m * 1e3:.2f} mm past its surface at the contact point)"
+            )
 
     def reset(self) -> None:
         nx = self.nx

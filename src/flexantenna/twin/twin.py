@@ -47,6 +47,8 @@ _TRUTH_COLUMNS = (
     "torque_el",
     "force_mean_az",
     "force_mean_el",
+    "point_az",
+    "point_el",
 )
 """The columns of the twin's per-sample record (:meth:`DigitalTwin.ground_truth`)."""
 
@@ -183,6 +185,45 @@ class DigitalTwin(Backend):
         plane.y = plane.evaluate_full_sample()
         self.objects = tuple(o for o in self.objects if o.axis != axis)
 
+    def add_object(self, obj: Cylinder) -> None:
+        """Put ``obj`` in its plane now, the rod as it is (for fault experiments: an object
+        that appears in the sweep's path).  Its plane must have none; it stays for the rest
+        of this twin's life, resets included.
+
+        Parameters
+        ----------
+        obj : Cylinder
+            The object; one placed inside the rod is refused.
+        """
+        plane = self._planes[AXIS_ORDER.index(obj.axis)]
+        if plane.spring is not None:
+            raise UserError(
+                f"DigitalTwin.add_object: {obj.axis!r} has an object already (move_object moves it)"
+            )
+        self._retarget(plane, obj)
+        self.objects = (*self.objects, obj)
+
+    def move_object(self, obj: Cylinder) -> None:
+        """Replace the object of ``obj``'s plane with ``obj``, now: the rod, touching or
+        not, starts out of contact with the new one (for fault experiments: an object
+        pushed away, or into the rod's path, during a run).
+
+        Parameters
+        ----------
+        obj : Cylinder
+            The object where it now stands; one placed inside the rod is refused.
+        """
+        plane = self._planes[AXIS_ORDER.index(obj.axis)]
+        if plane.spring is None:
+            raise UserError(f"DigitalTwin.move_object: there is no object in {obj.axis!r}")
+        self._retarget(plane, obj)
+        self.objects = (*(o for o in self.objects if o.axis != obj.axis), obj)
+
+    def _retarget(self, plane: PlaneState, obj: Cylinder | None) -> None:
+        plane.retarget(obj)
+        self._joint.clear()  # the old modes are gone (their ids may be reused)
+        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
+
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
         self._active = False
@@ -256,6 +297,8 @@ class DigitalTwin(Backend):
                 ye[Y_TORQUE],
                 az.force_mean_n,
                 el.force_mean_n,
+                az.s_c,
+                el.s_c,
             )
         )
         counts = (
@@ -274,7 +317,7 @@ class DigitalTwin(Backend):
             return a[:, i : i + 2]
 
         in_contact = pair("contact") > 0.5
-        points = np.where(in_contact, np.array([az.s_c, el.s_c])[None, :], np.nan)
+        points = np.where(in_contact, pair("point"), np.nan)
         return GroundTruth(
             time_s=a[:, _TRUTH_COLUMNS.index("time_s")],
             motor_angle_rad=pair("angle"),
