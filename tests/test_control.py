@@ -170,10 +170,14 @@ def test_a_rod_that_bounces_off_is_placed_by_its_lever_arm(params: SystemParams)
     ratio (387 mm) contradicts it. The paper's procedure pushes with half the force;
     the consistency check falls back to the lever arm."""
     scenario = Scenario(axis="azimuth", contact_nd=0.8, seed=152049970)
-    paper = ExperimentSettings(force_n=0.05, consistency_fraction=None)
+    paper = ExperimentSettings(force_n=0.05, consistency_fraction=None, force_check_n=math.inf)
     s = run_scenario(params, scenario, settings=paper).summary
     assert s["estimate_source"] == "frequency"
     assert s["contact_error_mm"] < -150 and s["force_error_pct"] > 40
+    # With the measured force checked at the end, the paper's estimate no longer completes.
+    checked = dataclasses.replace(paper, force_check_n=0.01)
+    s = run_scenario(params, scenario, settings=checked).summary
+    assert s["final_state"] == "target_not_reached" and s["trip_value"] < 0.8 * 0.05
     s = run_scenario(params, scenario, settings=ExperimentSettings(force_n=0.05)).summary
     assert s["estimate_source"] == "static (frequency inconsistent)"
     assert abs(s["contact_error_mm"]) < 0.05 * 475 and abs(s["force_error_pct"]) < 5

@@ -313,7 +313,7 @@ def test_the_time_over_the_limit_after_a_trip_is_counted() -> None:
 
 def test_a_wrong_contact_estimate_is_a_fault_to_inject(params: SystemParams) -> None:
     """Stage 3 on an estimate 20 % long: the lever arm the loop is scheduled on is wrong,
-    the run stays stable and reports it (or the lever-arm check stops it)."""
+    the run stays stable, and the measured force stops it short of completing."""
     with pytest.raises(fa.UserError, match="estimate_scale"):
         Supervisor(
             controller_config(params), ExperimentSettings(), axis="azimuth", estimate_scale=0
@@ -331,10 +331,43 @@ def test_a_wrong_contact_estimate_is_a_fault_to_inject(params: SystemParams) -> 
     assert m.contact_error_mm == pytest.approx(
         nominal.metrics.contact_error_mm + 0.2 * m.contact_estimate_mm / 1.2, abs=1.0
     )
-    if m.final_state == "completed":
-        assert abs(m.force_error_pct) > 5.0  # the error is there and reported
-    else:
-        assert m.final_state == "estimate_inconsistent" and m.ended_out_of_contact
+    # The torque loop holds F* l_c on the wrong l_c; the measured force misses its band.
+    assert m.final_state == "target_not_reached" and m.ended_out_of_contact
+    assert m.trip_value == pytest.approx(0.15 * 1.2, rel=0.1)  # pushed 20 % too hard
+
+
+def test_a_wrong_lever_arm_does_not_complete(params: SystemParams) -> None:
+    """A soft object (100 N/m) rings below the pinned frequency, the table returns a point
+    0.15 L short and the torque loop, holding F* l_c on it, pushed 38 % too little, and
+    reported completed.  The measured force (the shear) now has to reach its band too."""
+    from flexantenna.experiments.faults import FaultCase, run_fault_case
+
+    case = FaultCase("soft", "object", "azimuth", 0.4, stiffness_n_m=100.0)
+    out = run_fault_case(params, controller_config(params), case)
+    m = out.metrics
+    assert m.final_state == "target_not_reached" and out.safe
+    assert m.trip_limit == pytest.approx(0.15) and m.trip_value < 0.8 * 0.15
+    assert m.ended_out_of_contact and m.ended_at_rest
+
+
+def test_the_force_band_counts_noise_and_drift() -> None:
+    from flexantenna.control.force import missed_target
+
+    rng = np.random.default_rng(0)
+    torque = [0.0285] * 200  # on target
+    noisy = list(0.15 + rng.normal(0.0, 0.015, 200))
+    assert missed_target(torque, 0.0285, noisy, 0.15, 1, 0.05, 0.01) is None
+    assert missed_target(torque, 0.0285, [-f for f in noisy], 0.15, -1, 0.05, 0.01) is None
+    low = [0.75 * f for f in noisy]
+    assert missed_target(torque, 0.0285, low, 0.15, 1, 0.05, 0.01) == pytest.approx(
+        (np.mean(low), 0.15)
+    )
+    # The torque is checked first, against its own band.
+    assert missed_target([0.02] * 200, 0.0285, noisy, 0.15, 1, 0.05, 0.01) == pytest.approx(
+        (0.02, 0.0285)
+    )
+    # Within the drift allowance is within the band.
+    assert missed_target(torque, 0.0285, [0.15 + 0.012] * 200, 0.15, 1, 0.05, 0.01) is None
 
 
 def test_a_run_that_cannot_write_leaves_the_old_outputs_whole(

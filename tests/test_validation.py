@@ -55,6 +55,10 @@ def test_every_setting_is_in_its_range_or_refused_by_name(name: str, value: obje
         ({"force_s": "long"}, "force_s='long' must be a number"),
         ({"direction": True}, "direction=True"),
         ({"consistency_fraction": "x"}, "consistency_fraction='x'"),
+        ({"force_check_n": 0.0}, "force_check_n=0.0 must be a number > 0"),
+        ({"force_check_n": -0.01}, "force_check_n=-0.01"),
+        ({"force_check_n": True}, "force_check_n=True"),
+        ({"force_check_n": math.nan}, "force_check_n=nan"),
     ],
 )
 def test_unsafe_settings_are_refused_with_their_range(

@@ -136,6 +136,14 @@ class ExperimentSettings:
     release_torque_nm : float
         A retract ends only when the measured torque is below this (out of contact), with
         the motor at rest; 10 x the torque noise of the prototype's sensor.
+    force_check_n : float
+        Stage 3 completes only if the measured force (the shear, not the torque over the
+        estimated lever arm) is within the 5 % band of ``force_n`` widened by three
+        standard errors of its mean and by this (N): how far the shear channel's bias may
+        drift after the tare (the twin's: 1 mN per root second).  A lever arm estimated
+        wrong, which the torque loop cannot see, then stops the run
+        (``target_not_reached``) instead of completing at the wrong force.  Not in the
+        paper; ``inf`` gives the paper's procedure.
     interpolate_fft : bool
         Interpolate the FFT peak in the estimator.
     consistency_fraction : float or None
@@ -169,6 +177,7 @@ class ExperimentSettings:
     max_stale_samples: int = 2
     drift_limit_nm: float = 0.02
     release_torque_nm: float = 0.005
+    force_check_n: float = 0.01
     interpolate_fft: bool = True
     consistency_fraction: float | None = 0.2
 
@@ -190,6 +199,12 @@ class ExperimentSettings:
             )
         if not isinstance(self.interpolate_fft, bool):
             raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
+        check = self.force_check_n
+        if isinstance(check, bool) or not isinstance(check, int | float) or not check > 0:
+            raise SettingsError(
+                f"{owner}: force_check_n={check!r} must be a number > 0 (N; inf: the "
+                "paper's procedure)"
+            )
         frac = self.consistency_fraction
         if frac is not None and (isinstance(frac, bool) or not isinstance(frac, int | float)):
             raise SettingsError(f"{owner}: consistency_fraction={frac!r} must be a number or None")

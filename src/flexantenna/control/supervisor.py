@@ -25,7 +25,7 @@ from ..backend import Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
 from .estimator import ContactEstimate, choose_estimate, estimate_contact, lever_arm_drifted
-from .force import DiscreteForcePI
+from .force import DiscreteForcePI, missed_target
 from .impact import ImpactDetector
 from .inner import DiscreteInnerLoop
 from .log import RunLog
@@ -321,12 +321,13 @@ class Supervisor:
             self._retract("estimate_inconsistent", m, lever, self.estimate_lever_m)
             return
         if tau >= st.force_s:
-            # Completed only if the measured torque got to its target: the mean of the
-            # last TARGET_CHECK_S within the 5 % band of Gamma*.
-            mean = float(np.mean(self._recent))
-            target = self.torque_reference_nm
-            if abs(mean - target) > TARGET_BAND * abs(target):
-                self._retract("target_not_reached", m, mean, target)
+            # Completed only if the torque and the measured force got to their targets.
+            missed = missed_target(
+                self._recent, self.torque_reference_nm, self._recent_f, st.force_n,
+                st.direction, TARGET_BAND, st.force_check_n,
+            )  # fmt: skip
+            if missed is not None:
+                self._retract("target_not_reached", m, *missed)
                 return
             self.final_state = "completed"
             self._enter("done", m.t)
