@@ -212,6 +212,9 @@ def test_faults_refuse_nonsense() -> None:
         (Fault("frozen", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
         (Fault("zeroed", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
         (Fault("missed_deadline", start_s=2.0, duration_s=1e-3), "late_loop", "retract_then_off"),
+        # One channel stuck (its value kept) while the others move: a channel clipped below
+        # the range the DAQ believes, or a dead one.
+        (Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,)), "sensor_stale", None),
         (Fault("nan", start_s=0.4, duration_s=1e-3, channels=(0,)), "invalid_sensor", None),
         # A slow bias ramp in the free sweep: the residual grows, not its rate.
         (Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,)), "unexpected_load", None),
@@ -228,6 +231,19 @@ def test_sensor_faults_stop_with_a_named_state(
     assert fault.start_s <= trip.sample * ts <= fault.start_s + 0.2  # a dropout's time is stale
     assert trip.reaction == (reaction or "retract_then_off")
     _check_safe_retract(sup, twin)
+
+
+def test_a_stuck_channel_trips_after_max_stuck_samples(params: SystemParams) -> None:
+    """Only the pushing axis's own channels are watched (the twin's Tz is noise about 0),
+    and only new samples count (a dropout repeats the whole sample, a separate check)."""
+    st = ExperimentSettings()
+    sup, _ = _run(params, st, [Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,))])
+    trip = sup.trip
+    assert trip is not None and trip.value == st.max_stuck_samples
+    assert trip.time_s == pytest.approx(2.0 + st.max_stuck_samples * 1e-3, abs=2e-3)
+    # The elevation's torque channel stuck while the azimuth pushes: not watched.
+    sup, _ = _run(params, st, [Fault("frozen", start_s=2.0, duration_s=0.2, channels=(4,))])
+    assert sup.final_state == "completed"
 
 
 def test_a_one_sample_dropout_is_ridden_through(params: SystemParams) -> None:
@@ -476,7 +492,8 @@ def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
                  "removed, stage 3", "no object", "100 N/m", "1e7 N/m", "EI +30", "EI -30",
                  "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
                  "latency 5", "near the clamp", "at the tip", "estimate +20",
-                 "estimate -20", "appears during the sweep", "pushed away"):  # fmt: skip
+                 "estimate -20", "appears during the sweep", "pushed away",
+                 "the DAQ unaware", "channels stuck"):  # fmt: skip
         assert word in names, word
 
 

@@ -27,6 +27,7 @@ from typing import Protocol, runtime_checkable
 
 __all__ = [
     "AXES",
+    "AXIS_CHANNELS",
     "Backend",
     "Sample",
     "coupling_torques_nm",
@@ -35,6 +36,10 @@ __all__ = [
 
 AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 """Order of the six F/T channels (N, N, N, N m, N m, N m)."""
+
+AXIS_CHANNELS = ((1, 3), (0, 4))
+"""The F/T channels each bending plane reads (azimuth, elevation): its shear force and its
+coupling torque (:func:`shear_forces_n`, :func:`coupling_torques_nm`)."""
 
 
 @dataclass(frozen=True, slots=True)

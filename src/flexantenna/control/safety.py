@@ -83,12 +83,21 @@ class SafetyMonitor:
         Saturation of the six F/T channels (N, N m).
     sample_time_s : float
         The loop's period (s).
+    channels : sequence of int
+        The F/T channels watched for a stuck value (``max_stuck_samples``): those the
+        pushing axis reads.
     """
 
     def __init__(
-        self, settings: ExperimentSettings, sensor_range: Sequence[float], sample_time_s: float
+        self,
+        settings: ExperimentSettings,
+        sensor_range: Sequence[float],
+        sample_time_s: float,
+        channels: Sequence[int] = (),
     ) -> None:
         self.settings = settings
+        self._channels = tuple(channels)
+        self._stuck = [0] * len(self._channels)
         self._ranges = tuple(r * (1 - RANGE_MARGIN) for r in sensor_range)
         self._ts = sample_time_s
         self._over = 0
@@ -143,6 +152,12 @@ class SafetyMonitor:
         elif last_t is not None:
             self._repeats += 1
         repeated = last_t is not None and (time_s == last_t or tuple(ft_raw) == last_ft)
+        if last_ft is not None and not repeated:
+            for j, c in enumerate(self._channels):
+                self._stuck[j] = self._stuck[j] + 1 if ft_raw[c] == last_ft[c] else 0
+            worst = max(self._stuck, default=0)
+            if worst >= st.max_stuck_samples:
+                return self._trip("sensor_stale", sample, time_s, worst, st.max_stuck_samples)
         zeroed = all(v == 0.0 for v in ft_raw)
         self._stale = self._stale + 1 if (repeated or zeroed) else 0
         if self._stale > st.max_stale_samples:

@@ -129,6 +129,11 @@ class ExperimentSettings:
     max_stale_samples : int
         Samples in a row that may repeat the last one (a DAQ dropout, a frozen reading)
         before the sensor counts as stale.
+    max_stuck_samples : int
+        New samples in a row in which a channel the pushing axis reads (its shear or its
+        torque) may repeat its value exactly before it counts as stuck (``sensor_stale``):
+        clipped below the range the DAQ believes, or dead.  The prototype's noise is three
+        to four quantisation steps, so 50 repeats do not happen by chance.
     drift_limit_nm : float
         In the free sweep, the detector's residual (measured minus predicted torque) may
         not exceed this: beyond it the rod is loaded when the model says it is free (a
@@ -175,6 +180,7 @@ class ExperimentSettings:
     retract_s: float = 0.3
     speed_limit_rad_s: float = 3.0
     max_stale_samples: int = 2
+    max_stuck_samples: int = 50
     drift_limit_nm: float = 0.02
     release_torque_nm: float = 0.005
     force_check_n: float = 0.01
@@ -236,6 +242,7 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "release_torque_nm": (0.0, 10.0, "float"),
     "speed_limit_rad_s": (0.0, 100.0, "float"),
     "max_stale_samples": (1, 100, "int"),
+    "max_stuck_samples": (2, 100_000, "int"),
     "drift_limit_nm": (0.0, 10.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in

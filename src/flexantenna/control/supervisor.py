@@ -5,10 +5,9 @@ until the impact detector fires), ``hold`` (stage 2: push on a little, hold for 
 window, confirm the contact, estimate the contact point), ``force`` (stage 3: PI force
 control with ``Gamma* = F* l_c``), then ``done``.  Every sample of stages 1-3 goes through
 the safety layer (:mod:`.safety`); a stop is a force-limit reflex, a ``retract``
-(:mod:`.retract`) or the drives switched off, by stop category (``docs/safety.md``).  The
-loop that runs it on a backend is :mod:`.loop`.  The supervisor is built from a
-:class:`~flexantenna.design.config.ControllerConfig` and sees only
-:class:`~flexantenna.backend.Sample`: it designs nothing and never imports the twin.
+(:mod:`.retract`) or the drives switched off, by stop category (``docs/safety.md``); the
+loop that runs it is :mod:`.loop`.  Built from a ``ControllerConfig``, it sees only
+``Sample``s: it designs nothing and never imports the twin.
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backend import Backend, Sample, coupling_torques_nm
+from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
 from .estimator import ContactEstimate, choose_estimate, estimate_contact, lever_arm_drifted
@@ -93,7 +92,8 @@ class Supervisor:
         self.ts = self.robot.control.sample_time_s
         self.inner = [DiscreteInnerLoop(d, self.ts) for d in config.inner]
         self.detector = ImpactDetector(self.robot, with_gravity=self.k_axis == 1)
-        self.safety = SafetyMonitor(settings, config.sensor_range, self.ts)
+        watched = AXIS_CHANNELS[self.k_axis]  # its shear and torque: checked for stuck values
+        self.safety = SafetyMonitor(settings, config.sensor_range, self.ts, watched)
         self.trip: Trip | None = None
         self._sample = -1
         self._prev_angles = (0.0, 0.0)

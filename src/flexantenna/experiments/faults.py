@@ -120,6 +120,9 @@ class FaultCase:
         force (it reports its error) but must stay stable.
     estimate_scale : float
         Stage 3 uses the contact estimate times this (a wrong estimate, by design).
+    daq_knows_range : bool
+        The controller's DAQ configuration has the range of the sensor actually fitted;
+        False: the nominal one (a sensor that clips below what the DAQ believes).
     """
 
     name: str
@@ -135,6 +138,7 @@ class FaultCase:
     move_to_rad: float = 0.3
     model_error: bool = False
     estimate_scale: float = 1.0
+    daq_knows_range: bool = True
 
 
 @dataclass(frozen=True)
@@ -212,6 +216,17 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
             faults=(f("bias_ramp", 1.5, magnitude=0.02, channels=(3, 4)),),
         ),
         case("sensor saturates at 0.004 N m", "sensor", twin=_sensor(range_torque_nm=0.004)),
+        case(
+            "sensor clips at 0.004 N m, the DAQ unaware",
+            "sensor",
+            twin=_sensor(range_torque_nm=0.004),
+            daq_knows_range=False,
+        ),
+        case(
+            "F/T torque channels stuck, stage 3",
+            "sensor",
+            faults=(f("frozen", 2.0, 0.2, channels=(3, 4)),),
+        ),
         case("sensor latency 5 samples", "sensor", twin=_sensor(latency_samples=5)),
         case(
             "encoder glitch 2000 counts",
@@ -348,7 +363,8 @@ def run_fault_case(
     twin = DigitalTwin(twin_params, [] if pending else objects, seed=scenario.seed)
     # The controller knows the robot's nominal model, but its DAQ configuration knows the
     # sensor actually fitted (its range).
-    config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
+    if case.daq_knows_range:
+        config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
     sup = Supervisor(config, settings, axis=case.axis, estimate_scale=case.estimate_scale)
 
     def change(sample: Sample) -> None:
