@@ -191,6 +191,15 @@ def test_each_fault_does_what_it_says() -> None:
     assert len(inner.volts) == 6  # the late command was applied for two samples
     s, inner = _samples([Fault("voltage_limit", magnitude=0.3, start_s=0.0)])
     assert set(inner.volts) == {(0.3, -0.3)}
+    # Noise of the given standard deviation on the chosen channels only, the same from the
+    # same seed.
+    noise = Fault("noise", start_s=0.0, duration_s=10.0, magnitude=0.5, channels=(3,))
+    s, _ = _samples([noise], n=4001)
+    added = np.array([x.ft[3] - (4 + i) for i, x in enumerate(s)])
+    assert added.std() == pytest.approx(0.5, rel=0.05) and abs(added.mean()) < 0.05
+    assert all(x.ft[4] == 5 + i for i, x in enumerate(s))
+    again, _ = _samples([noise], n=4001)
+    assert [x.ft[3] for x in again] == [x.ft[3] for x in s]
 
 
 def test_faults_refuse_nonsense() -> None:
@@ -202,6 +211,8 @@ def test_faults_refuse_nonsense() -> None:
         Fault("latency", 0.0, magnitude=0.5)
     with pytest.raises(fa.UserError, match="channels"):
         Fault("nan", 0.0, channels=(7,))
+    with pytest.raises(fa.UserError, match="noise"):
+        Fault("noise", 0.0, magnitude=-0.1)
 
 
 # -------------------------------------------------------- the sensor's health, late loops
@@ -493,7 +504,8 @@ def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
                  "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
                  "latency 5", "near the clamp", "at the tip", "estimate +20",
                  "estimate -20", "appears during the sweep", "pushed away",
-                 "the DAQ unaware", "channels stuck"):  # fmt: skip
+                 "the DAQ unaware", "channels stuck", "bias drift x10", "latency 2",
+                 "1e4 N/m", "torque noise"):  # fmt: skip
         assert word in names, word
 
 

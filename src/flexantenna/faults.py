@@ -14,6 +14,8 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Literal, get_args
 
+import numpy as np
+
 from .backend import Backend, Sample
 from .errors import UserError
 
@@ -25,6 +27,7 @@ FaultKind = Literal[
     "zeroed",
     "dropout",
     "bias_ramp",
+    "noise",
     "latency",
     "encoder_glitch",
     "missed_deadline",
@@ -37,6 +40,8 @@ FaultKind = Literal[
 - ``zeroed``: they read exactly 0 (a disconnected amplifier);
 - ``dropout``: no new sample arrives: the previous one, timestamp and all, is returned again;
 - ``bias_ramp``: ``magnitude`` per second is added to the channels (N/s, N m/s);
+- ``noise``: white noise of standard deviation ``magnitude`` is added to the channels (N,
+  N m; a noisier sensor or amplifier, on any backend);
 - ``latency``: the F/T sample arrives ``magnitude`` samples late;
 - ``encoder_glitch``: the encoder counts jump by ``magnitude`` counts;
 - ``missed_deadline``: the loop is late: each command is held for two samples and the
@@ -85,6 +90,8 @@ class Fault:
             raise UserError(f"Fault: channels={self.channels!r} must be indices 0 ... 5")
         if self.kind == "latency" and not (self.magnitude >= 1 and self.magnitude % 1 == 0):
             raise UserError(f"Fault: a latency of {self.magnitude!r} samples must be whole >= 1")
+        if self.kind == "noise" and not self.magnitude >= 0:
+            raise UserError(f"Fault: a noise of {self.magnitude!r} must be >= 0")
         if self.kind == "voltage_limit" and not self.magnitude >= 0:
             raise UserError(f"Fault: a voltage limit of {self.magnitude!r} V must be >= 0")
 
@@ -108,11 +115,17 @@ class FaultyBackend(Backend):
         The backend to corrupt (it is closed with this one).
     faults : sequence of Fault
         What goes wrong, and when.
+    seed : int
+        Seed of the ``noise`` faults (drawn anew at each reset).
     """
 
-    def __init__(self, backend: Backend, faults: tuple[Fault, ...] | list[Fault]) -> None:
+    def __init__(
+        self, backend: Backend, faults: tuple[Fault, ...] | list[Fault], *, seed: int = 0
+    ) -> None:
         self.inner = backend
         self.faults = tuple(faults)
+        self._seed = seed
+        self._rng = np.random.default_rng(seed)
         self.injected: dict[FaultKind, int] = {}
         self._last: Sample | None = None
         self._frozen: dict[int, tuple[float, ...]] = {}
@@ -131,6 +144,7 @@ class FaultyBackend(Backend):
     def reset(self) -> Sample:
         """Reset the wrapped backend and the faults' state."""
         self.injected = {}
+        self._rng = np.random.default_rng(self._seed)
         self._last = None
         self._frozen = {}
         self._delayed = {}
@@ -188,6 +202,9 @@ class FaultyBackend(Backend):
             elif f.kind == "bias_ramp":
                 for c in f.channels:
                     ft[c] += f.magnitude * (t - f.start_s)
+            elif f.kind == "noise":
+                for c in f.channels:
+                    ft[c] += f.magnitude * float(self._rng.standard_normal())
             elif f.kind == "latency":
                 queue = self._delayed.setdefault(i, deque())
                 queue.append(tuple(ft))

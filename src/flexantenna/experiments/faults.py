@@ -206,6 +206,19 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
         case("F/T noise x5", "sensor", twin=_noise(5.0)),
         case("F/T noise x10", "sensor", twin=_noise(10.0)),
         case(
+            "torque noise +0.002 N m, stage 3",
+            "sensor",
+            faults=(f("noise", 1.5, 10.0, magnitude=0.002, channels=(3, 4)),),
+        ),
+        case(
+            "bias drift x10",
+            "sensor",
+            twin=lambda p: _sensor(
+                drift_force_n_per_sqrt_s=10 * p.twin.sensor.drift_force_n_per_sqrt_s,
+                drift_torque_nm_per_sqrt_s=10 * p.twin.sensor.drift_torque_nm_per_sqrt_s,
+            )(p),
+        ),
+        case(
             "bias ramp 0.2 N m/s from the sweep",
             "sensor",
             faults=(f("bias_ramp", 0.31, magnitude=0.2, channels=(3, 4)),),
@@ -227,6 +240,7 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
             "sensor",
             faults=(f("frozen", 2.0, 0.2, channels=(3, 4)),),
         ),
+        case("sensor latency 2 samples", "sensor", twin=_sensor(latency_samples=2)),
         case("sensor latency 5 samples", "sensor", twin=_sensor(latency_samples=5)),
         case(
             "encoder glitch 2000 counts",
@@ -245,6 +259,7 @@ def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
         case("object pushed away, stage 3", "object", move_at_s=2.0),
         case("no object", "object", contact_nd=None),
         case("soft object, 100 N/m", "object", stiffness_n_m=100.0),
+        case("object of 1e4 N/m", "object", stiffness_n_m=1e4),
         case("rigid object, 1e7 N/m", "object", stiffness_n_m=1e7),
         case("rod EI +30 %", "model", twin=_beam(youngs_modulus_pa=1.3), model_error=True),
         case("rod EI -30 %", "model", twin=_beam(youngs_modulus_pa=0.7), model_error=True),
