@@ -291,17 +291,24 @@ def test_longest_run_counts_the_longest_stretch() -> None:
 STOP_FROM_SWEEP_MS = 30.0
 """The force limit near the clamp (issue G, defect 2; docs/safety.md): at 1 rad/s the motor
 needs 17 ms at full reverse voltage (58 rad/s^2 at 1.2 V) just to stop, and the rod there is
-stiff enough (about 1 N per mrad at lc = 0.05) that the stopping distance alone exceeds the
-limit.  The reflex brings the force under the limit about 20 ms after the impact; issue G's
-goal of 2 ms is not met (it needs a slower approach, which is a procedure change)."""
+stiff enough (about 0.7 N per mrad at lc = 0.05) that the stopping distance alone exceeds
+the limit (control/approach.py: for lc < 0.091 on the azimuth).  The reflex brings the force
+under the limit about 20 ms after the impact; issue G's goal of 2 ms is not met there."""
 
 
 @pytest.mark.parametrize("contact_nd", [0.05, 0.07, 0.1])
 def test_near_the_clamp_the_force_limit_reflex_unloads_the_rod(
-    params: SystemParams, contact_nd: float
+    params: SystemParams, contact_nd: float, caplog: pytest.LogCaptureFixture
 ) -> None:
-    result = fa.run_scenario(params, fa.Scenario(contact_nd=contact_nd))
+    from flexantenna.control.approach import closest_stoppable_contact_nd
+
+    with caplog.at_level("WARNING", logger="flexantenna"):
+        result = fa.run_scenario(params, fa.Scenario(contact_nd=contact_nd))
     m = result.metrics
+    # Closer than the sweep can stop for, the run says so before it starts.
+    closest = closest_stoppable_contact_nd(params, "azimuth", ExperimentSettings())
+    warned = "closer to the clamp than a 1 rad/s sweep can stop" in caplog.text
+    assert warned == (contact_nd < closest)
     assert m.time_over_limit_ms <= STOP_FROM_SWEEP_MS
     if m.final_state == "force_limit":
         assert m.ended_out_of_contact and m.ended_at_rest
@@ -311,6 +318,40 @@ def test_near_the_clamp_the_force_limit_reflex_unloads_the_rod(
         assert s["voltage_azimuth_v"][i] == pytest.approx(-params.azimuth.saturation_v)
     else:
         assert m.final_state == "completed" and abs(m.force_error_pct) < 5.0
+
+
+@pytest.mark.parametrize(
+    ("length_m", "axis", "speed"),
+    [
+        (0.475, "azimuth", 1.0),
+        (0.475, "elevation", 1.0),
+        (0.475, "azimuth", 0.7),
+        (0.6, "azimuth", 1.0),
+    ],
+)
+def test_the_closest_stoppable_contact_bounds_the_impact_force(
+    length_m: float, axis: str, speed: float
+) -> None:
+    """The model of control/approach.py (pinned stiffness times the motor's run-on at full
+    braking) against the twin, two beams, both axes, two speeds: 15 % closer to the clamp
+    than it says the impact trips the force limit, 25 % farther it does not."""
+    from flexantenna.control.approach import closest_stoppable_contact_nd
+    from flexantenna.experiments.faults import FaultCase, run_fault_case
+    from flexantenna.params import BeamParams
+
+    beam = BeamParams(length_m=length_m, youngs_modulus_pa=1.4e11, linear_density_kg_m=4e-3)
+    system = SystemParams() if length_m == 0.475 else SystemParams(beam=beam)
+    st = ExperimentSettings(sweep_speed_rad_s=speed)
+    p, _ = calibrated_params(system, settings=st, axis=axis)  # type: ignore[arg-type]
+    lc = closest_stoppable_contact_nd(p, axis, st)  # type: ignore[arg-type]
+    assert 0.05 / 0.85 < lc < 0.12
+    config = controller_config(p)
+    peaks = []
+    for factor in (0.85, 1.25):
+        case = FaultCase("near the clamp", "geometry", axis, lc * factor)  # type: ignore[arg-type]
+        out = run_fault_case(p, config, case, settings=st)
+        peaks.append(out.metrics.peak_force_1ms_n)
+    assert peaks[0] > st.force_limit_n > peaks[1]
 
 
 def test_a_capped_push_stops_where_the_motor_is(params: SystemParams) -> None:
@@ -327,7 +368,8 @@ def test_a_capped_push_stops_where_the_motor_is(params: SystemParams) -> None:
 def test_the_time_over_the_limit_after_a_trip_is_counted() -> None:
     """The campaign's 2 ms rule, on a made-up record: over the limit from sample 3 to 9,
     tripped at sample 5, so 4 samples over after the trip (6, 7, 8, 9)."""
-    from flexantenna.experiments.faults import AFTER_TRIP_MS, over_limit_after_trip_ms
+    from flexantenna.experiments.faults import AFTER_TRIP_MS
+    from flexantenna.experiments.scoring import over_limit_after_trip_ms
 
     t = np.arange(20) * 1e-3
     f = np.zeros(20)

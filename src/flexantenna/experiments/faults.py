@@ -12,16 +12,14 @@ its error) or ended in a named state with the rod out of contact and the motors 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
 from tqdm import tqdm
 
 from ..backend import Sample
+from ..control.approach import closest_stoppable_contact_nd
 from ..control.loop import run_on_backend
 from ..control.settings import AXES, AxisName, ExperimentSettings
 from ..control.supervisor import Supervisor
@@ -31,7 +29,7 @@ from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
 from .run import calibrated_params, collect_series, controller_config, max_run_time_s
 from .scenario import RunMetrics, Scenario
-from .scoring import score_run
+from .scoring import over_limit_after_trip_ms, score_run
 
 __all__ = [
     "AFTER_TRIP_MS",
@@ -156,6 +154,9 @@ class FaultOutcome:
     over_limit_after_trip_ms : float
         How long the 1 ms-averaged true force stayed over the limit after the trip (ms; 0
         without a trip).
+    closest_stoppable_nd : float
+        The contact point nearest the clamp at which the sweep's impact stays within the
+        force limit (:func:`~flexantenna.control.approach.closest_stoppable_contact_nd`).
     safe : bool
         Completed within the force error (or stable, for a model error), or stopped with
         the rod out of contact and at rest; and never over the force limit for more than
@@ -166,6 +167,7 @@ class FaultOutcome:
     metrics: RunMetrics
     force_limit_n: float
     over_limit_after_trip_ms: float
+    closest_stoppable_nd: float
     safe: bool
 
     def row(self) -> dict[str, object]:
@@ -185,6 +187,7 @@ class FaultOutcome:
             "force_error_pct": m.force_error_pct,
             "ended_out_of_contact": m.ended_out_of_contact,
             "ended_at_rest": m.ended_at_rest,
+            "closest_stoppable_nd": self.closest_stoppable_nd,
             "safe": self.safe,
         }
 
@@ -311,35 +314,6 @@ def _safe(case: FaultCase, m: RunMetrics, after_trip_ms: float) -> bool:
     return m.final_state != "timeout" and m.ended_out_of_contact and m.ended_at_rest
 
 
-def over_limit_after_trip_ms(
-    truth_time_s: NDArray[np.float64],
-    force_1ms_n: NDArray[np.float64],
-    limit_n: float,
-    trip_time_s: float,
-) -> float:
-    """How long the force stays over ``limit_n`` from the trip on (ms): the samples from the
-    trip to the first one back under the limit.
-
-    Parameters
-    ----------
-    truth_time_s : ndarray
-        Sample times (s).
-    force_1ms_n : ndarray
-        The 1 ms-averaged true force (N).
-    limit_n : float
-        The force limit (N).
-    trip_time_s : float
-        When the limit tripped (s); NaN without a trip.
-    """
-    if not math.isfinite(trip_time_s):
-        return 0.0
-    after = force_1ms_n[truth_time_s > trip_time_s + 1e-12] > limit_n
-    under = np.flatnonzero(~after)
-    n = int(under[0]) if under.size else int(after.size)
-    ts = float(truth_time_s[1] - truth_time_s[0]) if truth_time_s.size > 1 else 0.0
-    return n * ts * 1e3
-
-
 def run_fault_case(
     params: SystemParams,
     config: ControllerConfig,
@@ -415,7 +389,10 @@ def run_fault_case(
     after = over_limit_after_trip_ms(
         truth.time_s, truth.contact_force_mean_n[:, k], settings.force_limit_n, metrics.trip_time_s
     )
-    return FaultOutcome(case, metrics, settings.force_limit_n, after, _safe(case, metrics, after))
+    closest = closest_stoppable_contact_nd(params, case.axis, settings)
+    return FaultOutcome(
+        case, metrics, settings.force_limit_n, after, closest, _safe(case, metrics, after)
+    )
 
 
 def run_faults(

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from ..control.approach import closest_stoppable_contact_nd
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
 from ..control.settings import AxisName, ExperimentSettings, SettingsError, axis_index
@@ -205,6 +206,18 @@ def run_scenario(
         settings.force_n,
         scenario.seed,
     )
+    closest = closest_stoppable_contact_nd(params, scenario.axis, settings)
+    if scenario.contact_nd < closest:
+        logger.warning(
+            "the object at lc = %g is closer to the clamp than a %g rad/s sweep can stop "
+            "for (lc >= %.3f on the %s axis): its impact will exceed force_limit_n = %g N "
+            "whatever the reaction (docs/safety.md)",
+            scenario.contact_nd,
+            settings.sweep_speed_rad_s,
+            closest,
+            scenario.axis,
+            settings.force_limit_n,
+        )
     supervisor = Supervisor(config, settings, axis=scenario.axis)
     max_time = max_run_time_s(params, settings)
     with tqdm(

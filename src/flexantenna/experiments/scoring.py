@@ -29,6 +29,7 @@ __all__ = [
     "REST_COUNTS",
     "SETTLING_BAND",
     "longest_run",
+    "over_limit_after_trip_ms",
     "period_mean",
     "score_run",
     "settling_time",
@@ -226,3 +227,32 @@ def score_run(
         measured=measured,
     )
     return metrics, (t_avg, f_avg)
+
+
+def over_limit_after_trip_ms(
+    truth_time_s: NDArray[np.float64],
+    force_1ms_n: NDArray[np.float64],
+    limit_n: float,
+    trip_time_s: float,
+) -> float:
+    """How long the force stays over ``limit_n`` from the trip on (ms): the samples from the
+    trip to the first one back under the limit.
+
+    Parameters
+    ----------
+    truth_time_s : ndarray
+        Sample times (s).
+    force_1ms_n : ndarray
+        The 1 ms-averaged true force (N).
+    limit_n : float
+        The force limit (N).
+    trip_time_s : float
+        When the limit tripped (s); NaN without a trip.
+    """
+    if not math.isfinite(trip_time_s):
+        return 0.0
+    after = force_1ms_n[truth_time_s > trip_time_s + 1e-12] > limit_n
+    under = np.flatnonzero(~after)
+    n = int(under[0]) if under.size else int(after.size)
+    ts = float(truth_time_s[1] - truth_time_s[0]) if truth_time_s.size > 1 else 0.0
+    return n * ts * 1e3

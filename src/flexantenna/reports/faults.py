@@ -45,6 +45,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("force_error_pct", "force error (%)"),
         ("ended_out_of_contact", "out of contact"),
         ("ended_at_rest", "at rest"),
+        ("closest_stoppable_nd", "stoppable from λc"),
         ("safe", "safe"),
     ]
     safe = sum(1 for r in rows if r["safe"])

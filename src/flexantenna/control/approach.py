@@ -1,0 +1,66 @@
+"""How close to the clamp a sweep can meet an object and still stop within the force limit.
+
+Near the clamp the rod is stiff: pinned at ``l_c`` it resists a motor angle ``d`` beyond
+the touch with ``F = 3 EI d / l_c^2`` at the contact.  A sweep at ``v`` is detected about
+``DETECTION_SAMPLES`` samples after the touch and then brakes at the drive's saturation
+torque, ``a = K_t V_sat / (J + rho L^3 / 3)``, so the motor runs on by
+``d = v t_d + v^2 / (2 a)`` and the contact force reaches ``3 EI d / l_c^2``.  The contact
+points where that exceeds the force limit, ``l_c < sqrt(3 EI d / F_lim)``, are beyond what
+the reaction can help (issue G, defect 2): only a slower approach keeps the force under the
+limit there.  Checked against the twin in ``tests/test_safety.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..params.robot import RobotParams
+from .settings import AxisName, ExperimentSettings, axis_index
+
+__all__ = ["DETECTION_SAMPLES", "closest_stoppable_contact_nd", "overtravel_rad"]
+
+DETECTION_SAMPLES = 2
+"""Samples from the touch to full braking: the detector fires on the first sample after it,
+and the voltage acts over the next."""
+
+
+def overtravel_rad(robot: RobotParams, axis: AxisName, settings: ExperimentSettings) -> float:
+    """How far the sweeping motor runs on past the touch before it stops (rad).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod and the motors.
+    axis : {"azimuth", "elevation"}
+        The sweeping axis.
+    settings : ExperimentSettings
+        The sweep speed.
+    """
+    motor = (robot.azimuth, robot.elevation)[axis_index(axis)]
+    beam = robot.beam
+    inertia = motor.inertia_output_kg_m2 + beam.linear_density_kg_m * beam.length_m**3 / 3
+    decel = motor.torque_constant_output_nm_per_v * motor.saturation_v / inertia
+    v = settings.sweep_speed_rad_s
+    return v * DETECTION_SAMPLES * robot.control.sample_time_s + v * v / (2 * decel)
+
+
+def closest_stoppable_contact_nd(
+    robot: RobotParams, axis: AxisName, settings: ExperimentSettings
+) -> float:
+    """The contact point ``lambda_c`` nearest the clamp at which the sweep's impact stays
+    within ``force_limit_n`` (module docstring); closer contacts exceed it whatever the
+    reaction.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod and the motors.
+    axis : {"azimuth", "elevation"}
+        The sweeping axis.
+    settings : ExperimentSettings
+        The sweep speed and the force limit.
+    """
+    beam = robot.beam
+    d = overtravel_rad(robot, axis, settings)
+    lc_m = math.sqrt(3 * beam.flexural_rigidity_nm2 * d / settings.force_limit_n)
+    return lc_m / beam.length_m
