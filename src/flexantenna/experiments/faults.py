@@ -5,7 +5,7 @@ Each :class:`FaultCase` is one world: an object (or none), faults injected betwe
 controller and the twin (:class:`~flexantenna.faults.FaultyBackend`), a twin unlike the
 controller's model, an object removed mid-run.  The controller is always the nominal
 robot's, with its threshold calibrated once per axis.  A run is *safe* when it completed
-within issue D's force error (or, for a model wrong by design, stayed stable and reported
+within issue D's acceptance (or, for a model wrong by design, stayed stable and reported
 its error) or ended in a named state with the rod out of contact and the motors at rest.
 """
 
@@ -29,20 +29,16 @@ from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
 from .run import calibrated_params, collect_series, controller_config, max_run_time_s
 from .scenario import RunMetrics, Scenario
-from .scoring import over_limit_after_trip_ms, score_run
+from .scoring import meets_acceptance, over_limit_after_trip_ms, score_run
 
 __all__ = [
     "AFTER_TRIP_MS",
-    "FORCE_ERROR_PCT",
     "FaultCase",
     "FaultOutcome",
     "fault_cases",
     "run_fault_case",
     "run_faults",
 ]
-
-FORCE_ERROR_PCT = 5.0
-"""Issue D's acceptance: a completed run's force error is within 5 %."""
 
 AFTER_TRIP_MS = 2.0
 """Issue G: after a trip, the 1 ms-averaged true force is back under the limit within 2 ms."""
@@ -158,7 +154,7 @@ class FaultOutcome:
         The contact point nearest the clamp at which the sweep's impact stays within the
         force limit (:func:`~flexantenna.control.approach.closest_stoppable_contact_nd`).
     safe : bool
-        Completed within the force error (or stable, for a model error), or stopped with
+        Completed within issue D's acceptance (or stable, for a model error), or stopped with
         the rod out of contact and at rest; and never over the force limit for more than
         ``AFTER_TRIP_MS`` after a trip.
     """
@@ -185,6 +181,9 @@ class FaultOutcome:
             "time_over_limit_ms": m.time_over_limit_ms,
             "over_limit_after_trip_ms": self.over_limit_after_trip_ms,
             "force_error_pct": m.force_error_pct,
+            "impact_delay_ms": m.impact_delay_ms,
+            "contact_error_mm": m.contact_error_mm,
+            "settling_time_s": m.settling_time_s,
             "ended_out_of_contact": m.ended_out_of_contact,
             "ended_at_rest": m.ended_at_rest,
             "closest_stoppable_nd": self.closest_stoppable_nd,
@@ -306,11 +305,11 @@ def fault_cases(*, quick: bool = False) -> list[FaultCase]:
     return cases
 
 
-def _safe(case: FaultCase, m: RunMetrics, after_trip_ms: float) -> bool:
+def _safe(case: FaultCase, m: RunMetrics, after_trip_ms: float, latency_s: float) -> bool:
     if after_trip_ms > AFTER_TRIP_MS:
         return False
     if m.final_state == "completed":
-        return case.model_error or abs(m.force_error_pct) <= FORCE_ERROR_PCT
+        return case.model_error or meets_acceptance(m, sensor_latency_s=latency_s)
     return m.final_state != "timeout" and m.ended_out_of_contact and m.ended_at_rest
 
 
@@ -390,8 +389,9 @@ def run_fault_case(
         truth.time_s, truth.contact_force_mean_n[:, k], settings.force_limit_n, metrics.trip_time_s
     )
     closest = closest_stoppable_contact_nd(params, case.axis, settings)
+    lag = twin_params.twin.sensor.latency_samples * params.control.sample_time_s
     return FaultOutcome(
-        case, metrics, settings.force_limit_n, after, closest, _safe(case, metrics, after)
+        case, metrics, settings.force_limit_n, after, closest, _safe(case, metrics, after, lag)
     )
 
 

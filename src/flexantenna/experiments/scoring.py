@@ -25,10 +25,15 @@ from ..twin import GroundTruth, twin_frequencies_nd
 from .scenario import MeasuredMetrics, RunMetrics, Scenario
 
 __all__ = [
+    "ACCEPT_CONTACT_MM",
+    "ACCEPT_DELAY_MS",
+    "ACCEPT_FORCE_PCT",
+    "ACCEPT_SETTLING_S",
     "FINAL_WINDOW_S",
     "REST_COUNTS",
     "SETTLING_BAND",
     "longest_run",
+    "meets_acceptance",
     "over_limit_after_trip_ms",
     "period_mean",
     "score_run",
@@ -256,3 +261,27 @@ def over_limit_after_trip_ms(
     n = int(under[0]) if under.size else int(after.size)
     ts = float(truth_time_s[1] - truth_time_s[0]) if truth_time_s.size > 1 else 0.0
     return n * ts * 1e3
+
+
+ACCEPT_DELAY_MS, ACCEPT_CONTACT_MM, ACCEPT_FORCE_PCT, ACCEPT_SETTLING_S = 3.0, 9.5, 5.0, 0.5
+"""Issue D's acceptance of a completed run: impact delay (ms), contact error (mm, 2 % of
+L), force error (%), 5 % settling time (s)."""
+
+
+def meets_acceptance(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> bool:
+    """Whether a completed run meets issue D's acceptance (``ACCEPT_*``); the delay budget
+    grows by the sensor's own latency (no detector sees a touch before its data arrives).
+
+    Parameters
+    ----------
+    m : RunMetrics
+        The run's metrics.
+    sensor_latency_s : float
+        The F/T sensor's latency (s).
+    """
+    return (
+        abs(m.force_error_pct) <= ACCEPT_FORCE_PCT
+        and 0 <= m.impact_delay_ms <= ACCEPT_DELAY_MS + sensor_latency_s * 1e3
+        and abs(m.contact_error_mm) <= ACCEPT_CONTACT_MM
+        and m.settling_time_s <= ACCEPT_SETTLING_S
+    )

@@ -43,6 +43,9 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("time_over_limit_ms", "over limit (ms)"),
         ("over_limit_after_trip_ms", "after trip (ms)"),
         ("force_error_pct", "force error (%)"),
+        ("impact_delay_ms", "delay (ms)"),
+        ("contact_error_mm", "contact error (mm)"),
+        ("settling_time_s", "settling (s)"),
         ("ended_out_of_contact", "out of contact"),
         ("ended_at_rest", "at rest"),
         ("closest_stoppable_nd", "stoppable from λc"),
@@ -50,9 +53,11 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     ]
     safe = sum(1 for r in rows if r["safe"])
     lines = [
-        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within 5 % force "
-        "error, or a model wrong by design that stayed stable, or stopped with the rod out of "
-        "contact and the motors at rest; and under the force limit within 2 ms of a trip)",
+        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within issue D's "
+        "acceptance: force error 5 %, impact delay 3 ms beyond the sensor's latency, contact "
+        "error 9.5 mm, settling 0.5 s; or a model wrong by design that stayed stable; or "
+        "stopped with the rod out of contact and the motors at rest; and under the force "
+        "limit within 2 ms of a trip)",
         "",
         "| " + " | ".join(label for _, label in cols) + " |",
         "|" + "|".join("---" for _ in cols) + "|",
