@@ -480,9 +480,13 @@ def test_an_object_moved_into_the_rod_is_refused_and_nothing_changes() -> None:
     with pytest.raises(UserError, match="inside the rod"):
         twin.move_object(inside)
     assert twin.planes[0] is plane and twin.objects[0].center_m != inside.center_m
+    beyond = Cylinder("azimuth", (1.0, 0.3), 0.01)  # out of the rod's reach
+    with pytest.raises(UserError, match="beyond the rod's reach"):
+        twin.move_object(beyond)
+    assert twin.planes[0] is plane and twin.objects[0].center_m != beyond.center_m
     twin.step(0.3, 0.0)
     assert twin.ground_truth().contact_force_mean_n[-1, 0] == pytest.approx(before, rel=0.05)
-    # Moved away, the rod springs free; moved back into its path, it is touched again.
+    # Moved away, the rod springs free.
     twin.move_object(place_cylinder(params, "azimuth", 0.5, theta_e_rad=0.5))
     for _ in range(50):
         twin.step(0.0, 0.0)

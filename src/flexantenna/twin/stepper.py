@@ -50,10 +50,14 @@ def stepped_stiffness_n_m(params: SystemParams, stiffness_n_m: float) -> float:
     stiffness_n_m : float
         The object's contact stiffness (N/m).
     """
-    beam = params.beam
-    local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
     step_s = params.control.sample_time_s / params.twin.event_substeps
-    return min(stiffness_n_m, local_mass * (MAX_OMEGA_STEP / step_s) ** 2)
+    return min(stiffness_n_m, _local_mass_kg(params) * (MAX_OMEGA_STEP / step_s) ** 2)
+
+
+def _local_mass_kg(params: SystemParams) -> float:
+    """The rod's mass under one contact spring: one uniform element's."""
+    beam = params.beam
+    return beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
 
 
 class PlaneState:
@@ -108,12 +112,10 @@ class PlaneState:
             k = stepped_stiffness_n_m(
                 params, obj.stiffness_n_m if obj.stiffness_n_m is not None else c.stiffness_n_m
             )
-            beam = params.beam
-            local_mass = beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
             damping = (
                 obj.damping_n_s_m
                 if obj.damping_n_s_m is not None
-                else 2.0 * c.damping_ratio * math.sqrt(k * local_mass)
+                else 2.0 * c.damping_ratio * math.sqrt(k * _local_mass_kg(params))
             )
             self.spring = ContactSpring(self.s_c, k, damping)
             self.side = obj.side
@@ -142,27 +144,30 @@ class PlaneState:
         obj : Cylinder or None
             The new object.
         """
-        old = (self.__dict__.copy(), self.x)
-        model = self.model
-        self._place(obj)
-        T = model.mesh.transfer_to(self.model.mesh)
-        nq_old = model.nq
-        x = np.zeros(self.nx)
-        x[0], x[1 : self.nq] = old[1][0], T @ old[1][1:nq_old]
-        x[self.nq], x[self.nq + 1 :] = old[1][nq_old], T @ old[1][nq_old + 1 :]
-        self.x = x
-        self.xu = np.zeros(self.nx + 3)
-        self.u = [self.u[0], self.u[1], self.z_c]
-        self.in_contact = False
-        self.y = self._evaluate(self._mode(self.ts))
-        depth_m = self.side * self.y[Y_GAP]
-        if self.spring is not None and depth_m > 0.0:
+        saved = self.__dict__.copy()
+        old_model, old_x = self.model, self.x
+        try:
+            self._place(obj)
+            T = old_model.mesh.transfer_to(self.model.mesh)
+            n_old, nq = old_model.nq, self.nq
+            x = np.zeros(self.nx)
+            x[0], x[1:nq] = old_x[0], T @ old_x[1:n_old]
+            x[nq], x[nq + 1 :] = old_x[n_old], T @ old_x[n_old + 1 :]
+            self.x = x
+            self.xu = np.zeros(self.nx + 3)
+            self.u = [self.u[0], self.u[1], self.z_c]
+            self.in_contact = False
+            self.y = self._evaluate(self._mode(self.ts))
+            depth_m = self.side * self.y[Y_GAP]
+            if self.spring is not None and depth_m > 0.0:
+                raise UserError(
+                    f"{self.axis} object would be placed inside the rod (the rod is "
+                    f"{depth_m * 1e3:.2f} mm past its surface at the contact point)"
+                )
+        except BaseException:
             self.__dict__.clear()
-            self.__dict__.update(old[0])
-            raise UserError(
-                f"{self.axis} object would be placed inside the rod (the rod is "
-                f"{depth_m * 1e3:.2f} mm past its surface at the contact point)"
-            )
+            self.__dict__.update(saved)
+            raise
 
     def reset(self) -> None:
         nx = self.nx
