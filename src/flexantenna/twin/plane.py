@@ -42,7 +42,7 @@ N_OUT = len(OUT_ROWS)
 MAX_OMEGA_STEP = 8.0
 """The stiffest contact spring the twin steps: ``omega h <= 8``, with ``omega = sqrt(k / m)``
 its frequency on the rod's local mass (one element) and ``h`` the event substep; a
-stiffer object is simulated with this stiffness (the twin's ``PlaneState``).
+stiffer object is simulated with this stiffness (``stepper.stepped_stiffness_n_m``).
 The spring is exact between events but not at them: it is switched on at the end of the
 substep in which the rod touched, already compressed by up to ``v h``, and that energy,
 ``k (v h)^2 / 2``, is ``(omega h)^2`` times the local mass's kinetic energy.  Up to

@@ -73,8 +73,7 @@ class GroundTruth:
     contact_force_mean_n : ndarray, shape (N, 2)
         The contact force averaged over the sample interval that ends at each sample (N):
         exactly (the integral of the linear model's output along the step, summed over its
-        substeps when the sample held an event, with the impulse of a rigid impact); 0 for
-        the first sample.
+        substeps when the sample held an event); 0 for the first sample.
     contact_point_m : ndarray, shape (N, 2)
         Contact point from the base (m); NaN when not touching.
     tip_deflection_m : ndarray, shape (N, 2)
