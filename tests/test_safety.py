@@ -383,10 +383,14 @@ def test_the_time_over_the_limit_after_a_trip_is_counted() -> None:
 def test_a_wrong_contact_estimate_is_a_fault_to_inject(params: SystemParams) -> None:
     """Stage 3 on an estimate 20 % long: the lever arm the loop is scheduled on is wrong,
     the run stays stable, and the measured force stops it short of completing."""
-    with pytest.raises(fa.UserError, match="estimate_scale"):
-        Supervisor(
-            controller_config(params), ExperimentSettings(), axis="azimuth", estimate_scale=0
-        )
+    for bad in (0, -1.0, math.nan, math.inf, True, "1.2"):
+        with pytest.raises(fa.UserError, match="estimate_scale"):
+            Supervisor(
+                controller_config(params),
+                ExperimentSettings(),
+                axis="azimuth",
+                estimate_scale=bad,  # type: ignore[arg-type]
+            )
     from flexantenna.experiments.faults import FaultCase, run_fault_case
 
     config = controller_config(params)

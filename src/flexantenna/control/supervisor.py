@@ -81,7 +81,7 @@ class Supervisor:
         axis: AxisName,
         estimate_scale: float = 1.0,
     ) -> None:
-        if not (isinstance(estimate_scale, int | float) and 0 < estimate_scale < math.inf):
+        if type(estimate_scale) not in (int, float) or not 0 < estimate_scale < math.inf:
             raise SettingsError(f"Supervisor: estimate_scale={estimate_scale!r} must be > 0")
         self._estimate_scale = float(estimate_scale)
         self.config = config
