@@ -222,7 +222,9 @@ def test_faults_refuse_nonsense() -> None:
         (Fault("dropout", start_s=2.0, duration_s=5e-3), "sensor_stale", "retract_then_off"),
         (Fault("frozen", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
         (Fault("zeroed", start_s=2.0, duration_s=0.1), "sensor_stale", "retract_then_off"),
-        (Fault("missed_deadline", start_s=2.0, duration_s=1e-3), "late_loop", "retract_then_off"),
+        # Late for max_late_ticks (3) ticks in a row (each late tick holds a command for two
+        # samples): the loop stops.
+        (Fault("missed_deadline", start_s=2.0, duration_s=6e-3), "late_loop", "retract_then_off"),
         # One channel stuck (its value kept) while the others move: a channel clipped below
         # the range the DAQ believes, or a dead one.
         (Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,)), "sensor_stale", None),
@@ -260,6 +262,26 @@ def test_a_stuck_channel_trips_after_max_stuck_samples(params: SystemParams) -> 
 def test_a_one_sample_dropout_is_ridden_through(params: SystemParams) -> None:
     sup, _ = _run(params, ExperimentSettings(), [Fault("dropout", start_s=2.0, duration_s=1e-3)])
     assert sup.final_state == "completed" and sup.trip is None
+
+
+def test_one_late_tick_is_ridden_through_and_a_long_stall_is_not(params: SystemParams) -> None:
+    """Issue F's late-tick policy: the drives hold the last command through a late tick;
+    ``max_late_ticks`` late ticks in a row, or as many samples lost in one stall, stop."""
+    late = Fault("missed_deadline", start_s=2.0, duration_s=1e-3)
+    sup, _ = _run(params, ExperimentSettings(), [late])
+    assert sup.final_state == "completed" and sup.trip is None
+    strict = ExperimentSettings(max_late_ticks=1)
+    sup, _ = _run(params, strict, [late])
+    assert sup.final_state == "late_loop"
+    # One stall that loses three samples at once (a dropout-free jump of the clock).
+    from flexantenna.control.safety import SafetyMonitor
+
+    mon = SafetyMonitor(ExperimentSettings(), [100.0] * 6, 1e-3)
+    ft = [0.1, 0.2, 0.3, 0.01, 0.02, 0.03]
+    assert mon.check(0, 0.0, ft, 0.0, 0.0, 0.0, 0.0) is None
+    assert mon.check(1, 1e-3, [v + 1e-3 for v in ft], 0.0, 0.0, 0.0, 0.0) is None
+    trip = mon.check(2, 5e-3, [v + 2e-3 for v in ft], 0.0, 0.0, 0.0, 0.0)
+    assert trip is not None and trip.state == "late_loop" and trip.value == pytest.approx(4e-3)
 
 
 def test_an_encoder_jump_cuts_the_drives_at_once(params: SystemParams) -> None:

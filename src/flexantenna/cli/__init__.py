@@ -11,8 +11,16 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
+
+# A real-time process (a served twin, a run on a rig) keeps numpy's BLAS to one thread: a
+# multi-threaded expm in the plant would take the cores the other loop runs on.  It must
+# be set before numpy is first imported, which the imports below do.
+if {"serve", "--hil", "--hardware"} & set(sys.argv[1:]):
+    for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_name, "1")
 
 from .._version import __version__
 from ..errors import UserError

@@ -25,6 +25,7 @@ __all__ = [
     "number",
     "one_executor",
     "params_of",
+    "port",
     "positive_int",
     "print_json",
     "progress_on",
@@ -111,6 +112,13 @@ def _integer(text: str, lo: int, hi: int | None, bounds: str) -> int:
     if value < lo or (hi is not None and value >= hi):
         raise argparse.ArgumentTypeError(f"{text!r} must be {bounds}")
     return value
+
+
+def port(text: str) -> int:
+    """A UDP/TCP port, 0-65535 (0: the OS picks one)."""
+    if not text.isdigit() or not 0 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port in [0, 65535]")
+    return int(text)
 
 
 def positive_int(text: str) -> int:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..errors import UserError
 from .common import (
     EXIT_ABORTED,
     EXIT_FAILED,
@@ -19,6 +20,7 @@ from .common import (
     number,
     one_executor,
     params_of,
+    port,
     positive_int,
     print_json,
     progress_on,
@@ -39,7 +41,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = load_settings(args.settings) if args.settings else ExperimentSettings()
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
-    result = run_scenario(params_of(args), scenario, settings=settings, progress=progress_on(args))
+    if args.hil is not None:
+        from ..experiments.hil_run import run_hil
+
+        missing = [
+            f"--{n}-port" for n in ("rdt", "http", "motor") if getattr(args, f"{n}_port") is None
+        ]
+        if missing:
+            raise UserError(f"run --hil needs {', '.join(missing)} (the ports twin serve printed)")
+        result = run_hil(
+            params_of(args),
+            args.hil,
+            motor_port=args.motor_port,
+            rdt_port=args.rdt_port,
+            http_port=args.http_port,
+            settings=settings,
+        )
+    else:
+        result = run_scenario(
+            params_of(args), scenario, settings=settings, progress=progress_on(args)
+        )
     names = write_run(result, args.out)
     status = EXIT_OK if result.metrics.final_state == "completed" else EXIT_ABORTED
     if args.json:
@@ -278,6 +299,14 @@ def add_commands(
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.add_argument(
+        "--hil",
+        metavar="HOST",
+        help="run on a served twin (flexantenna twin serve) over the wire; its scenario, "
+        "not --axis/--contact/--seed, says where the object is",
+    )
+    for name in ("rdt", "http", "motor"):
+        p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
     p.set_defaults(func=_cmd_run)
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")

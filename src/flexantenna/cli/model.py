@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from .common import (
     headless,
     number,
     params_of,
+    port,
     positive_int,
     print_json,
     progress_on,
@@ -164,6 +166,35 @@ def _cmd_tables(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_twin_serve(args: argparse.Namespace) -> int:
+    from ..experiments.scenario import Scenario
+    from ..experiments.serve import TwinServer, serve_until_done
+
+    if not (math.isfinite(args.drop) and 0 <= args.drop < 1):
+        raise UserError(f"twin serve: --drop={args.drop!r} must lie in [0, 1)")
+    scenario = Scenario(
+        axis=args.axis,
+        contact_nd=args.contact,
+        theta_e_rad=math.radians(args.theta_e_deg),
+        seed=args.seed,
+    )
+    try:
+        server = TwinServer(
+            params_of(args),
+            scenario,
+            host=args.host,
+            rdt_port=args.rdt_port,
+            http_port=args.http_port,
+            motor_port=args.motor_port,
+        )
+    except OSError as exc:
+        raise UserError(f"twin serve: cannot bind on {args.host} ({exc.strerror or exc})") from None
+    server.box.drop = args.drop
+    print(json.dumps(server.ports()), flush=True)
+    serve_until_done(server, args.runs)
+    return EXIT_OK
+
+
 def _cmd_twin_modes(args: argparse.Namespace) -> int:
     from ..beam.exact import exact_frequencies
     from ..twin.modes import twin_frequencies_nd
@@ -288,6 +319,27 @@ def add_commands(
     q.add_argument("--params", metavar="FILE", help="TOML parameter file")
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.set_defaults(func=_cmd_twin_modes)
+    q = twin_sub.add_parser(
+        "serve",
+        help="the twin as hardware: a Net F/T box (RDT, netftapi2.xml) and a motor link, in "
+        "real time",
+        parents=[common],
+        formatter_class=DEFAULTS_FORMATTER,
+    )
+    q.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
+    q.add_argument("--contact", type=number, default=0.9, metavar="LC", help="object at lc")
+    q.add_argument("--theta-e-deg", type=number, default=math.degrees(0.08),
+                   metavar="DEG", help="rod angle at which it touches (deg)")  # fmt: skip
+    q.add_argument("--seed", type=seed, default=0, help="seed of the sensor noise")
+    q.add_argument("--params", metavar="FILE", help="TOML parameter file")
+    q.add_argument("--host", default="127.0.0.1", help="address to bind (loopback by default)")
+    for name, what in (("rdt", "Net F/T RDT (UDP)"), ("http", "netftapi2.xml (HTTP)"),
+                       ("motor", "motor link (UDP)")):  # fmt: skip
+        q.add_argument(f"--{name}-port", type=port, default=0, help=f"{what}; 0 picks a free one")
+    q.add_argument("--runs", type=positive_int, metavar="N", help="exit after N runs")
+    q.add_argument("--drop", type=number, default=0.0, metavar="FRACTION",
+                   help="drop this fraction of RDT records (fault injection)")  # fmt: skip
+    q.set_defaults(func=_cmd_twin_serve)
 
     p = add("report", "model and design report: figures 4, 5, A1, A2, step responses")
     p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")

@@ -104,6 +104,7 @@ class SafetyMonitor:
         self._drift = 0
         self._stale = 0
         self._repeats = 0
+        self._late = 0
         self._last_time: float | None = None
         self._last_ft: tuple[float, ...] | None = None
 
@@ -146,7 +147,11 @@ class SafetyMonitor:
         if last_t is not None and time_s != last_t:
             # A new sample: after n repeated ones (a dropout) it comes n + 1 samples on.
             gap = time_s - last_t
-            if gap > (self._repeats + LATE_FACTOR) * self._ts:
+            late = gap > (self._repeats + LATE_FACTOR) * self._ts
+            self._late = self._late + 1 if late else 0
+            lost = round(gap / self._ts) - 1 - self._repeats
+            n = st.max_late_ticks
+            if late and (self._late >= n or lost >= n):
                 return self._trip("late_loop", sample, time_s, gap, self._ts)
             self._repeats = 0
         elif last_t is not None:

@@ -129,6 +129,11 @@ class ExperimentSettings:
     max_stale_samples : int
         Samples in a row that may repeat the last one (a DAQ dropout, a frozen reading)
         before the sensor counts as stale.
+    max_late_ticks : int
+        The loop may be late (a sample more than 1.5 sample times after the last) for this
+        many ticks in a row, or lose this many samples in one stall, before it stops
+        (``late_loop``); meanwhile the drives hold the last command.  A general-purpose OS
+        stalls for a millisecond or two now and then (``docs/hardware.md``).
     max_stuck_samples : int
         New samples in a row in which a channel the pushing axis reads (its shear or its
         torque) may repeat its value exactly before it counts as stuck (``sensor_stale``):
@@ -180,6 +185,7 @@ class ExperimentSettings:
     retract_s: float = 0.3
     speed_limit_rad_s: float = 3.0
     max_stale_samples: int = 2
+    max_late_ticks: int = 3
     max_stuck_samples: int = 50
     drift_limit_nm: float = 0.02
     release_torque_nm: float = 0.005
@@ -243,6 +249,7 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "speed_limit_rad_s": (0.0, 100.0, "float"),
     "max_stale_samples": (1, 100, "int"),
     "max_stuck_samples": (2, 100_000, "int"),
+    "max_late_ticks": (1, 1000, "int"),
     "drift_limit_nm": (0.0, 10.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in

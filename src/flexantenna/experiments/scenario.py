@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CONTACT_RANGE_ND",
+    "RAW_COLUMNS",
     "SCORED_ON",
     "MeasuredMetrics",
     "RunMetrics",
@@ -50,6 +51,16 @@ SCORED_ON = (
     "that mean and the instantaneous settling reported next to it; 'measured' gives the "
     "same metrics from the noisy sensor, as the paper computed them"
 )
+
+
+RAW_COLUMNS = (
+    "time_s", "plant_sample", "encoder_counts_azimuth", "encoder_counts_elevation",
+    "tick_start_s", "previous_compute_s", "rdt_sequence", "ft_counts_0", "ft_counts_1",
+    "ft_counts_2", "ft_counts_3", "ft_counts_4", "ft_counts_5",
+)  # fmt: skip
+"""The raw record of a real-time run: per sample, the encoder counts and the six F/T
+channels as received (counts), with the sequence numbers; when the tick's sample arrived
+(``tick_start_s``, wall clock from the start) and how long the previous tick computed."""
 
 
 class ScenarioError(UserError):
@@ -281,6 +292,11 @@ class RunResult:
     force_period_mean : tuple of ndarray, each shape (M,)
         Times (s) and the true force averaged over one period of the pinned mode (N): what
         ``settling_time_s`` is scored on.
+    loop : dict, optional
+        A run on a real-time backend (``--hil``, ``--hardware``): the loop's timing and the
+        sensor's losses (``loop_period_p50_us`` ...), added to the summary.
+    raw : ndarray, optional
+        Such a run's raw record, one row per sample (:data:`RAW_COLUMNS`).
     """
 
     scenario: Scenario
@@ -290,6 +306,8 @@ class RunResult:
     truth: GroundTruth
     metrics: RunMetrics
     force_period_mean: tuple[FloatArray, FloatArray]
+    loop: dict[str, Any] | None = None
+    raw: FloatArray | None = None
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -299,7 +317,9 @@ class RunResult:
             "axis": self.scenario.axis,
             "seed": self.scenario.seed,
             "force_target_n": self.settings.force_n,
+            "backend": "twin (in process)" if self.loop is None else self.loop["backend"],
             **self.metrics.to_json(),
+            **({k: v for k, v in self.loop.items() if k != "backend"} if self.loop else {}),
         }
 
     def to_arrow(self) -> pyarrow.Table:

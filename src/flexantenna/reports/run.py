@@ -14,6 +14,32 @@ from .files import save_figures
 __all__ = ["write_run"]
 
 
+def _write_raw(result: RunResult, stage: Path) -> str:
+    """``raw.parquet``: what the backend received, with the parameters and the version."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import tomli_w
+
+    from .._version import __version__
+    from ..experiments.scenario import RAW_COLUMNS
+    from ..params import params_to_dict
+
+    raw = result.raw if result.raw is not None and result.raw.size else None
+    cols = {c: pa.array(raw[:, i] if raw is not None else [], pa.float64())
+            for i, c in enumerate(RAW_COLUMNS)}  # fmt: skip
+    meta = {
+        "flexantenna_version": __version__,
+        "params_toml": tomli_w.dumps(params_to_dict(result.params)),
+        "settings": json.dumps(jsonable(result.settings.__dict__)),
+        "loop": json.dumps(jsonable(result.loop or {})),
+    }
+    table = pa.table(cols).replace_schema_metadata(meta)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    write_atomic(stage / "raw.parquet", sink.getvalue().to_pybytes())
+    return "raw.parquet"
+
+
 def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
     """Write ``timeseries.parquet``, ``summary.json`` and Figs. 8, 10, 12, 14; return names.
 
@@ -37,6 +63,8 @@ def write_run(result: RunResult, out_dir: str | Path) -> list[str]:
         write_atomic(stage / "timeseries.parquet", sink.getvalue().to_pybytes())
         write_text(stage / "summary.json", json.dumps(jsonable(result.summary), indent=2) + "\n")
         names = ["timeseries.parquet", "summary.json"]
+        if result.raw is not None:
+            names.append(_write_raw(result, stage))
         names += save_figures(plot_run_figures(result), stage)
     # A figure of a stage this run never reached must not be left from an earlier run.
     for stale in set(RUN_FIGURES) - set(names):
