@@ -63,6 +63,7 @@ def run_hil(
     rdt_port: int,
     http_port: int,
     settings: ExperimentSettings | None = None,
+    stall: tuple[float, float] | None = None,
 ) -> RunResult:
     """Run the experiment on the plant at ``host`` and score it on its ground truth.
 
@@ -76,9 +77,13 @@ def run_hil(
         Its ports (the first line ``twin serve`` prints).
     settings : ExperimentSettings, optional
         The procedure.
+    stall : tuple of float, optional
+        Fault injection (:class:`~flexantenna.rig.hil.HilBackend`): the controller stalls.
     """
     settings = settings if settings is not None else ExperimentSettings()
-    backend = HilBackend(host, motor_port=motor_port, rdt_port=rdt_port, http_port=http_port)
+    backend = HilBackend(
+        host, motor_port=motor_port, rdt_port=rdt_port, http_port=http_port, stall=stall
+    )
     info = backend.query()
     sc = info.get("scenario", {})
     scenario = Scenario(

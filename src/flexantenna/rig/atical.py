@@ -112,14 +112,13 @@ class SensorCalibration:
 
 
 def _rotation(rx: float, ry: float, rz: float) -> NDArray[np.float64]:
-    def about(axis: int, a: float) -> NDArray[np.float64]:
-        c, s = math.cos(a), math.sin(a)
-        i, j = [k for k in range(3) if k != axis]
-        m = np.eye(3)
-        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-        return m
-
-    rotation: NDArray[np.float64] = (about(0, rx) @ about(1, ry) @ about(2, rz)).T
+    """``(Rx Ry Rz)^T`` of the right-handed rotations about x, y and z."""
+    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
+                              math.cos(rz), math.sin(rz))  # fmt: skip
+    about_x = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+    about_y = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+    about_z = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
+    rotation: NDArray[np.float64] = (about_x @ about_y @ about_z).T
     return rotation
 
 

@@ -51,6 +51,9 @@ class HilBackend(Backend):
         Its ports.
     rotation : array_like, shape (3, 3), optional
         From the Net F/T frame to the project's sensor frame.
+    stall : tuple of float, optional
+        Fault injection: ``(every_s, for_s)``, the controller stalls (sleeps) for ``for_s``
+        seconds once every ``every_s`` seconds of the plant's time.
     """
 
     def __init__(
@@ -61,7 +64,10 @@ class HilBackend(Backend):
         rdt_port: int,
         http_port: int,
         rotation: Any = None,
+        stall: tuple[float, float] | None = None,
     ) -> None:
+        self._stall = stall
+        self._next_stall = stall[0] if stall else math.inf
         self.host = host
         self.motor_address = (host, motor_port)
         self._config = NetFTConfig.fetch(host, http_port)
@@ -135,6 +141,10 @@ class HilBackend(Backend):
         """Send the voltages; return the plant's next sample."""
         if self._sock is None:
             raise HilError("step() on a closed HilBackend (reset() first)")
+        if self._last is not None and self._last.time_s >= self._next_stall:
+            assert self._stall is not None
+            time.sleep(self._stall[1])
+            self._next_stall += self._stall[0]
         now = time.monotonic()
         self.compute_s.append(now - self._got_wall)
         self._seq += 1

@@ -1,0 +1,123 @@
+"""Issue F's acceptance on loopback: ``flexantenna twin serve`` in one process, the
+controller in another, over the real protocols; scored on the served twin's ground truth."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from flexantenna.experiments.scoring import meets_acceptance
+
+TIMING_KEYS = ("loop_period_p50_us", "loop_period_p99_us", "loop_period_max_us", "late_ticks",
+               "sensor_records_lost", "sensor_age_p99_ms")  # fmt: skip
+CLI = [sys.executable, "-m", "flexantenna.cli"]
+
+
+@contextmanager
+def served(*args: str) -> Iterator[dict[str, Any]]:
+    """A served twin for one run; yields its ports and makes sure it is gone after."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [*CLI, "twin", "serve", "--runs", "1", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line, proc.stderr.read() if proc.stderr else ""
+        ports = json.loads(line)
+        assert ports["host"] == "127.0.0.1"
+        yield ports
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+LOOSE_LATE_TICKS = 10
+"""The suite's own load (pytest, the plant and the controller on CI's two cores) stalls the
+controller for up to 4-5 ms now and then; with the default ``max_late_ticks = 3`` about one
+default run in eight here stops ``late_loop`` (safely).  These tests run with 10, and say so:
+what they check is the path, not this machine's real-time quality (``docs/hardware.md``)."""
+
+
+def run_hil_cli(ports: dict[str, Any], out: Path) -> tuple[int, dict[str, Any]]:
+    out.mkdir(parents=True, exist_ok=True)
+    settings = out / "settings.toml"
+    settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+    cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json"]
+    cmd += ["--settings", str(settings)]
+    for name in ("rdt", "http", "motor"):
+        cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.stdout, done.stderr
+    return done.returncode, json.loads(done.stdout)
+
+
+def _accepted(s: dict[str, Any]) -> bool:
+    from flexantenna.experiments.scenario import RunMetrics
+
+    names = set(RunMetrics.__dataclass_fields__) - {"measured"}
+    values = {k: v for k, v in s.items() if k in names}
+    values["contact_candidates_mm"] = tuple(values["contact_candidates_mm"])
+    metrics = RunMetrics(**values)
+    return meets_acceptance(metrics)
+
+
+@pytest.mark.parametrize(
+    "world", [(), ("--axis", "elevation", "--contact", "0.3")], ids=["default", "el-0.3"]
+)
+def test_served_twin_completes_the_experiment_over_the_wire(
+    tmp_path: Path, world: tuple[str, ...]
+) -> None:
+    with served(*world) as ports:
+        code, s = run_hil_cli(ports, tmp_path / "run")
+    assert s["backend"] == "hil 127.0.0.1"
+    assert code == 0 and s["final_state"] == "completed", {
+        k: s[k]
+        for k in ("final_state", "trip_time_s", "trip_value", "late_ticks", "samples_missed")
+    }
+    assert _accepted(s), s
+    for key in TIMING_KEYS:
+        assert key in s
+    assert s["loop_period_p50_us"] == pytest.approx(1000, rel=0.1)
+    assert (tmp_path / "run" / "raw.parquet").exists()
+
+
+def _safe_end(s: dict[str, Any]) -> bool:
+    return s["final_state"] == "completed" or (s["ended_out_of_contact"] and s["ended_at_rest"])
+
+
+def test_dropped_records_are_counted_and_the_run_ends_safely(tmp_path: Path) -> None:
+    with served("--drop", "0.01") as ports:
+        _, s = run_hil_cli(ports, tmp_path / "run")
+    assert s["sensor_records_lost"] > 0
+    assert _safe_end(s), s
+
+
+def test_controller_stalls_are_reported_and_the_run_ends_safely(tmp_path: Path) -> None:
+    from flexantenna.experiments.hil_run import run_hil
+    from flexantenna.params import SystemParams
+
+    with served() as ports:
+        result = run_hil(
+            SystemParams(),
+            "127.0.0.1",
+            motor_port=ports["motor_port"],
+            rdt_port=ports["rdt_port"],
+            http_port=ports["http_port"],
+            stall=(0.4, 0.0025),  # 2.5 ms every 0.4 s: two samples lost each time
+        )
+    s = result.summary
+    assert s["samples_missed"] >= 2 and s["late_ticks"] >= 1
+    assert _safe_end(s), s
