@@ -96,7 +96,7 @@ class Supervisor:
         self.safety = SafetyMonitor(settings, config.sensor_range, self.ts, watched)
         self.trip: Trip | None = None
         self._sample = -1
-        self._prev_angles = (0.0, 0.0)
+        self._prev_angles, self._prev_t = (0.0, 0.0), 0.0
         self.stage: Stage = "tare"
         self.final_state: FinalState = "running"
         self.log = RunLog()
@@ -147,7 +147,6 @@ class Supervisor:
         """Tare the reading; the axis's torque, and torque and force without the rod's weight."""
         return measure(s, self._angles(s), self._offset, self.k_axis, self.robot)
 
-    # ---------------------------------------------------------------- transitions
     def start(self, backend: Backend, first: Sample) -> None:
         """Bind to a backend's first sample.
 
@@ -160,7 +159,7 @@ class Supervisor:
         """
         self._cpr = backend.counts_per_rev
         self._start = self._angles(first)
-        self._prev_angles = self._start
+        self._prev_angles, self._prev_t = self._start, first.time_s
         self._rest_counts = first.encoder_counts
         self._started = True
         self._ref = list(self._start)
@@ -384,8 +383,9 @@ class Supervisor:
         tau = m.t - self._t_stage
         k = self.k_axis
         self._sample += 1
-        speed = max(abs(a - b) for a, b in zip(m.angles, self._prev_angles, strict=True)) / self.ts
-        self._prev_angles = m.angles
+        dt = max(m.t - self._prev_t, self.ts)  # a late tick: its samples lost in between
+        speed = max(abs(a - b) for a, b in zip(m.angles, self._prev_angles, strict=True)) / dt
+        self._prev_angles, self._prev_t = m.angles, m.t
         counts = s.encoder_counts  # at rest: within one count of where it stopped
         if max(abs(a - b) for a, b in zip(counts, self._rest_counts, strict=True)) <= 1:
             self._rest += 1

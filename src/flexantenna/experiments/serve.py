@@ -184,7 +184,15 @@ class TwinServer:
 
     def serve(self, *, max_runs: int | None = None, linger_s: float = 10.0) -> None:
         """Serve until :attr:`stop` is set, or ``max_runs`` runs are over and their truth has
-        been left ``linger_s`` seconds to be fetched."""
+        been left ``linger_s`` seconds to be fetched.
+
+        Parameters
+        ----------
+        max_runs : int or None
+            Exit after this many runs (None: until stopped).
+        linger_s : float
+            How long the last truth stays served (s).
+        """
         tick = 0
         ended_at: float | None = None
         with realtime():

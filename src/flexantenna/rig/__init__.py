@@ -5,3 +5,5 @@ Nothing here knows the twin or the controller: the twin is served as hardware by
 :mod:`flexantenna.experiments.serve`, and the controller talks to any
 :class:`~flexantenna.backend.Backend`.
 """
+
+__all__: list[str] = []

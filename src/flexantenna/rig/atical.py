@@ -86,7 +86,15 @@ class SensorCalibration:
     def convert(
         self, volts: NDArray[np.float64], bias_volts: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """F/T (N, N m) from gauge volts, less the bias taken at rest."""
+        """F/T (N, N m) from gauge volts, less the bias taken at rest.
+
+        Parameters
+        ----------
+        volts : ndarray
+            The gauge voltages (V).
+        bias_volts : ndarray
+            The same at rest, unloaded (V).
+        """
         delta = np.asarray(volts, dtype=np.float64) - np.asarray(bias_volts, dtype=np.float64)
         out: NDArray[np.float64] = self.matrix_si @ delta
         return out

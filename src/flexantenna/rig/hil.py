@@ -138,7 +138,13 @@ class HilBackend(Backend):
         return self._next_sample()
 
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
-        """Send the voltages; return the plant's next sample."""
+        """Send the voltages; return the plant's next sample.
+
+        Parameters
+        ----------
+        voltage_azimuth_v, voltage_elevation_v : float
+            The two motor voltages (V).
+        """
         if self._sock is None:
             raise HilError("step() on a closed HilBackend (reset() first)")
         if self._last is not None and self._last.time_s >= self._next_stall:

@@ -120,7 +120,17 @@ def pack_truth_request(chunk: int) -> bytes:
 
 
 def pack_truth_chunk(chunk: int, n_chunks: int, payload: bytes) -> bytes:
-    """One chunk of the ground truth."""
+    """One chunk of the ground truth.
+
+    Parameters
+    ----------
+    chunk : int
+        Its index.
+    n_chunks : int
+        How many there are.
+    payload : bytes
+        Its bytes.
+    """
     return _CHUNK.pack(b"FAD1", chunk, n_chunks) + payload
 
 

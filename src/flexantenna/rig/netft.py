@@ -80,7 +80,15 @@ class NetFTError(UserError):
 
 
 def pack_request(command: int, sample_count: int = 0) -> bytes:
-    """The 8-byte RDT request."""
+    """The 8-byte RDT request.
+
+    Parameters
+    ----------
+    command : int
+        ``CMD_*``.
+    sample_count : int
+        Records to stream (0: until stopped).
+    """
     return _REQUEST.pack(HEADER, command, sample_count)
 
 
@@ -169,7 +177,15 @@ class NetFTConfig:
 
     @classmethod
     def from_xml(cls, text: str | bytes, *, source: str = "netftapi2.xml") -> NetFTConfig:
-        """Read the document; the message names ``source`` and the field that is wrong."""
+        """Read the document; the message names ``source`` and the field that is wrong.
+
+        Parameters
+        ----------
+        text : str or bytes
+            The XML.
+        source : str
+            Where it came from (for messages).
+        """
         try:
             root = ET.fromstring(text)
         except ET.ParseError as exc:
@@ -202,7 +218,17 @@ class NetFTConfig:
 
     @classmethod
     def fetch(cls, host: str, port: int = 80, *, timeout_s: float = 2.0) -> NetFTConfig:
-        """Read ``http://host:port/netftapi2.xml``."""
+        """Read ``http://host:port/netftapi2.xml``.
+
+        Parameters
+        ----------
+        host : str
+            The box.
+        port : int
+            Its HTTP port.
+        timeout_s : float
+            Give up after this long (s).
+        """
         url = f"http://{host}:{port}/netftapi2.xml"
         try:
             with urllib.request.urlopen(url, timeout=timeout_s) as response:

@@ -111,7 +111,15 @@ class NetFTBox:
                 self.malformed += 1
 
     def publish(self, ft_si: NDArray[np.float64] | tuple[float, ...], ft_sequence: int) -> None:
-        """Take one sample (N, N m) and send it to the streaming client, if any."""
+        """Take one sample (N, N m) and send it to the streaming client, if any.
+
+        Parameters
+        ----------
+        ft_si : array_like, shape (6,)
+            Fx, Fy, Fz (N), Tx, Ty, Tz (N m).
+        ft_sequence : int
+            The sample's number (the record's ``ft_sequence``).
+        """
         self._poll_requests()
         counts = np.asarray(ft_si, dtype=float) / self._per_count
         if self._bias_pending:

@@ -38,7 +38,15 @@ class LoopStats:
     late_ticks: int = 0
 
     def add(self, period_s: float, late: bool) -> None:
-        """Record one tick."""
+        """Record one tick.
+
+        Parameters
+        ----------
+        period_s : float
+            Time since the previous tick (s).
+        late : bool
+            Whether it was late.
+        """
         self.periods_s.append(period_s)
         self.late_ticks += int(late)
 
@@ -114,6 +122,13 @@ def realtime(*, priority: int | None = None, lock_memory: bool = False) -> Itera
     asks for ``SCHED_FIFO`` at that priority and ``lock_memory`` for ``mlockall``; both
     need privileges (``CAP_SYS_NICE``, ``CAP_IPC_LOCK`` or a raised ``ulimit -l``) and are
     skipped, with a note in the yielded list, where refused.
+
+    Parameters
+    ----------
+    priority : int, optional
+        ``SCHED_FIFO`` priority to ask for (1-99).
+    lock_memory : bool
+        Ask for ``mlockall``.
     """
     notes: list[str] = []
     switch = sys.getswitchinterval()
