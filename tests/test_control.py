@@ -482,3 +482,22 @@ def test_calibrate_cli(tmp_path: Path) -> None:
     assert main(["calibrate", "--out", str(out)]) == 0
     p = load_params(out)
     assert p.control.impact_threshold_calibrated and 0 < p.control.impact_threshold_nm_s < 10
+
+
+@pytest.mark.parametrize("with_gravity", [False, True])
+def test_detector_steps_through_a_late_tick_as_through_its_samples(
+    params: SystemParams, with_gravity: bool
+) -> None:
+    """Two samples at once (``steps=2``, the angle interpolated) leave the free model where
+    the two samples one by one would have, when the angle moved linearly between them."""
+    one, two = (ImpactDetector(params, with_gravity=with_gravity) for _ in range(2))
+    angles = 0.002 * np.arange(40) ** 1.5
+    for a in angles[:20]:
+        one.update(float(a), 0.0, 0.3)
+        two.update(float(a), 0.0, 0.3)
+    last, slope = angles[19], angles[20] - angles[19]
+    one.update(float(last + slope), 0.0, 0.3)
+    one.update(float(last + 2 * slope), 0.0, 0.3)
+    two.update(float(last + 2 * slope), 0.0, 0.3, steps=2)
+    assert two.x == pytest.approx(one.x, rel=1e-12, abs=1e-15)
+    assert two.predicted_nm == pytest.approx(one.predicted_nm, rel=1e-12)

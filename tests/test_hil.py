@@ -121,3 +121,36 @@ def test_controller_stalls_are_reported_and_the_run_ends_safely(tmp_path: Path) 
     s = result.summary
     assert s["samples_missed"] >= 2 and s["late_ticks"] >= 1
     assert _safe_end(s), s
+
+
+def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Path) -> None:
+    """A rig file (``sensor = "netft"``, ``motors = "udp"``) pointing at a served twin: the
+    threshold calibrated on free sweeps of it (``twin serve --no-object``), then the run,
+    whose summary says it has no ground truth."""
+    params = tmp_path / "params.toml"
+    with served("--no-object", "--runs", "4") as ports:
+        cmd = ["calibrate", "--hil", "127.0.0.1", "--out", str(params), "--json"]
+        for name in ("rdt", "http", "motor"):
+            cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
+        done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    cal = json.loads(done.stdout)
+    assert cal["sweeps"] == 4 and cal["threshold_nm_s"] > cal["max_free_rate_nm_s"] > 0
+    with served() as ports:
+        rig = tmp_path / "rig.toml"
+        rig.write_text(
+            '[hardware]\nsensor = "netft"\nmotors = "udp"\nnetft_host = "127.0.0.1"\n'
+            f"netft_rdt_port = {ports['rdt_port']}\nnetft_http_port = {ports['http_port']}\n"
+            f'motor_host = "127.0.0.1"\nmotor_port = {ports["motor_port"]}\n'
+        )
+        settings = tmp_path / "settings.toml"
+        settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+        cmd = ["run", "--hardware", str(rig), "--params", str(params), "--json"]
+        cmd += ["--settings", str(settings), "--out", str(tmp_path / "run")]
+        done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
+    s = json.loads(done.stdout)
+    assert s["scored_on"].startswith("nothing: a real rig has no ground truth")
+    assert s["impact_threshold_nm_s"] == pytest.approx(cal["threshold_nm_s"])
+    assert s["final_state"] == "completed", s
+    assert abs(s["measured_force_error_pct"]) < 5 and "contact_error_mm" not in s
+    assert (tmp_path / "run" / "raw.parquet").exists()

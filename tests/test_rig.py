@@ -3,8 +3,11 @@ calibration files written in ATI's format, the deadline timer with an injected s
 
 from __future__ import annotations
 
+import json
 import math
 import socket
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -275,3 +278,77 @@ def test_deadline_timer_counts_an_injected_stall_and_realigns() -> None:
     woke += [plant.wait(), plant.wait()]
     assert plant.stats.late_ticks == 1
     assert woke[2] - woke[1] >= 0.9e-3  # no burst after the stall
+
+
+# --------------------------------------------------------------------- the [hardware] section
+def test_hardware_section_is_validated_in_a_parameter_file_and_alone(tmp_path: Path) -> None:
+    from flexantenna.params import ParameterError, load_params
+    from flexantenna.params.hardware import HardwareParams
+    from flexantenna.params.toml_io import load_hardware
+
+    cal = tmp_path / "mini40.cal"
+    _write_cal(cal, force="N", torque="N-mm", dist="mm", f_si=1.0, t_si=1e-3, d_si=1e-3)
+    f = tmp_path / "rig.toml"
+    f.write_text('[hardware]\nsensor = "daq"\ncalibration_file = "mini40.cal"\n')
+    hw = load_hardware(f)
+    assert Path(hw.calibration_file) == cal  # relative to the file
+    load_params(f)  # a parameter file may carry the section
+    bad = {
+        'sensor = "usb"': "sensor='usb' must be one of",
+        "motor_port = 70000": r"motor_port=70000 must be an integer in \[0, 65535\]",
+        "voltage_limit_v = 24.0": "voltage_limit_v=24.0 must be <= 10",
+        "frame_rotation = [1, 0, 0, 0, 1, 0, 0, 0, -1]": "a reflection",
+        "frame_rotation = [1, 2, 3]": "rotation matrix row by row",
+        "watchdog_s = 0.0": "watchdog_s",
+        "colour = 3": "colour",
+    }
+    for line, message in bad.items():
+        f.write_text(f"[hardware]\n{line}\n")
+        for load in (load_hardware, load_params):
+            with pytest.raises(ParameterError, match=message):
+                load(f)
+    f.write_text('[hardware]\nsensor = "netft"\nmotors = "udp"\n')
+    with pytest.raises(ParameterError, match=r"rig\.toml \[hardware\]: sensor='netft' needs"):
+        load_hardware(f)
+    f.write_text("[beam]\nlength_m = 0.5\n")
+    with pytest.raises(ParameterError, match="no \\[hardware\\] section"):
+        load_hardware(f)
+    assert HardwareParams().rotation == pytest.approx(np.eye(3))
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "flexantenna.cli", *args], capture_output=True, text=True
+    )
+
+
+def test_a_daq_rig_without_the_ni_driver_is_one_line_naming_ni_daqmx(tmp_path: Path) -> None:
+    try:
+        import nidaqmx  # type: ignore[import-not-found]  # noqa: F401
+
+        pytest.skip("the nidaqmx package is installed here")
+    except ImportError:
+        pass
+    cal = tmp_path / "mini40.cal"
+    _write_cal(cal, force="N", torque="N-m", dist="m", f_si=1.0, t_si=1.0, d_si=1.0)
+    rig = tmp_path / "rig.toml"
+    rig.write_text(f'[hardware]\nsensor = "daq"\ncalibration_file = "{cal}"\n')
+    done = _cli("run", "--hardware", str(rig), "--out", str(tmp_path / "out"))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexantenna: error: NI-DAQmx")
+    assert not (tmp_path / "out").exists()
+
+
+def test_hardware_calibration_command_prints_what_was_read(tmp_path: Path) -> None:
+    cal = tmp_path / "mini40.cal"
+    working = _write_cal(cal, force="N", torque="N-mm", dist="mm", f_si=1, t_si=1e-3, d_si=1e-3)
+    done = _cli("hardware", "calibration", str(cal), "--json")
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert (out["serial"], out["body_style"], out["torque_units"]) == ("FT99999", "Mini40", "N-mm")
+    assert np.asarray(out["matrix_si"]) == pytest.approx(working, rel=1e-7, abs=1e-9)
+    text = _cli("hardware", "calibration", str(cal))
+    assert "FT99999" in text.stdout and "Tz" in text.stdout
+    bad = _cli("hardware", "calibration", str(tmp_path / "none.cal"))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1

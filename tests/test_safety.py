@@ -284,6 +284,17 @@ def test_one_late_tick_is_ridden_through_and_a_long_stall_is_not(params: SystemP
     assert trip is not None and trip.state == "late_loop" and trip.value == pytest.approx(4e-3)
 
 
+def test_a_late_tick_is_not_a_runaway(params: SystemParams) -> None:
+    """The speed check divides by the time between the samples seen, and the impact
+    detector's model steps through it: a late tick (one sample lost) during a 2 rad/s sweep
+    is neither 4 rad/s against the 3 rad/s limit nor an impact."""
+    settings = ExperimentSettings(sweep_speed_rad_s=2.0)
+    late = Fault("missed_deadline", start_s=0.6, duration_s=1e-3)  # at full speed, in the air
+    sup, _ = _run(params, settings, [late], contact_nd=None)
+    trip = sup.trip
+    assert trip is not None and trip.state == "motor_limit"  # swept on to its travel limit
+
+
 def test_an_encoder_jump_cuts_the_drives_at_once(params: SystemParams) -> None:
     glitch = Fault("encoder_glitch", start_s=0.4, duration_s=1e-3, magnitude=2000)
     sup, twin = _run(params, ExperimentSettings(), [glitch])

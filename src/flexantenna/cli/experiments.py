@@ -41,6 +41,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = load_settings(args.settings) if args.settings else ExperimentSettings()
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
+    if args.hardware is not None:
+        return _run_on_rig(args, settings)
     if args.hil is not None:
         from ..experiments.hil_run import run_hil
 
@@ -89,12 +91,70 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
+def _rig_of(args: argparse.Namespace, sample_time_s: float) -> Any:
+    """The rig of ``--hardware FILE``, or a served twin's of ``--hil HOST`` (calibrate)."""
+    from ..params.hardware import HardwareParams
+    from ..params.toml_io import load_hardware
+    from ..rig.connect import open_rig
+
+    if args.hardware is not None:
+        return open_rig(load_hardware(args.hardware), sample_time_s)
+    missing = [
+        f"--{n}-port" for n in ("rdt", "http", "motor") if getattr(args, f"{n}_port") is None
+    ]
+    if missing:
+        raise UserError(f"--hil needs {', '.join(missing)} (the ports twin serve printed)")
+    hw = HardwareParams(sensor="netft", motors="udp", netft_host=args.hil,
+                        netft_rdt_port=args.rdt_port, netft_http_port=args.http_port,
+                        motor_host=args.hil, motor_port=args.motor_port)  # fmt: skip
+    return open_rig(hw, sample_time_s)
+
+
+def _run_on_rig(args: argparse.Namespace, settings: Any) -> int:
+    from ..experiments.rig_run import run_on_rig, write_rig_run
+
+    params = params_of(args)
+    backend = _rig_of(args, params.control.sample_time_s)
+    summary, sup = run_on_rig(params, backend, args.axis, settings)
+    names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out)
+    status = EXIT_OK if summary["final_state"] == "completed" else EXIT_ABORTED
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {', '.join(names)} to {args.out}")
+        print(f"final state       {summary['final_state']}  (on the rig: no ground truth)")
+    return status
+
+
+def _cmd_hardware_calibration(args: argparse.Namespace) -> int:
+    from ..rig.atical import read_calibration
+
+    cal = read_calibration(args.file, args.index)
+    if args.json:
+        print_json(cal.to_json())
+        return EXIT_OK
+    print(f"{cal.path}: serial {cal.serial}, body style {cal.body_style}, family {cal.family}")
+    print(f"calibration {cal.part_number} of {cal.cal_date}, in {cal.force_units} and "
+          f"{cal.torque_units} (read from the {cal.source} rows)")  # fmt: skip
+    print("matrix from gauge volts to Fx Fy Fz (N/V) and Tx Ty Tz (N m/V):")
+    for name, row in zip(("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"), cal.matrix_si, strict=True):
+        print(f"  {name} " + " ".join(f"{v:12.5e}" for v in row))
+    return EXIT_OK
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from ..experiments.run import calibrated_params
     from ..params import save_params
 
     params = params_of(args)
-    calibrated, cal = calibrated_params(params, axis=args.axis)
+    if args.hardware is not None or args.hil is not None:
+        from ..control.settings import ExperimentSettings
+        from ..experiments.rig_run import calibrate_on_rig
+
+        backend = _rig_of(args, params.control.sample_time_s)
+        calibrated, cal = calibrate_on_rig(params, backend, args.axis, ExperimentSettings())
+    else:
+        calibrated, cal = calibrated_params(params, axis=args.axis)
     save_params(calibrated, args.out)
     if args.json:
         print_json(
@@ -307,6 +367,13 @@ def add_commands(
     )
     for name in ("rdt", "http", "motor"):
         p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
+    p.add_argument(
+        "--hardware",
+        metavar="FILE",
+        type=Path,
+        help="run on the rig of FILE's [hardware] section (needs --params with a threshold "
+        "calibrated on it; no ground truth)",
+    )
     p.set_defaults(func=_cmd_run)
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
@@ -316,7 +383,24 @@ def add_commands(
     p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--hardware", type=Path, metavar="FILE",
+                   help="sweep the rig of FILE's [hardware] section (object removed)")  # fmt: skip
+    p.add_argument("--hil", metavar="HOST", help="sweep a served twin (twin serve --no-object)")
+    for name in ("rdt", "http", "motor"):
+        p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
     p.set_defaults(func=_cmd_calibrate)
+
+    p = add("hardware", "the rig's hardware: read an ATI calibration file")
+    hw_sub = p.add_subparsers(dest="hardware_command", required=True, metavar="HARDWARE_COMMAND")
+    q = hw_sub.add_parser(
+        "calibration",
+        help="what an ATI .cal file says: serial, body style, units, the 6 x 6 matrix in SI",
+        parents=[common],
+    )
+    q.add_argument("file", type=Path, metavar="FILE.cal")
+    q.add_argument("--index", type=positive_int, default=1, help="which calibration in the file")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.set_defaults(func=_cmd_hardware_calibration)
 
     p = add("campaign", "run a campaign file's grids of experiments (locally or on Dask)")
     p.add_argument("file", type=Path, metavar="FILE", help="campaign file (TOML)")

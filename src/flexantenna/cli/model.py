@@ -186,6 +186,7 @@ def _cmd_twin_serve(args: argparse.Namespace) -> int:
             rdt_port=args.rdt_port,
             http_port=args.http_port,
             motor_port=args.motor_port,
+            with_object=not args.no_object,
         )
     except OSError as exc:
         raise UserError(f"twin serve: cannot bind on {args.host} ({exc.strerror or exc})") from None
@@ -337,6 +338,8 @@ def add_commands(
                        ("motor", "motor link (UDP)")):  # fmt: skip
         q.add_argument(f"--{name}-port", type=port, default=0, help=f"{what}; 0 picks a free one")
     q.add_argument("--runs", type=positive_int, metavar="N", help="exit after N runs")
+    q.add_argument("--no-object", action="store_true",
+                   help="nothing to touch (for calibrate --hil: free sweeps)")  # fmt: skip
     q.add_argument("--drop", type=number, default=0.0, metavar="FRACTION",
                    help="drop this fraction of RDT records (fault injection)")  # fmt: skip
     q.set_defaults(func=_cmd_twin_serve)

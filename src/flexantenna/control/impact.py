@@ -92,7 +92,9 @@ class ImpactDetector:
         self.rate_nm_s = 0.0
         self.predicted_nm = 0.0
 
-    def update(self, angle_rad: float, measured_nm: float, elevation_rad: float = 0.0) -> bool:
+    def update(
+        self, angle_rad: float, measured_nm: float, elevation_rad: float = 0.0, steps: int = 1
+    ) -> bool:
         """Feed one sample; return True when ``|d|r|/dt|`` exceeds the threshold.
 
         Parameters
@@ -103,13 +105,19 @@ class ImpactDetector:
             The measured coupling torque (N m).
         elevation_rad : float
             The elevation angle (rad), for the weight torque.
+        steps : int
+            Sample times since the last sample (more than 1 after a late tick): the model
+            is stepped through them, the angle interpolated linearly.
         """
-        self.x = self._phi @ self.x + self._g0 * self._angle + self._g1 * angle_rad
-        self._angle = angle_rad
+        start = self._angle
+        for i in range(1, steps + 1):
+            angle = start + (angle_rad - start) * i / steps
+            self.x = self._phi @ self.x + self._g0 * self._angle + self._g1 * angle
+            self._angle = angle
         self.predicted_nm = float(self._c @ self.x) + self._cm * angle_rad
         gravity = gravity_torque_nm(self.params, elevation_rad) if self.with_gravity else 0.0
         self.residual_nm = measured_nm - (self.predicted_nm + gravity)
         a = abs(self.residual_nm)
-        self.rate_nm_s = 0.0 if self._abs_r is None else (a - self._abs_r) / self._ts
+        self.rate_nm_s = 0.0 if self._abs_r is None else (a - self._abs_r) / (self._ts * steps)
         self._abs_r = a
         return abs(self.rate_nm_s) > self.threshold_nm_s

@@ -96,7 +96,7 @@ class Supervisor:
         self.safety = SafetyMonitor(settings, config.sensor_range, self.ts, watched)
         self.trip: Trip | None = None
         self._sample = -1
-        self._prev_angles, self._prev_t = (0.0, 0.0), 0.0
+        self._prev_angles, self._prev_t, self._steps = (0.0, 0.0), 0.0, 1
         self.stage: Stage = "tare"
         self.final_state: FinalState = "running"
         self.log = RunLog()
@@ -221,7 +221,7 @@ class Supervisor:
         st, k = self.settings, self.k_axis
         ramp = smooth_ramp(tau, speed_rad_s=st.sweep_speed_rad_s, ramp_time_s=st.sweep_ramp_s)
         self._ref[k] = self._start[k] + st.direction * float(ramp)
-        if self.detector.update(m.angles[k], m.torque, m.angles[1]):
+        if self.detector.update(m.angles[k], m.torque, m.angles[1], steps=self._steps):
             self.impact_time_s = m.t
             self._contact_angle = m.angles[k]
             # Push on from the angle at which contact was detected (Sec. 6): the
@@ -385,7 +385,7 @@ class Supervisor:
         self._sample += 1
         dt = max(m.t - self._prev_t, self.ts)  # a late tick: its samples lost in between
         speed = max(abs(a - b) for a, b in zip(m.angles, self._prev_angles, strict=True)) / dt
-        self._prev_angles, self._prev_t = m.angles, m.t
+        self._prev_angles, self._prev_t, self._steps = m.angles, m.t, max(1, round(dt / self.ts))
         counts = s.encoder_counts  # at rest: within one count of where it stopped
         if max(abs(a - b) for a, b in zip(counts, self._rest_counts, strict=True)) <= 1:
             self._rest += 1

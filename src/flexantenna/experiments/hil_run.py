@@ -85,7 +85,11 @@ def run_hil(
         host, motor_port=motor_port, rdt_port=rdt_port, http_port=http_port, stall=stall
     )
     info = backend.query()
-    sc = info.get("scenario", {})
+    sc = info.get("scenario")
+    if not isinstance(sc, dict):
+        raise UserError(
+            f"the plant at {host} has no object (twin serve --no-object): nothing to run"
+        )
     scenario = Scenario(
         axis=sc["axis"], contact_nd=sc["contact_nd"], theta_e_rad=sc["theta_e_rad"], seed=sc["seed"]
     )

@@ -55,11 +55,12 @@ SCORED_ON = (
 
 RAW_COLUMNS = (
     "time_s", "plant_sample", "encoder_counts_azimuth", "encoder_counts_elevation",
-    "tick_start_s", "previous_compute_s", "rdt_sequence", "ft_counts_0", "ft_counts_1",
-    "ft_counts_2", "ft_counts_3", "ft_counts_4", "ft_counts_5",
+    "tick_start_s", "previous_compute_s", "rdt_sequence", "ft_raw_0", "ft_raw_1",
+    "ft_raw_2", "ft_raw_3", "ft_raw_4", "ft_raw_5",
 )  # fmt: skip
 """The raw record of a real-time run: per sample, the encoder counts and the six F/T
-channels as received (counts), with the sequence numbers; when the tick's sample arrived
+channels as received (a Net F/T box's counts, or a DAQ's gauge volts), with the sequence
+numbers; when the tick's sample arrived
 (``tick_start_s``, wall clock from the start) and how long the previous tick computed."""
 
 

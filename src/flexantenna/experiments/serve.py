@@ -83,6 +83,8 @@ class TwinServer:
         Address to bind (loopback by default).
     rdt_port, http_port, motor_port : int
         Ports; 0 picks free ones.
+    with_object : bool
+        Place the scenario's object (False: free sweeps, for calibration).
     """
 
     def __init__(
@@ -94,12 +96,14 @@ class TwinServer:
         rdt_port: int = 0,
         http_port: int = 0,
         motor_port: int = 0,
+        with_object: bool = True,
     ) -> None:
         self.params = params
         self.scenario = scenario
         axis: AxisName = scenario.axis
         obj = place_cylinder(params, axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad)
-        self.twin = DigitalTwin(params, [obj], seed=scenario.seed)
+        self.twin = DigitalTwin(params, [obj] if with_object else [], seed=scenario.seed)
+        self.with_object = with_object
         self.box = NetFTBox(SERVED_NETFT, host=host, rdt_port=rdt_port, http_port=http_port)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((host, motor_port))
@@ -132,7 +136,7 @@ class TwinServer:
         return {
             "sample_time_s": self.params.control.sample_time_s,
             "counts_per_rev": self.twin.counts_per_rev,
-            "scenario": dataclasses.asdict(self.scenario),
+            "scenario": dataclasses.asdict(self.scenario) if self.with_object else None,
             "twin": True,
         }
 

@@ -22,11 +22,19 @@ from typing import Any
 import tomli_w
 
 from ..files import write_text
+from .hardware import HardwareParams, hardware_from_dict
 from .robot import RobotParams
 from .system import SystemParams
 from .validate import ParameterError, build_dataclass, dataclass_to_dict
 
-__all__ = ["load_params", "params_from_dict", "params_to_dict", "read_toml", "save_params"]
+__all__ = [
+    "load_hardware",
+    "load_params",
+    "params_from_dict",
+    "params_to_dict",
+    "read_toml",
+    "save_params",
+]
 
 
 def params_from_dict(data: dict[str, Any], *, source: str = "params") -> SystemParams:
@@ -39,6 +47,9 @@ def params_from_dict(data: dict[str, Any], *, source: str = "params") -> SystemP
     source : str
         Where it came from (for messages).
     """
+    if "hardware" in data:  # a rig's section: checked here, used by --hardware
+        hardware_from_dict(data["hardware"], source=source)
+        data = {k: v for k, v in data.items() if k != "hardware"}
     return build_dataclass(SystemParams, data, source)
 
 
@@ -77,6 +88,24 @@ def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+
+
+def load_hardware(path: str | Path) -> HardwareParams:
+    """The ``[hardware]`` section of a TOML file, its ``calibration_file`` resolved from the
+    file's directory.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (a parameter file with a ``[hardware]`` section, or one with only it).
+    """
+    path = Path(path)
+    data = read_toml(path, "hardware")
+    if "hardware" not in data:
+        raise ParameterError(f"{path}: no [hardware] section")
+    hw = hardware_from_dict(data["hardware"], source=str(path), base_dir=path.parent)
+    hw.check_complete(str(path))
+    return hw
 
 
 def load_params(path: str | Path) -> SystemParams:

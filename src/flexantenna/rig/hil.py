@@ -123,6 +123,7 @@ class HilBackend(Backend):
         self.sensor.start()
         deadline = time.monotonic() + 2.0
         self._sock.settimeout(0.2)
+        self.info = {}  # every run starts with a hello
         while not self.info:
             if time.monotonic() > deadline:
                 raise HilError(f"the plant at {self.host}:{self.motor_address[1]} does not answer")
@@ -201,7 +202,7 @@ class HilBackend(Backend):
             ahead = None if newest is None else (newest - state.tick) & 0xFFFFFFFF
             if (ahead is not None and ahead < 0x80000000) or time.monotonic() > end:
                 break
-            time.sleep(0)  # let the receive thread have the interpreter
+            time.sleep(2e-5)  # let the receive thread have the interpreter (and the CPU)
         if ahead is None or ahead >= 0x80000000:
             self.unpaired += 1
         try:

@@ -26,8 +26,8 @@ __all__ = ["DeadlineTimer", "LoopStats", "realtime"]
 SWITCH_INTERVAL_S = 1e-4
 """Python hands the interpreter between threads every 5 ms by default: a receive thread
 (the Net F/T client's) would wait that long behind the loop.  During a run, every 0.1 ms."""
-SPIN_S = 2e-4
-"""The last part of each wait is a busy wait (an OS sleep overshoots by 50-100 us)."""
+SPIN_S = 1e-4
+"""The last part of each wait is a busy wait (an OS sleep overshoots by about 60 us here)."""
 
 
 @dataclass
