@@ -31,6 +31,8 @@ GOALS = {
     "tick_mean_us": ("<=", 50.0),
     "tick_p99_us": ("<=", 100.0),
     "campaign_paper_grid_s": ("<=", 60.0),
+    "loop_deadline_rate_hz": (">=", 999.0),
+    "hil_runs_completed_fraction": (">=", 1.0),
 }
 
 
@@ -174,7 +176,67 @@ def bench_campaign() -> dict[str, float]:
     return out
 
 
+def bench_loop() -> dict[str, float]:
+    """A 1 ms loop on this machine: relative sleeps against absolute deadlines (2 s each)."""
+    from flexantenna.rig.rtloop import DeadlineTimer, realtime
+
+    out: dict[str, float] = {}
+    n = 2000
+    t0 = time.monotonic()
+    for _ in range(n):
+        time.sleep(1e-3)
+    out["loop_relative_sleep_rate_hz"] = n / (time.monotonic() - t0)
+    timer = DeadlineTimer(1e-3)
+    with realtime():
+        t0 = timer.wait()
+        for _ in range(n):
+            last = timer.wait()
+    out["loop_deadline_rate_hz"] = n / (last - t0)
+    summary = timer.stats.summary()
+    out["loop_deadline_p99_us"] = float(summary["loop_period_p99_us"])
+    out["loop_deadline_max_us"] = float(summary["loop_period_max_us"])
+    out["loop_deadline_late_ticks"] = float(summary["late_ticks"])
+    return out
+
+
+def bench_hil(runs: int = 5) -> dict[str, float]:
+    """The default experiment on a served twin over loopback, default settings, ``runs``
+    times: how often it completes, and its loop timing (worst of the runs)."""
+    import os
+    import subprocess
+    import sys
+
+    cli = [sys.executable, "-m", "flexantenna.cli"]
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    done, worst_max, worst_p99, late = 0, 0.0, 0.0, 0.0
+    for _ in range(runs):
+        server = subprocess.Popen([*cli, "twin", "serve", "--runs", "1"], stdout=subprocess.PIPE,
+                                  text=True, env=env)  # fmt: skip
+        try:
+            assert server.stdout is not None
+            ports = json.loads(server.stdout.readline())
+            cmd = [*cli, "run", "--hil", "127.0.0.1", "--json", "--out", "out/bench_hil"]
+            for name in ("rdt", "http", "motor"):
+                cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
+            s = json.loads(subprocess.run(cmd, capture_output=True, text=True).stdout)
+        finally:
+            server.terminate()
+            server.wait()
+        done += s["final_state"] == "completed"
+        worst_max = max(worst_max, s["loop_period_max_us"])
+        worst_p99 = max(worst_p99, s["loop_period_p99_us"])
+        late = max(late, s["late_ticks"])
+    return {
+        "hil_runs_completed_fraction": done / runs,
+        "hil_loop_period_p99_us_worst": worst_p99,
+        "hil_loop_period_max_us_worst": worst_max,
+        "hil_late_ticks_worst": late,
+    }
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "loop": bench_loop,
+    "hil": bench_hil,
     "campaign": bench_campaign,
     "tick": bench_tick,
     "twin": bench_twin,

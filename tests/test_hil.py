@@ -26,7 +26,7 @@ def served(*args: str) -> Iterator[dict[str, Any]]:
     """A served twin for one run; yields its ports and makes sure it is gone after."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     proc = subprocess.Popen(
-        [*CLI, "twin", "serve", "--runs", "1", *args],
+        [*CLI, "twin", "serve", "--runs", "1", *(["--rt-priority", "20"] if FIFO else []), *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -44,18 +44,27 @@ def served(*args: str) -> Iterator[dict[str, Any]]:
         proc.wait(timeout=10)
 
 
-LOOSE_LATE_TICKS = 10
-"""The suite's own load (pytest, the plant and the controller on CI's two cores) stalls the
-controller for up to 4-5 ms now and then; with the default ``max_late_ticks = 3`` about one
-default run in eight here stops ``late_loop`` (safely).  These tests run with 10, and say so:
-what they check is the path, not this machine's real-time quality (``docs/hardware.md``)."""
+def _fifo_allowed() -> bool:
+    """Whether this machine lets a process ask for SCHED_FIFO (tried in a child)."""
+    code = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
+FIFO = _fifo_allowed()
+RT_ARGS = ["--rt-priority", "10"] if FIFO else []
+LOOSE_LATE_TICKS = 3 if FIFO else 10
+"""With SCHED_FIFO (``--rt-priority``, the plant above the controller) no run here lost a
+sample, and the tests use the default ``max_late_ticks = 3``.  Without it, the suite's own
+processes on two cores stall the controller for 4-5 ms now and then, and about one run in
+ten stops ``late_loop`` (safely) at 3: the tests then run with 10 and say so, since what
+they check is the path, not the machine's real-time quality (``docs/hardware.md``)."""
 
 
 def run_hil_cli(ports: dict[str, Any], out: Path) -> tuple[int, dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     settings = out / "settings.toml"
     settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
-    cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json"]
+    cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json", *RT_ARGS]
     cmd += ["--settings", str(settings)]
     for name in ("rdt", "http", "motor"):
         cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
@@ -129,7 +138,7 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
     whose summary says it has no ground truth."""
     params = tmp_path / "params.toml"
     with served("--no-object", "--runs", "4") as ports:
-        cmd = ["calibrate", "--hil", "127.0.0.1", "--out", str(params), "--json"]
+        cmd = ["calibrate", "--hil", "127.0.0.1", "--out", str(params), "--json", *RT_ARGS]
         for name in ("rdt", "http", "motor"):
             cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
         done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
@@ -145,7 +154,7 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
         )
         settings = tmp_path / "settings.toml"
         settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
-        cmd = ["run", "--hardware", str(rig), "--params", str(params), "--json"]
+        cmd = ["run", "--hardware", str(rig), "--params", str(params), "--json", *RT_ARGS]
         cmd += ["--settings", str(settings), "--out", str(tmp_path / "run")]
         done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
     s = json.loads(done.stdout)
@@ -154,3 +163,62 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
     assert s["final_state"] == "completed", s
     assert abs(s["measured_force_error_pct"]) < 5 and "contact_error_mm" not in s
     assert (tmp_path / "run" / "raw.parquet").exists()
+
+
+def test_the_client_reads_what_the_twins_sensor_gives_in_si(tmp_path: Path) -> None:
+    """The served twin and an in-process twin of the same parameters and seed, both at 0 V:
+    the F/T the controller received over RDT (N and N mm at 1e6 counts, rotated by
+    identity) is the in-process twin's sensor sample to a count."""
+    from flexantenna.params import SystemParams
+    from flexantenna.rig.hil import HilBackend
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    params = SystemParams()
+    with served("--seed", "7") as ports:
+        backend = HilBackend(
+            "127.0.0.1",
+            motor_port=ports["motor_port"],
+            rdt_port=ports["rdt_port"],
+            http_port=ports["http_port"],
+        )
+        got = [backend.reset()] + [backend.step(0.0, 0.0) for _ in range(200)]
+        backend.close()
+    obj = place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.08)
+    twin = DigitalTwin(params, [obj], seed=7)
+    twin.reset()
+    want = {}
+    for _ in range(400):
+        s = twin.step(0.0, 0.0)
+        want[round(s.time_s * 1e3)] = s
+    compared = 0
+    for g in got:
+        w = want[round(g.time_s * 1e3)]
+        assert g.encoder_counts == w.encoder_counts
+        assert g.ft[:3] == pytest.approx(w.ft[:3], abs=1e-6)  # 1e-6 N per count
+        assert g.ft[3:] == pytest.approx(w.ft[3:], abs=1e-9)  # 1e-6 N mm per count
+        compared += 1
+    assert compared == len(got) > 150
+
+
+def test_the_server_counts_garbage_and_stops_on_sigterm(tmp_path: Path) -> None:
+    import signal
+    import socket
+    import time
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [*CLI, "twin", "serve"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
+    assert proc.stdout is not None
+    ports = json.loads(proc.stdout.readline())
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for port, junk in ((ports["motor_port"], b"FAC1short"), (ports["rdt_port"], b"\x12\x34")):
+        for _ in range(3):
+            sock.sendto(junk, ("127.0.0.1", port))
+    sock.close()
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    stats = json.loads(out.strip().splitlines()[-1])
+    assert stats["motor_malformed"] == 3 and stats["rdt_malformed"] == 3 and stats["runs"] == 0

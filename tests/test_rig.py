@@ -352,3 +352,32 @@ def test_hardware_calibration_command_prints_what_was_read(tmp_path: Path) -> No
     assert "FT99999" in text.stdout and "Tz" in text.stdout
     bad = _cli("hardware", "calibration", str(tmp_path / "none.cal"))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
+def test_buffered_streaming_sends_several_records_per_datagram(box: NetFTBox) -> None:
+    box.buffer_records = 5
+    client = NetFTClient("127.0.0.1", box.config, rdt_port=box.rdt_port)
+    stop = threading.Event()
+
+    def stream() -> None:
+        k = 0
+        while not stop.is_set():
+            box.publish(np.full(6, 1e-3 * k), k)
+            k += 1
+            time.sleep(0.0005)
+
+    th = threading.Thread(target=stream, daemon=True)
+    th.start()
+    try:
+        client.start(buffered=True)
+        deadline = time.monotonic() + 2
+        while client.received < 50:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+    finally:
+        stop.set()
+        th.join()
+    r = client.read()
+    assert r.rdt_sequence % 5 == 0  # the newest is the last of a batch (counted from 1)
+    assert client.lost == 0 and client.malformed == 0 and box.sent % 5 == 0
+    client.close()

@@ -20,6 +20,7 @@ __all__ = [
     "EXIT_OK",
     "EXIT_USER_ERROR",
     "add_command",
+    "add_realtime_options",
     "floats",
     "headless",
     "number",
@@ -112,6 +113,25 @@ def _integer(text: str, lo: int, hi: int | None, bounds: str) -> int:
     if value < lo or (hi is not None and value >= hi):
         raise argparse.ArgumentTypeError(f"{text!r} must be {bounds}")
     return value
+
+
+def add_realtime_options(p: argparse.ArgumentParser) -> None:
+    """``--rt-priority N`` and ``--lock-memory`` (a real-time loop; docs/hardware.md)."""
+    p.add_argument("--rt-priority", type=rt_priority, metavar="N",
+                   help="ask for SCHED_FIFO at this priority (needs CAP_SYS_NICE)")  # fmt: skip
+    p.add_argument("--lock-memory", action="store_true",
+                   help="ask for mlockall (needs CAP_IPC_LOCK or ulimit -l)")  # fmt: skip
+
+
+def rt_priority(text: str) -> int:
+    """A ``SCHED_FIFO`` priority, 1-99 (an argparse type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    return _integer(text, 1, 99, "in [1, 99]")
 
 
 def port(text: str) -> int:

@@ -16,6 +16,7 @@ from .common import (
     EXIT_INTERRUPTED,
     EXIT_OK,
     add_command,
+    add_realtime_options,
     headless,
     number,
     one_executor,
@@ -58,6 +59,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             rdt_port=args.rdt_port,
             http_port=args.http_port,
             settings=settings,
+            priority=args.rt_priority,
+            lock_memory=args.lock_memory,
         )
     else:
         result = run_scenario(
@@ -115,7 +118,8 @@ def _run_on_rig(args: argparse.Namespace, settings: Any) -> int:
 
     params = params_of(args)
     backend = _rig_of(args, params.control.sample_time_s)
-    summary, sup = run_on_rig(params, backend, args.axis, settings)
+    rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
+    summary, sup = run_on_rig(params, backend, args.axis, settings, **rt)
     names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out)
     status = EXIT_OK if summary["final_state"] == "completed" else EXIT_ABORTED
     if args.json:
@@ -152,7 +156,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         from ..experiments.rig_run import calibrate_on_rig
 
         backend = _rig_of(args, params.control.sample_time_s)
-        calibrated, cal = calibrate_on_rig(params, backend, args.axis, ExperimentSettings())
+        rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
+        calibrated, cal = calibrate_on_rig(params, backend, args.axis, ExperimentSettings(), **rt)
     else:
         calibrated, cal = calibrated_params(params, axis=args.axis)
     save_params(calibrated, args.out)
@@ -374,6 +379,7 @@ def add_commands(
         help="run on the rig of FILE's [hardware] section (needs --params with a threshold "
         "calibrated on it; no ground truth)",
     )
+    add_realtime_options(p)
     p.set_defaults(func=_cmd_run)
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
@@ -388,6 +394,7 @@ def add_commands(
     p.add_argument("--hil", metavar="HOST", help="sweep a served twin (twin serve --no-object)")
     for name in ("rdt", "http", "motor"):
         p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
+    add_realtime_options(p)
     p.set_defaults(func=_cmd_calibrate)
 
     p = add("hardware", "the rig's hardware: read an ATI calibration file")

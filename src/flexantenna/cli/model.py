@@ -13,6 +13,7 @@ from .common import (
     DEFAULTS_FORMATTER,
     EXIT_OK,
     add_command,
+    add_realtime_options,
     floats,
     headless,
     number,
@@ -192,7 +193,8 @@ def _cmd_twin_serve(args: argparse.Namespace) -> int:
         raise UserError(f"twin serve: cannot bind on {args.host} ({exc.strerror or exc})") from None
     server.box.drop = args.drop
     print(json.dumps(server.ports()), flush=True)
-    serve_until_done(server, args.runs)
+    serve_until_done(server, args.runs, priority=args.rt_priority, lock_memory=args.lock_memory)
+    print(json.dumps(server.stats()), flush=True)
     return EXIT_OK
 
 
@@ -338,6 +340,7 @@ def add_commands(
                        ("motor", "motor link (UDP)")):  # fmt: skip
         q.add_argument(f"--{name}-port", type=port, default=0, help=f"{what}; 0 picks a free one")
     q.add_argument("--runs", type=positive_int, metavar="N", help="exit after N runs")
+    add_realtime_options(q)
     q.add_argument("--no-object", action="store_true",
                    help="nothing to touch (for calibrate --hil: free sweeps)")  # fmt: skip
     q.add_argument("--drop", type=number, default=0.0, metavar="FRACTION",

@@ -64,6 +64,8 @@ def run_hil(
     http_port: int,
     settings: ExperimentSettings | None = None,
     stall: tuple[float, float] | None = None,
+    priority: int | None = None,
+    lock_memory: bool = False,
 ) -> RunResult:
     """Run the experiment on the plant at ``host`` and score it on its ground truth.
 
@@ -79,6 +81,10 @@ def run_hil(
         The procedure.
     stall : tuple of float, optional
         Fault injection (:class:`~flexantenna.rig.hil.HilBackend`): the controller stalls.
+    priority : int, optional
+        ``SCHED_FIFO`` priority to ask for (:func:`~flexantenna.rig.rtloop.realtime`).
+    lock_memory : bool
+        Ask for ``mlockall``.
     """
     settings = settings if settings is not None else ExperimentSettings()
     backend = HilBackend(
@@ -105,7 +111,7 @@ def run_hil(
         config = config.with_threshold(params.control.impact_threshold_nm_s)
     supervisor = Supervisor(config, settings, axis=scenario.axis)
     logger.info("running on the plant at %s: %s, lc = %g", host, scenario.axis, scenario.contact_nd)
-    with realtime() as notes:
+    with realtime(priority=priority, lock_memory=lock_memory) as notes:
         for note in notes:
             logger.info("real time: %s", note)
         run_on_backend(backend, supervisor, max_time_s=max_run_time_s(params, settings))

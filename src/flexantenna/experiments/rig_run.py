@@ -36,7 +36,11 @@ NO_TRUTH = "nothing: a real rig has no ground truth; these are the controller's 
 
 
 def calibrate_on_rig(
-    params: SystemParams, backend: Backend, axis: AxisName, settings: ExperimentSettings
+    params: SystemParams,
+    backend: Backend,
+    axis: AxisName,
+    settings: ExperimentSettings,
+    **rt: Any,
 ) -> tuple[SystemParams, ThresholdCalibration]:
     """The impact threshold from free sweeps on the rig itself (the object removed).
 
@@ -50,15 +54,21 @@ def calibrate_on_rig(
         The axis that sweeps.
     settings : ExperimentSettings
         The sweep to calibrate for.
+    **rt
+        ``priority``, ``lock_memory`` (:func:`~flexantenna.rig.rtloop.realtime`).
     """
     config = controller_config(params)
-    with realtime():
+    with realtime(**rt):
         cal = calibrate_threshold(config, lambda i: backend, settings, axis=axis)
     return params.with_impact_threshold(cal.threshold_nm_s), cal
 
 
 def run_on_rig(
-    params: SystemParams, backend: Backend, axis: AxisName, settings: ExperimentSettings
+    params: SystemParams,
+    backend: Backend,
+    axis: AxisName,
+    settings: ExperimentSettings,
+    **rt: Any,
 ) -> tuple[dict[str, Any], Supervisor]:
     """Run the experiment on a rig; return its summary and the supervisor.
 
@@ -72,6 +82,8 @@ def run_on_rig(
         The axis that sweeps towards the object.
     settings : ExperimentSettings
         The procedure.
+    **rt
+        ``priority``, ``lock_memory`` (:func:`~flexantenna.rig.rtloop.realtime`).
     """
     if not params.control.impact_threshold_calibrated:
         raise UserError(
@@ -81,7 +93,7 @@ def run_on_rig(
         )
     config = controller_config(params)
     sup = Supervisor(config, settings, axis=axis)
-    with realtime():
+    with realtime(**rt):
         run_on_backend(backend, sup, max_time_s=max_run_time_s(params, settings))
     est = sup.estimate
     trip = sup.trip

@@ -18,7 +18,6 @@ import math
 import signal
 import socket
 import threading
-import time
 from dataclasses import asdict
 from typing import Any
 
@@ -186,7 +185,24 @@ class TwinServer:
         self.runs += 1
         logger.info("run %d ended (%s) at t = %.3f s", self.runs, why, self._sample.time_s)
 
-    def serve(self, *, max_runs: int | None = None, linger_s: float = 10.0) -> None:
+    def stats(self) -> dict[str, Any]:
+        """What the server did (the last line ``twin serve`` prints)."""
+        return {
+            "runs": self.runs,
+            "motor_malformed": self.malformed,
+            "rdt_malformed": self.box.malformed,
+            "rdt_records_sent": self.box.sent,
+            "plant_late_ticks": self.timer.stats.late_ticks,
+        }
+
+    def serve(
+        self,
+        *,
+        max_runs: int | None = None,
+        linger_s: float = 10.0,
+        priority: int | None = None,
+        lock_memory: bool = False,
+    ) -> None:
         """Serve until :attr:`stop` is set, or ``max_runs`` runs are over and their truth has
         been left ``linger_s`` seconds to be fetched.
 
@@ -196,10 +212,16 @@ class TwinServer:
             Exit after this many runs (None: until stopped).
         linger_s : float
             How long the last truth stays served (s).
+        priority : int, optional
+            ``SCHED_FIFO`` priority to ask for (:func:`~flexantenna.rig.rtloop.realtime`).
+        lock_memory : bool
+            Ask for ``mlockall``.
         """
         tick = 0
         ended_at: float | None = None
-        with realtime():
+        with realtime(priority=priority, lock_memory=lock_memory) as notes:
+            for note in notes:
+                logger.warning("real time: %s", note)
             while not self.stop.is_set():
                 now = self.timer.wait()
                 self._poll(now)
@@ -244,11 +266,20 @@ def install_stop_signals(server: TwinServer) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def serve_until_done(server: TwinServer, max_runs: int | None) -> None:
-    """Serve, then close (used by the command line)."""
+def serve_until_done(server: TwinServer, max_runs: int | None, **realtime: Any) -> None:
+    """Serve, then close (used by the command line).
+
+    Parameters
+    ----------
+    server : TwinServer
+        The server.
+    max_runs : int or None
+        Exit after this many runs.
+    **realtime
+        ``priority`` and ``lock_memory`` for :meth:`TwinServer.serve`.
+    """
     install_stop_signals(server)
     try:
-        server.serve(max_runs=max_runs)
+        server.serve(max_runs=max_runs, **realtime)
     finally:
         server.close()
-    time.sleep(0)

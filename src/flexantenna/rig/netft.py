@@ -315,8 +315,15 @@ class NetFTClient:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
 
-    def start(self) -> None:
-        """Ask for real-time streaming and wait for the first record."""
+    def start(self, *, buffered: bool = False) -> None:
+        """Ask for streaming and wait for the first record.
+
+        Parameters
+        ----------
+        buffered : bool
+            Buffered streaming (several records per datagram: for logging) instead of
+            real-time (one per datagram: for a control loop).
+        """
         if self._sock is not None:
             return
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -326,7 +333,7 @@ class NetFTClient:
         self._stop.clear()
         self._thread = threading.Thread(target=self._receive, name="netft-rdt", daemon=True)
         self._thread.start()
-        self._send(CMD_REALTIME, 0)
+        self._send(CMD_BUFFERED if buffered else CMD_REALTIME, 0)
         deadline = time.monotonic() + max(self.timeout_s, 1.0)
         while self._latest is None:
             if time.monotonic() > deadline:
@@ -362,20 +369,25 @@ class NetFTClient:
                 time.sleep(0.001)  # ICMP port unreachable until the box answers
                 continue
             now = time.monotonic()
-            record = unpack_record(data)
+            n = len(data) // RECORD_BYTES if len(data) % RECORD_BYTES == 0 else 0
             with self._lock:
-                if record is None:
+                if n == 0:
                     self.malformed += 1
                     continue
-                self.received += 1
-                latest = self._latest
-                if latest is not None:
-                    gap = (record.rdt_sequence - latest.rdt_sequence) & 0xFFFFFFFF
-                    if gap == 0 or gap >= 0x80000000:  # repeated or older: out of order
-                        self.out_of_order += 1
-                        continue
-                    self.lost += gap - 1
-                self._latest, self._arrived = record, now
+                for i in range(n):  # one record, or a buffered stream's several
+                    self._take(unpack_record(data[i * RECORD_BYTES : (i + 1) * RECORD_BYTES]), now)
+
+    def _take(self, record: RdtRecord | None, now: float) -> None:
+        assert record is not None
+        self.received += 1
+        latest = self._latest
+        if latest is not None:
+            gap = (record.rdt_sequence - latest.rdt_sequence) & 0xFFFFFFFF
+            if gap == 0 or gap >= 0x80000000:  # repeated or older: out of order
+                self.out_of_order += 1
+                return
+            self.lost += gap - 1
+        self._latest, self._arrived = record, now
 
     def newest_ft_sequence(self) -> int | None:
         """``ft_sequence`` of the newest record (None before the first), without reading it."""

@@ -5,7 +5,8 @@ It speaks the protocol of :mod:`.netft` as a box does: a real-time streaming req
 a client starts a stream of records to that client's address (``sample_count`` records, or
 until a stop; 0 is endless), the software-bias command zeroes the readings at the sample it
 arrives, and every request that is not 8 bytes with the ``0x1234`` header is ignored and
-counted.  Records count ``rdt_sequence`` from 1 per stream; ``ft_sequence`` is the sample.
+counted.  Buffered streaming sends ``buffer_records`` records per datagram.  Records count
+``rdt_sequence`` from 1 per stream; ``ft_sequence`` is the sample.
 """
 
 from __future__ import annotations
@@ -44,12 +45,23 @@ class NetFTBox:
         Address to bind (loopback unless told otherwise).
     rdt_port, http_port : int
         Ports to bind; 0 picks free ones (see :attr:`rdt_port`, :attr:`http_port`).
+    buffer_records : int
+        Records per datagram in buffered streaming (``0x0003``; a box's ``comrdtbsiz``).
     """
 
     def __init__(
-        self, config: NetFTConfig, *, host: str = "127.0.0.1", rdt_port: int = 0, http_port: int = 0
+        self,
+        config: NetFTConfig,
+        *,
+        host: str = "127.0.0.1",
+        rdt_port: int = 0,
+        http_port: int = 0,
+        buffer_records: int = 10,
     ) -> None:
         self.config = config
+        self.buffer_records = buffer_records
+        self._buffered = False
+        self._batch: list[bytes] = []
         self._per_count = config.si_per_count()
         self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._udp.bind((host, rdt_port))
@@ -103,6 +115,7 @@ class NetFTBox:
             command, count = request
             if command in (CMD_REALTIME, CMD_BUFFERED):
                 self._client, self._remaining, self._rdt_sequence = address, count or -1, 0
+                self._buffered, self._batch = command == CMD_BUFFERED, []
             elif command == CMD_STOP:
                 self._client, self._remaining = None, 0
             elif command == CMD_BIAS:
@@ -135,11 +148,15 @@ class NetFTBox:
             return  # lost on the wire: the client sees a gap in rdt_sequence
         c = tuple(int(v) for v in raw)
         record = RdtRecord(self._rdt_sequence, ft_sequence & 0xFFFFFFFF, 0, c)  # type: ignore[arg-type]
+        self._batch.append(pack_record(record))
+        if self._buffered and len(self._batch) < self.buffer_records and self._remaining != 0:
+            return
         try:
-            self._udp.sendto(pack_record(record), self._client)
-            self.sent += 1
+            self._udp.sendto(b"".join(self._batch), self._client)
+            self.sent += len(self._batch)
         except OSError:
             pass  # the client went away; a real box does not notice either
+        self._batch = []
 
     def close(self) -> None:
         """Stop both servers; idempotent."""
