@@ -222,3 +222,33 @@ def test_the_server_counts_garbage_and_stops_on_sigterm(tmp_path: Path) -> None:
     assert proc.returncode == 0, err
     stats = json.loads(out.strip().splitlines()[-1])
     assert stats["motor_malformed"] == 3 and stats["rdt_malformed"] == 3 and stats["runs"] == 0
+
+
+def test_the_served_twins_watchdog_zeroes_the_drives_after_50_ms() -> None:
+    import socket
+    import time
+
+    from flexantenna.rig import motorlink as ml
+
+    with served() as ports:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.connect(("127.0.0.1", ports["motor_port"]))
+        sock.settimeout(0.5)
+        sock.send(ml.pack_hello())
+        states: list[tuple[float, ml.State]] = []
+        seq, t0 = 0, time.monotonic()
+        while time.monotonic() - t0 < 0.3:
+            if time.monotonic() - t0 < 0.1:  # commands for 0.1 s, then silence
+                seq += 1
+                sock.send(ml.pack_command(ml.Command(seq, 0.8, 0.0)))
+            msg = ml.decode(sock.recv(65536))
+            if msg is not None and msg[0] == "FAS1":
+                assert isinstance(msg[1], ml.State)
+                states.append((time.monotonic() - t0, msg[1]))
+        sock.send(ml.pack_bye())
+        sock.close()
+    flagged = [t for t, s in states if s.flags & ml.FLAG_WATCHDOG]
+    assert flagged, "the watchdog never tripped"
+    assert 0.1 + ml.WATCHDOG_S - 0.005 <= flagged[0] <= 0.1 + ml.WATCHDOG_S + 0.03
+    assert all(not s.flags for t, s in states if t < 0.1)
+    assert states[-1][1].seq_applied == seq  # the last command was applied before it

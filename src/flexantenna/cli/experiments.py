@@ -120,7 +120,7 @@ def _run_on_rig(args: argparse.Namespace, settings: Any) -> int:
     backend = _rig_of(args, params.control.sample_time_s)
     rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
     summary, sup = run_on_rig(params, backend, args.axis, settings, **rt)
-    names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out)
+    names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out, params)
     status = EXIT_OK if summary["final_state"] == "completed" else EXIT_ABORTED
     if args.json:
         print_json(summary)

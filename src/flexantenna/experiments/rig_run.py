@@ -40,7 +40,9 @@ def calibrate_on_rig(
     backend: Backend,
     axis: AxisName,
     settings: ExperimentSettings,
-    **rt: Any,
+    *,
+    priority: int | None = None,
+    lock_memory: bool = False,
 ) -> tuple[SystemParams, ThresholdCalibration]:
     """The impact threshold from free sweeps on the rig itself (the object removed).
 
@@ -54,11 +56,13 @@ def calibrate_on_rig(
         The axis that sweeps.
     settings : ExperimentSettings
         The sweep to calibrate for.
-    **rt
-        ``priority``, ``lock_memory`` (:func:`~flexantenna.rig.rtloop.realtime`).
+    priority : int, optional
+        ``SCHED_FIFO`` priority to ask for (:func:`~flexantenna.rig.rtloop.realtime`).
+    lock_memory : bool
+        Ask for ``mlockall``.
     """
     config = controller_config(params)
-    with realtime(**rt):
+    with realtime(priority=priority, lock_memory=lock_memory):
         cal = calibrate_threshold(config, lambda i: backend, settings, axis=axis)
     return params.with_impact_threshold(cal.threshold_nm_s), cal
 
@@ -68,7 +72,9 @@ def run_on_rig(
     backend: Backend,
     axis: AxisName,
     settings: ExperimentSettings,
-    **rt: Any,
+    *,
+    priority: int | None = None,
+    lock_memory: bool = False,
 ) -> tuple[dict[str, Any], Supervisor]:
     """Run the experiment on a rig; return its summary and the supervisor.
 
@@ -82,8 +88,10 @@ def run_on_rig(
         The axis that sweeps towards the object.
     settings : ExperimentSettings
         The procedure.
-    **rt
-        ``priority``, ``lock_memory`` (:func:`~flexantenna.rig.rtloop.realtime`).
+    priority : int, optional
+        ``SCHED_FIFO`` priority to ask for (:func:`~flexantenna.rig.rtloop.realtime`).
+    lock_memory : bool
+        Ask for ``mlockall``.
     """
     if not params.control.impact_threshold_calibrated:
         raise UserError(
@@ -93,7 +101,7 @@ def run_on_rig(
         )
     config = controller_config(params)
     sup = Supervisor(config, settings, axis=axis)
-    with realtime(**rt):
+    with realtime(priority=priority, lock_memory=lock_memory):
         run_on_backend(backend, sup, max_time_s=max_run_time_s(params, settings))
     est = sup.estimate
     trip = sup.trip
@@ -135,7 +143,11 @@ def run_on_rig(
 
 
 def write_rig_run(
-    summary: dict[str, Any], sup: Supervisor, raw: list[tuple[float, ...]] | None, out_dir: Path
+    summary: dict[str, Any],
+    sup: Supervisor,
+    raw: list[tuple[float, ...]] | None,
+    out_dir: Path,
+    params: SystemParams | None = None,
 ) -> list[str]:
     """``summary.json``, ``timeseries.parquet`` (the controller's log) and ``raw.parquet``.
 
@@ -149,6 +161,8 @@ def write_rig_run(
         The backend's raw record (:data:`~.scenario.RAW_COLUMNS`).
     out_dir : Path
         The directory.
+    params : SystemParams, optional
+        The parameters, written into ``raw.parquet``'s metadata as TOML.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -166,6 +180,12 @@ def write_rig_run(
             a = np.asarray(raw, dtype=float)
             table = pa.table({c: pa.array(a[:, i]) for i, c in enumerate(RAW_COLUMNS)})
             meta = {"flexantenna_version": __version__, "summary": json.dumps(jsonable(summary))}
+            if params is not None:
+                import tomli_w
+
+                from ..params import params_to_dict
+
+                meta["params_toml"] = tomli_w.dumps(params_to_dict(params))
             sink = pa.BufferOutputStream()
             pq.write_table(table.replace_schema_metadata(meta), sink)
             write_atomic(stage / "raw.parquet", sink.getvalue().to_pybytes())
