@@ -143,7 +143,7 @@ class DaqBackend(Backend):
                 counter,
                 decoding_type=c.EncoderType.X_4,
                 units=c.AngleUnits.TICKS,
-                pulses_per_rev=hw.counts_per_rev,
+                pulses_per_rev=max(1, hw.counts_per_rev // 4),  # lines; X4 gives 4 ticks each
             )
             task.timing.cfg_samp_clk_timing(rate, source=source, sample_mode=single)
             self._tasks.append(task)
