@@ -501,3 +501,17 @@ def test_detector_steps_through_a_late_tick_as_through_its_samples(
     two.update(float(last + 2 * slope), 0.0, 0.3, steps=2)
     assert two.x == pytest.approx(one.x, rel=1e-12, abs=1e-15)
     assert two.predicted_nm == pytest.approx(one.predicted_nm, rel=1e-12)
+
+
+def test_the_exact_table_removes_the_lumped_models_error(params: SystemParams) -> None:
+    """At lc 0.55 the paper's lumped table is 1.6-1.8 mm off on the nominal rod (its
+    model error); the exact beam's table leaves the frequency measurement's 0.1-0.2 mm."""
+    errors = {}
+    for est in ("exact", "paper"):
+        settings = ExperimentSettings(force_n=0.1, estimator=est)  # type: ignore[arg-type]
+        r = run_scenario(params, Scenario(contact_nd=0.55, seed=1), settings=settings)
+        assert r.metrics.final_state == "completed"
+        errors[est] = abs(r.metrics.contact_error_mm)
+    assert errors["exact"] < 0.5 < 1.0 < errors["paper"]
+    with pytest.raises(ValueError, match="estimator='lumped' must be 'exact' or 'paper'"):
+        ExperimentSettings(estimator="lumped")  # type: ignore[arg-type]

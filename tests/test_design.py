@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -242,6 +243,41 @@ def test_two_branches_of_the_frequency_table() -> None:
         tables.contact_nd[100], abs=1e-3
     )
     assert tables.contact_candidates(1e6) == type(cand)(None, None)
+
+
+@pytest.mark.parametrize("length_m", [0.475, 0.3])
+def test_exact_frequency_table_matches_the_finite_element_rod(length_m: float) -> None:
+    """The exact table (Wittrick-Williams) against a second route, a Hermite finite-element
+    beam pinned rigidly on a clamped base (it converges from above), on two beams; and it
+    inverts on both branches."""
+    from flexantenna.beam.fem import BeamMesh
+    from flexantenna.params import BeamParams
+
+    params = dataclasses.replace(SystemParams(), beam=BeamParams(length_m=length_m))
+    tables = DesignTables.compute(params, theta_step_deg=90.0)
+    for lc in (0.2, 0.5, 0.78, 0.9, 1.0):
+        i = int(np.argmin(abs(tables.contact_nd - lc)))
+        x = float(tables.contact_nd[i]) * length_m
+        mesh = BeamMesh.build(params.beam, 60, extra_nodes_m=(x,))
+        fem = float(mesh.frequencies_rad_s(pinned_at_m=x, modes=1)[0])
+        # From above, to the eigensolver's accuracy (the mesh's K has a condition number
+        # near 1e10, so its lowest eigenvalue carries ~1e-8 of round-off).
+        assert fem >= tables.w1_exact_rad_s[i] * (1 - 1e-7)
+        assert tables.w1_exact_rad_s[i] == pytest.approx(fem, rel=1e-5)
+    k = int(np.argmax(tables.w1_exact_rad_s))
+    for lc in (0.3, 0.6, 0.85, 0.95):
+        i = int(np.argmin(abs(tables.contact_nd - lc)))
+        cand = tables.contact_candidates(float(tables.w1_exact_rad_s[i]), table="exact")
+        branch = cand.rising_nd if i <= k else cand.falling_nd
+        assert branch == pytest.approx(lc, abs=1e-9)
+    # Up to 1 % above the peak is the peak on both branches; beyond, nothing.
+    peak = float(tables.w1_exact_rad_s[k])
+    top = tables.contact_candidates(peak * 1.005, table="exact")
+    assert top.rising_nd == pytest.approx(tables.contact_nd[k]) == top.falling_nd
+    assert tables.contact_candidates(peak * 1.02, table="exact") == type(top)(None, None)
+    tip = tables.contact_candidates(float(tables.w1_exact_rad_s[-1]) * 0.995, table="exact")
+    assert tip.falling_nd == pytest.approx(1.0)
+    assert tables.contact_candidates(peak * 1.005).rising_nd is None  # the paper's: no margin
 
 
 # ----------------------------------------------------------------- CLI and figures

@@ -17,6 +17,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -112,6 +113,7 @@ def estimate_contact(
     sample_time_s: float,
     *,
     interpolate: bool = True,
+    table: Literal["exact", "paper"] = "exact",
 ) -> ContactEstimate:
     """Estimate ``l_c`` from the hold window's torque and force (gravity corrected, tared).
 
@@ -125,13 +127,16 @@ def estimate_contact(
         Sampling time (s).
     interpolate : bool
         Interpolate the spectral peak (see the module docstring).
+    table : {"exact", "paper"}
+        Invert the measured frequency through the exact pinned beam's ``w1(lc)``
+        (``DesignTables.w1_exact_rad_s``), or through the lumped model's, as the paper does.
     """
     L = tables.params.beam.length_m
-    w = tables.w1_rad_s
+    w = tables.w1_exact_rad_s if table == "exact" else tables.w1_rad_s
     lo, hi = SEARCH_BAND
     band = (float(w.min()) / (2 * math.pi) * lo, float(w.max()) / (2 * math.pi) * hi)
     f1 = peak_frequency_hz(torque_nm, sample_time_s, band_hz=band, interpolate=interpolate)
-    cand = tables.contact_candidates(2 * math.pi * f1) if math.isfinite(f1) else None
+    cand = tables.contact_candidates(2 * math.pi * f1, table=table) if math.isfinite(f1) else None
     candidates = (
         tuple(c * L for c in (cand.rising_nd, cand.falling_nd) if c is not None) if cand else ()
     )

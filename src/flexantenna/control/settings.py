@@ -156,6 +156,10 @@ class ExperimentSettings:
         paper; ``inf`` gives the paper's procedure.
     interpolate_fft : bool
         Interpolate the FFT peak in the estimator.
+    estimator : {"exact", "paper"}
+        Invert the measured pinned frequency through the exact beam's ``w1(lc)``, or
+        through the controller's lumped model as the paper does (its Fig. 4: 0.7-3 mm of
+        model error at lc 0.45-0.95 on the nominal rod; docs/reproduction.md).
     consistency_fraction : float or None
         The frequency estimate is trusted only within this fraction of ``L`` of the static
         one (:func:`~.estimator.is_consistent`); beyond it, the static estimate is used.
@@ -191,6 +195,7 @@ class ExperimentSettings:
     release_torque_nm: float = 0.005
     force_check_n: float = 0.01
     interpolate_fft: bool = True
+    estimator: Literal["exact", "paper"] = "exact"
     consistency_fraction: float | None = 0.2
 
     def __post_init__(self) -> None:
@@ -209,6 +214,8 @@ class ExperimentSettings:
                 f"{owner}: release_torque_nm={self.release_torque_nm!r} must be below "
                 f"torque_limit_nm={self.torque_limit_nm!r}"
             )
+        if self.estimator not in ("exact", "paper"):
+            raise SettingsError(f"{owner}: estimator={self.estimator!r} must be 'exact' or 'paper'")
         if not isinstance(self.interpolate_fft, bool):
             raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
         check = self.force_check_n

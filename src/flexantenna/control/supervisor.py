@@ -263,6 +263,7 @@ class Supervisor:
             np.asarray(self._window_f),
             self.ts,
             interpolate=st.interpolate_fft,
+            table=st.estimator,
         )
         L = self.robot.beam.length_m
         est, self.estimate_source = choose_estimate(est, L, st.consistency_fraction)

@@ -12,11 +12,13 @@ import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import tomli_w
 from numpy.typing import NDArray
 
+from ..beam.exact import exact_frequencies, exact_w1_table
 from ..beam.grids import contact_grid
 from ..files import write_atomic
 from ..linear.transfer import TruncationKind, truncation_coefficients
@@ -29,7 +31,11 @@ from .force_pi import ForcePI, double_root_gains
 __all__ = ["TABLES_FORMAT", "ContactCandidates", "DesignTables", "same_design"]
 
 FloatArray = NDArray[np.float64]
-TABLES_FORMAT = 1
+TABLES_FORMAT = 2
+EXACT_MARGIN = 0.01
+"""With the exact table, a measured frequency up to 1 % beyond a branch's end (above the
+peak, below the tip's) is taken as that end: the FFT peak of a 0.7 s window spreads by
+about that much, and the exact beam reaches the ends only on the nominal rod."""
 """Version of the ``.npz`` layout."""
 
 
@@ -66,6 +72,10 @@ class DesignTables:
         PI gains (eq. 97-98).
     w1_rad_s : ndarray, shape (C,)
         First rigid-contact frequency of the lumped model (rad/s).
+    w1_exact_rad_s : ndarray, shape (C,)
+        The same of the exact Euler-Bernoulli beam, pinned at ``lc`` on a clamped base
+        (Wittrick-Williams, :func:`~flexantenna.beam.exact.exact_frequencies`): what the
+        contact estimator inverts unless told to do as the paper does.
     """
 
     params: RobotParams
@@ -74,6 +84,7 @@ class DesignTables:
     kc_rad_per_nm: FloatArray
     ac_per_s: FloatArray
     w1_rad_s: FloatArray
+    w1_exact_rad_s: FloatArray
 
     @classmethod
     def compute(
@@ -110,7 +121,7 @@ class DesignTables:
             eps_s=params.control.inner_time_constant_s,
             pole_rad_s=params.control.outer_pole_rad_s,
         )
-        return cls(params.robot, lc, theta, kc, ac, alpha)
+        return cls(params.robot, lc, theta, kc, ac, alpha, exact_w1_rad_s(params, lc))
 
     @property
     def peak_index(self) -> int:
@@ -150,14 +161,31 @@ class DesignTables:
             self.params.control.inner_time_constant_s,
         )
 
-    def contact_candidates(self, w1_rad_s: float) -> ContactCandidates:
-        """The contact points whose model ``w1`` equals ``w1_rad_s``, one per branch."""
-        k = self.peak_index
-        rising_w, rising_lc = self.w1_rad_s[: k + 1], self.contact_nd[: k + 1]
-        falling_w, falling_lc = self.w1_rad_s[k:][::-1], self.contact_nd[k:][::-1]
+    def contact_candidates(
+        self, w1_rad_s: float, *, table: Literal["exact", "paper"] = "paper"
+    ) -> ContactCandidates:
+        """The contact points whose ``w1`` equals ``w1_rad_s``, one per branch.
+
+        With the paper's (lumped) table, a frequency outside a branch's range has no
+        candidate there.  With the exact one, a frequency a little above the peak (by
+        :data:`EXACT_MARGIN`, the measurement's spread) is the peak itself on both branches,
+        and one a little below the tip's is the tip.
+
+        Parameters
+        ----------
+        w1_rad_s : float
+            The measured first pinned frequency (rad/s).
+        table : {"exact", "paper"}
+            Which ``w1(lc)``.
+        """
+        w_all = self.w1_exact_rad_s if table == "exact" else self.w1_rad_s
+        k = int(np.argmax(w_all))
+        rising_w, rising_lc = w_all[: k + 1], self.contact_nd[: k + 1]
+        falling_w, falling_lc = w_all[k:][::-1], self.contact_nd[k:][::-1]
+        margin = EXACT_MARGIN if table == "exact" else 0.0
 
         def lookup(w: FloatArray, lc: FloatArray) -> float | None:
-            if not (w[0] <= w1_rad_s <= w[-1]):
+            if not (w[0] * (1 - margin) <= w1_rad_s <= w[-1] * (1 + margin)):
                 return None
             return float(np.interp(w1_rad_s, w, lc))
 
@@ -181,6 +209,7 @@ class DesignTables:
             "kc_rad_per_nm": self.kc_rad_per_nm,
             "ac_per_s": self.ac_per_s,
             "w1_rad_s": self.w1_rad_s,
+            "w1_exact_rad_s": self.w1_exact_rad_s,
             **(extra or {}),
         }
         buf = io.BytesIO()
@@ -232,7 +261,14 @@ class DesignTables:
                 )
                 arrays = {
                     k: np.array(data[k])
-                    for k in ("contact_nd", "theta_e_rad", "kc_rad_per_nm", "ac_per_s", "w1_rad_s")
+                    for k in (
+                        "contact_nd",
+                        "theta_e_rad",
+                        "kc_rad_per_nm",
+                        "ac_per_s",
+                        "w1_rad_s",
+                        "w1_exact_rad_s",
+                    )
                 }
                 more = {k: np.array(data[k]) for k in extra}
         except (OSError, KeyError, ValueError) as exc:
@@ -244,6 +280,26 @@ class DesignTables:
                 f"{path}: tables were computed for other parameters; recompute them"
             )
         return cls(params, **arrays), more
+
+
+def exact_w1_rad_s(params: RobotParams, contact_nd: FloatArray) -> FloatArray:
+    """The exact pinned ``w1`` (rad/s) of ``params``' beam at each contact point.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot (its beam's scales).
+    contact_nd : ndarray
+        The contact points, a :func:`~flexantenna.beam.grids.contact_grid` (cached) or any.
+    """
+    n = contact_nd.size
+    lc_grid, w_grid = exact_w1_table(1.0 / n) if n > 0 else (contact_nd, contact_nd)
+    if lc_grid.shape == contact_nd.shape and np.allclose(lc_grid, contact_nd, rtol=0, atol=1e-12):
+        w_nd = w_grid
+    else:
+        w_nd = exact_frequencies(contact_nd, modes=1)[..., 0]
+    out: FloatArray = np.asarray(params.beam.scales.from_nd(w_nd, "frequency"), dtype=np.float64)
+    return out
 
 
 def same_design(a: RobotParams, b: RobotParams) -> bool:

@@ -318,6 +318,7 @@ class RunResult:
             "axis": self.scenario.axis,
             "seed": self.scenario.seed,
             "force_target_n": self.settings.force_n,
+            "estimator": self.settings.estimator,
             "backend": "twin (in process)" if self.loop is None else self.loop["backend"],
             **self.metrics.to_json(),
             **({k: v for k, v in self.loop.items() if k != "backend"} if self.loop else {}),
