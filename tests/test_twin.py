@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -493,3 +495,47 @@ def test_an_object_moved_into_the_rod_is_refused_and_nothing_changes() -> None:
     assert not twin.ground_truth().in_contact[-1, 0]
     with pytest.raises(UserError, match="no object"):
         DigitalTwin(params, []).move_object(inside)
+
+
+def test_the_twins_own_rod_differs_from_the_controllers_by_its_rod_section() -> None:
+    """``[twin.rod]`` EI and density scale the twin's frequencies as sqrt(EI / rho), on the
+    controller's nondimensional scale; a tip mass lowers them; the controller's beam and
+    the parameter file's round trip are untouched."""
+    from flexantenna.params import load_params, save_params
+
+    base = SystemParams()
+    for lc in (None, 0.5, 0.9):
+        w0 = twin_frequencies_nd(base, lc, modes=2)
+        stiff = dataclasses.replace(
+            base,
+            twin=dataclasses.replace(
+                base.twin,
+                rod=dataclasses.replace(
+                    base.twin.rod,
+                    flexural_rigidity_n_m2=1.15 * base.beam.flexural_rigidity_nm2,
+                    linear_density_kg_m=0.85 * base.beam.linear_density_kg_m,
+                ),
+            ),
+        )
+        w1 = twin_frequencies_nd(stiff, lc, modes=2)
+        if lc is None:
+            assert w1 == pytest.approx(w0 * np.sqrt(1.15 / 0.85), rel=1e-9)
+        else:  # the contact spring is the same, so pinned modes scale only nearly
+            assert w1 == pytest.approx(w0 * np.sqrt(1.15 / 0.85), rel=2e-3)
+        assert stiff.beam == base.beam
+    heavy = dataclasses.replace(
+        base,
+        twin=dataclasses.replace(
+            base.twin, rod=dataclasses.replace(base.twin.rod, tip_mass_kg=2e-4)
+        ),
+    )
+    assert (
+        twin_frequencies_nd(heavy, None, modes=1)[0] < twin_frequencies_nd(base, None, modes=1)[0]
+    )
+    path = Path(tempfile.mkdtemp()) / "p.toml"
+    save_params(stiff, path)
+    assert "flexural_rigidity_n_m2" in path.read_text()
+    assert load_params(path) == stiff
+    save_params(base, path)
+    assert "flexural_rigidity_n_m2" not in path.read_text()  # absent: the [beam]'s
+    assert load_params(path) == base

@@ -133,7 +133,14 @@ class BeamMesh:
     overhang_m: float = 0.0
 
     @classmethod
-    def build(cls, beam: BeamParams, n_elements: int, *, extra_nodes_m: ArrayLike = ()) -> BeamMesh:
+    def build(
+        cls,
+        beam: BeamParams,
+        n_elements: int,
+        *,
+        extra_nodes_m: ArrayLike = (),
+        tip_mass_kg: float = 0.0,
+    ) -> BeamMesh:
         """Uniform mesh of ``n_elements`` elements, plus nodes at ``extra_nodes_m`` (m).
 
         Parameters
@@ -145,6 +152,8 @@ class BeamMesh:
         extra_nodes_m : array_like
             More node positions (m) in (0, L] (e.g. a contact point); see
             ``MIN_ELEMENT_FRACTION`` for how they are placed.
+        tip_mass_kg : float
+            A point mass at the tip (kg; at the end of a rigid overhang if there is one).
         """
         if n_elements < 1:
             raise ValueError(f"{n_elements=} must be >= 1")
@@ -166,6 +175,9 @@ class BeamMesh:
             # The rigid tail: displacement v + x theta over [0, a] from the last node.
             rho, a = beam.linear_density_kg_m, overhang
             M[-2:, -2:] += rho * np.array([[a, a * a / 2], [a * a / 2, a**3 / 3]])
+        if tip_mass_kg:
+            a = overhang  # the tip moves v + a theta with the last node
+            M[-2:, -2:] += tip_mass_kg * np.array([[1.0, a], [a, a * a]])
         translation = np.zeros(ndof)
         translation[0::2] = 1.0
         return cls(beam, nodes, K[2:, 2:], M[2:, 2:], (M @ translation)[2:], M, overhang)

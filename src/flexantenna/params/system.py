@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
-from .robot import RobotParams
+from .robot import BeamParams, RobotParams
 from .twin import TwinParams
 from .validate import ParameterError
 
@@ -29,3 +30,17 @@ class SystemParams(RobotParams):
         super().__post_init__()
         if not isinstance(self.twin, TwinParams):
             raise ParameterError(f"SystemParams: twin={self.twin!r} must be a TwinParams")
+
+    @property
+    def twin_beam(self) -> BeamParams:
+        """The twin's own rod: the ``[beam]`` with ``[twin.rod]``'s ``EI`` and density where
+        given (the controller's model is ``beam``, always)."""
+        rod, beam = self.twin.rod, self.beam
+        ei = rod.flexural_rigidity_n_m2
+        return dataclasses.replace(
+            beam,
+            youngs_modulus_pa=beam.youngs_modulus_pa if ei is None else ei / beam.area_moment_m4,
+            linear_density_kg_m=beam.linear_density_kg_m
+            if rod.linear_density_kg_m is None
+            else rod.linear_density_kg_m,
+        )

@@ -41,10 +41,20 @@ class RodParams:
         pinned mode outlasts stage 3 above the force target, the rod bounces on the
         object, and no base-torque feedback can damp that mode by more than about
         (alpha - beta) / (2 beta) = 1.8 % (docs/reproduction.md).
+    flexural_rigidity_n_m2 : float, optional
+        The twin's rod's own ``EI`` (N m^2); absent (None): the ``[beam]`` the controller
+        knows.  A rod unlike the controller's model (issue I).
+    linear_density_kg_m : float, optional
+        Its own linear density (kg/m); absent: the ``[beam]``'s.
+    tip_mass_kg : float
+        A point mass at its tip (kg), >= 0.
     """
 
     n_elements: int = 16
     damping_ratio: float = 0.02
+    flexural_rigidity_n_m2: float | None = None
+    linear_density_kg_m: float | None = None
+    tip_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.n_elements, bool) or not isinstance(self.n_elements, int):
@@ -54,6 +64,10 @@ class RodParams:
         nonnegative("RodParams", "damping_ratio", self.damping_ratio)
         if self.damping_ratio >= 1:
             raise ParameterError(f"RodParams: damping_ratio={self.damping_ratio!r} must be < 1")
+        for name in ("flexural_rigidity_n_m2", "linear_density_kg_m"):
+            if getattr(self, name) is not None:
+                positive("RodParams", name, getattr(self, name))
+        nonnegative("RodParams", "tip_mass_kg", self.tip_mass_kg)
 
 
 @dataclass(frozen=True)

@@ -138,9 +138,14 @@ def build_dataclass(cls: type[T], data: Any, where: str) -> T:
 
 
 def dataclass_to_dict(obj: Any) -> Any:
-    """The nested dict (tuples as lists) that :func:`build_dataclass` reads back to ``obj``."""
+    """The nested dict (tuples as lists) that :func:`build_dataclass` reads back to ``obj``;
+    a field that is None is left out (absent keys take their default, None)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: dataclass_to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {
+            f.name: dataclass_to_dict(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)
+            if getattr(obj, f.name) is not None
+        }
     if isinstance(obj, tuple):
         return [dataclass_to_dict(v) for v in obj]
     return obj

@@ -32,7 +32,7 @@ def twin_frequencies_nd(
     """
     if contact_nd is not None and not 0 < contact_nd <= 1:
         raise UserError(f"{contact_nd=} must lie in (0, 1]")
-    beam = params.beam
+    beam = params.twin_beam
     points = () if contact_nd is None else (contact_nd * beam.length_m,)
     plane = PlaneModel(beam, params.azimuth, params.twin.rod, points)
     K = plane.mesh.stiffness.copy()
@@ -46,4 +46,6 @@ def twin_frequencies_nd(
             f"the twin's rod cannot resolve a contact at {contact_nd=}: it is too close to "
             "the clamp for its mesh (issue G, defect 4)"
         )
-    return np.asarray(beam.scales.to_nd(np.sqrt(w2), "frequency"), dtype=np.float64)
+    # Nondimensional on the controller's scales (its beam), so that a rod unlike the model
+    # shows as a different w, not as a different time scale.
+    return np.asarray(params.beam.scales.to_nd(np.sqrt(w2), "frequency"), dtype=np.float64)

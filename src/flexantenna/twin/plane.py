@@ -111,7 +111,7 @@ class PlaneModel:
     Parameters
     ----------
     beam : BeamParams
-        The rod.
+        The rod (the twin's own: :attr:`SystemParams.twin_beam`).
     motor : MotorParams
         The motor of this plane.
     rod : RodParams
@@ -129,7 +129,9 @@ class PlaneModel:
     ) -> None:
         self.beam = beam
         self.motor = motor
-        mesh = BeamMesh.build(beam, rod.n_elements, extra_nodes_m=list(contact_points_m))
+        mesh = BeamMesh.build(
+            beam, rod.n_elements, extra_nodes_m=list(contact_points_m), tip_mass_kg=rod.tip_mass_kg
+        )
         self.mesh = mesh
         self.contact_point_m = contact_points_m[0] if contact_points_m else None
         n_full = 2 * mesh.nodes_m.size

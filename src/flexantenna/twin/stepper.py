@@ -56,7 +56,7 @@ def stepped_stiffness_n_m(params: SystemParams, stiffness_n_m: float) -> float:
 
 def _local_mass_kg(params: SystemParams) -> float:
     """The rod's mass under one contact spring: one uniform element's."""
-    beam = params.beam
+    beam = params.twin_beam
     return beam.linear_density_kg_m * beam.length_m / params.twin.rod.n_elements
 
 
@@ -106,7 +106,7 @@ class PlaneState:
                 )
             points = (self.s_c,)
         motor = params.azimuth if axis == "azimuth" else params.elevation
-        self.model = PlaneModel(params.beam, motor, params.twin.rod, points)
+        self.model = PlaneModel(params.twin_beam, motor, params.twin.rod, points)
         if obj is not None:
             c = params.twin.contact
             k = stepped_stiffness_n_m(

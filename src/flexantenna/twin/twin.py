@@ -132,7 +132,9 @@ class DigitalTwin(Backend):
         ]
         self._ts = params.control.sample_time_s
         self._cpr = params.twin.counts_per_rev
-        self._weight = params.beam.mass_kg * params.gravity_m_s2
+        self._weight = (
+            params.twin_beam.mass_kg + params.twin.rod.tip_mass_kg
+        ) * params.gravity_m_s2
         self._joint: dict[tuple[int, int], FloatArray] = {}
         self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
         self.reset()
