@@ -246,3 +246,30 @@ def test_bad_contact_points() -> None:
             beam.contact(lc)
     with pytest.raises(ValueError, match="stiffness_nd"):
         beam.contact(0.5, stiffness_nd=-1.0)
+
+
+@pytest.mark.parametrize("tip", [0.0, 0.1])
+def test_the_fine_uniform_model_converges_to_the_exact_free_rod(tip: float) -> None:
+    """Trapezoidal lumping converges as 1/n^2 to the exact cantilever (with a tip mass, the
+    classic frequency equation), a second route to the Wittrick-Williams/FEM ones."""
+    from scipy.optimize import brentq
+
+    from flexantenna.beam.lumped import uniform_free_model
+
+    def f(b: float) -> float:
+        return float(
+            1 + np.cos(b) * np.cosh(b) + tip * b * (np.cos(b) * np.sinh(b) - np.sin(b) * np.cosh(b))
+        )
+
+    grid = np.linspace(0.5, 8.0, 2000)
+    vals = [f(b) for b in grid]
+    roots = [
+        brentq(f, grid[i], grid[i + 1]) for i in range(grid.size - 1) if vals[i] * vals[i + 1] < 0
+    ]
+    exact = np.asarray(roots[:2]) ** 2
+    errors = []
+    for n in (30, 60):
+        w = uniform_free_model(n, tip_mass_nd=tip).frequencies_nd[:2]
+        errors.append(abs(w / exact - 1))
+        assert w == pytest.approx(exact, rel=5e-3 if n == 30 else 1.5e-3)
+    assert np.all(errors[1] < errors[0] / 3)  # second order: halving the spacing quarters it

@@ -44,6 +44,7 @@ __all__ = [
     "LinearBeamModel",
     "LumpedBeam",
     "MotorBeamModel",
+    "uniform_free_model",
 ]
 
 AT_MASS_TOL = 1e-9
@@ -343,3 +344,25 @@ def _assemble(
         f_m=f_m,
         f_g=removed_mass,
     )
+
+
+def uniform_free_model(n_masses: int, tip_mass_nd: float = 0.0) -> LinearBeamModel:
+    """The free rod as ``n_masses`` equal masses, trapezoidally lumped (``1/n`` at ``i/n``,
+    half of it at the tip, plus ``tip_mass_nd``): a fine model of the uniform rod (its first
+    free frequency within 0.1 % at 40 masses), not the paper's three-mass fit.
+
+    Parameters
+    ----------
+    n_masses : int
+        Masses along the rod, >= 2.
+    tip_mass_nd : float
+        A point mass at the tip, in units of the rod's mass ``rho L``.
+    """
+    if n_masses < 2:
+        raise UserError(f"{n_masses=} must be >= 2")
+    if not (np.isfinite(tip_mass_nd) and tip_mass_nd >= 0):
+        raise UserError(f"{tip_mass_nd=} must be >= 0")
+    mu = np.full(n_masses, 1.0 / n_masses)
+    mu[-1] = 0.5 / n_masses + tip_mass_nd
+    lam = np.arange(1, n_masses + 1, dtype=float) / n_masses
+    return _assemble(mu, lam, None, 0.0, "free", None, None, 0.0)

@@ -24,7 +24,7 @@ if {"serve", "--hil", "--hardware"} & set(sys.argv[1:]):
 
 from .._version import __version__
 from ..errors import UserError
-from . import experiments, model
+from . import experiments, model, rig
 from .common import EXIT_INTERRUPTED, EXIT_USER_ERROR
 
 __all__ = ["build_parser", "main"]
@@ -66,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     common = _common_options()
     model.add_commands(sub, common)
     experiments.add_commands(sub, common)
+    rig.add_commands(sub, common)
     return parser
 
 

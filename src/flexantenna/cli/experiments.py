@@ -27,6 +27,7 @@ from .common import (
     progress_on,
     seed,
 )
+from .rig import rig_of, run_on_rig_cli
 
 __all__ = ["add_commands"]
 
@@ -43,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
     if args.hardware is not None:
-        return _run_on_rig(args, settings)
+        return run_on_rig_cli(args, settings)
     if args.hil is not None:
         from ..experiments.hil_run import run_hil
 
@@ -94,58 +95,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return status
 
 
-def _rig_of(args: argparse.Namespace, sample_time_s: float) -> Any:
-    """The rig of ``--hardware FILE``, or a served twin's of ``--hil HOST`` (calibrate)."""
-    from ..params.hardware import HardwareParams
-    from ..params.toml_io import load_hardware
-    from ..rig.connect import open_rig
-
-    if args.hardware is not None:
-        return open_rig(load_hardware(args.hardware), sample_time_s)
-    missing = [
-        f"--{n}-port" for n in ("rdt", "http", "motor") if getattr(args, f"{n}_port") is None
-    ]
-    if missing:
-        raise UserError(f"--hil needs {', '.join(missing)} (the ports twin serve printed)")
-    hw = HardwareParams(sensor="netft", motors="udp", netft_host=args.hil,
-                        netft_rdt_port=args.rdt_port, netft_http_port=args.http_port,
-                        motor_host=args.hil, motor_port=args.motor_port)  # fmt: skip
-    return open_rig(hw, sample_time_s)
-
-
-def _run_on_rig(args: argparse.Namespace, settings: Any) -> int:
-    from ..experiments.rig_run import run_on_rig, write_rig_run
-
-    params = params_of(args)
-    backend = _rig_of(args, params.control.sample_time_s)
-    rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
-    summary, sup = run_on_rig(params, backend, args.axis, settings, **rt)
-    names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out, params)
-    status = EXIT_OK if summary["final_state"] == "completed" else EXIT_ABORTED
-    if args.json:
-        print_json(summary)
-    else:
-        print(f"wrote {', '.join(names)} to {args.out}")
-        print(f"final state       {summary['final_state']}  (on the rig: no ground truth)")
-    return status
-
-
-def _cmd_hardware_calibration(args: argparse.Namespace) -> int:
-    from ..rig.atical import read_calibration
-
-    cal = read_calibration(args.file, args.index)
-    if args.json:
-        print_json(cal.to_json())
-        return EXIT_OK
-    print(f"{cal.path}: serial {cal.serial}, body style {cal.body_style}, family {cal.family}")
-    print(f"calibration {cal.part_number} of {cal.cal_date}, in {cal.force_units} and "
-          f"{cal.torque_units} (read from the {cal.source} rows)")  # fmt: skip
-    print("matrix from gauge volts to Fx Fy Fz (N/V) and Tx Ty Tz (N m/V):")
-    for name, row in zip(("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"), cal.matrix_si, strict=True):
-        print(f"  {name} " + " ".join(f"{v:12.5e}" for v in row))
-    return EXIT_OK
-
-
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from ..experiments.run import calibrated_params
     from ..params import save_params
@@ -155,7 +104,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         from ..control.settings import ExperimentSettings
         from ..experiments.rig_run import calibrate_on_rig
 
-        backend = _rig_of(args, params.control.sample_time_s)
+        backend = rig_of(args, params.control.sample_time_s)
         rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
         calibrated, cal = calibrate_on_rig(params, backend, args.axis, ExperimentSettings(), **rt)
     else:
@@ -396,18 +345,6 @@ def add_commands(
         p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
     add_realtime_options(p)
     p.set_defaults(func=_cmd_calibrate)
-
-    p = add("hardware", "the rig's hardware: read an ATI calibration file")
-    hw_sub = p.add_subparsers(dest="hardware_command", required=True, metavar="HARDWARE_COMMAND")
-    q = hw_sub.add_parser(
-        "calibration",
-        help="what an ATI .cal file says: serial, body style, units, the 6 x 6 matrix in SI",
-        parents=[common],
-    )
-    q.add_argument("file", type=Path, metavar="FILE.cal")
-    q.add_argument("--index", type=positive_int, default=1, help="which calibration in the file")
-    q.add_argument("--json", action="store_true", help="print one JSON object")
-    q.set_defaults(func=_cmd_hardware_calibration)
 
     p = add("campaign", "run a campaign file's grids of experiments (locally or on Dask)")
     p.add_argument("file", type=Path, metavar="FILE", help="campaign file (TOML)")

@@ -23,13 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
-from .settings import EstimateSource
+from .settings import EstimateSource, ExperimentSettings
 
 __all__ = [
     "SEARCH_BAND",
     "ContactEstimate",
     "choose_estimate",
     "estimate_contact",
+    "estimate_window",
     "is_consistent",
     "lever_arm_drifted",
     "peak_frequency_hz",
@@ -152,6 +153,37 @@ def estimate_contact(
     else:
         chosen = min(candidates, key=lambda c: abs(c - static))
     return ContactEstimate(chosen, f1, candidates, static)
+
+
+def estimate_window(
+    tables: DesignTables,
+    torque_nm: FloatArray,
+    force_n: FloatArray,
+    sample_time_s: float,
+    settings: ExperimentSettings,
+) -> ContactEstimate:
+    """:func:`estimate_contact` of a hold window, as ``settings`` say (``estimator``,
+    ``interpolate_fft``).
+
+    Parameters
+    ----------
+    tables : DesignTables
+        The controller's tables.
+    torque_nm, force_n : ndarray, shape (n,)
+        The window (tared, weight corrected), from the impact on.
+    sample_time_s : float
+        The sampling time (s).
+    settings : ExperimentSettings
+        The procedure.
+    """
+    return estimate_contact(
+        tables,
+        torque_nm,
+        force_n,
+        sample_time_s,
+        interpolate=settings.interpolate_fft,
+        table=settings.estimator,
+    )
 
 
 def is_consistent(estimate: ContactEstimate, length_m: float, fraction: float) -> bool:

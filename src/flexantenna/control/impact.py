@@ -11,14 +11,16 @@ moves freely; an impact makes ``|d|r|/dt|`` exceed the threshold.  (The paper pr
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import NDArray
 
-from ..beam.lumped import LumpedBeam
+from ..beam.lumped import LinearBeamModel, LumpedBeam
 from ..params.robot import RobotParams
 
-__all__ = ["ImpactDetector", "gravity_torque_nm"]
+__all__ = ["DiscreteFreeRod", "ImpactDetector", "gravity_torque_nm"]
 
 
 def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
@@ -33,6 +35,111 @@ def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
     """
     beam = params.beam
     return 0.5 * beam.mass_kg * params.gravity_m_s2 * beam.length_m * math.cos(elevation_rad)
+
+
+@dataclass(frozen=True)
+class DiscreteFreeRod:
+    """A free rod model driven by the sampled motor angle, discretised exactly for a
+    first-order hold on the angle: ``x+ = phi x + g0 theta_k + g1 theta_k+1``, torque
+    ``c x + cm theta`` (N m).
+
+    Attributes
+    ----------
+    phi : ndarray, shape (2 m, 2 m)
+    g0, g1 : ndarray, shape (2 m,)
+    c : ndarray, shape (2 m,)
+    cm : float
+    """
+
+    phi: NDArray[np.float64]
+    g0: NDArray[np.float64]
+    g1: NDArray[np.float64]
+    c: NDArray[np.float64]
+    cm: float
+
+    @classmethod
+    def of(
+        cls, model: LinearBeamModel, h_nd: float, torque_scale_nm: float, damping_ratio: float = 0.0
+    ) -> DiscreteFreeRod:
+        """Discretise ``model`` (nondimensional) on the step ``h_nd``.
+
+        Parameters
+        ----------
+        model : LinearBeamModel
+            The free rod (``q'' + K q = k_m theta``, torque ``c_q q + c_m theta``).
+        h_nd : float
+            The sample time over the model's time scale.
+        torque_scale_nm : float
+            N m per nondimensional torque.
+        damping_ratio : float
+            Modal damping of every mode (the rod's own; 0 for the detector's model).
+        """
+        return cls.from_matrices(
+            model.K, model.k_m, model.c_q, model.c_m, h_nd, torque_scale_nm, damping_ratio
+        )
+
+    @classmethod
+    def from_matrices(
+        cls,
+        K: NDArray[np.float64],
+        k_m: NDArray[np.float64],
+        c_q: NDArray[np.float64],
+        c_m: float,
+        h_nd: float,
+        torque_scale_nm: float,
+        damping_ratio: float = 0.0,
+    ) -> DiscreteFreeRod:
+        """:meth:`of` for ``q'' + K q = k_m theta``, torque ``c_q q + c_m theta`` given as arrays.
+
+        Parameters
+        ----------
+        K, k_m, c_q : ndarray
+            The model (nondimensional).
+        c_m : float
+            The angle's direct torque.
+        h_nd : float
+            The sample time over the model's time scale.
+        torque_scale_nm : float
+            N m per nondimensional torque.
+        damping_ratio : float
+            Modal damping of every mode.
+        """
+        m = K.shape[0]
+        A = np.zeros((2 * m, 2 * m))
+        A[:m, m:] = np.eye(m)
+        A[m:, :m] = -K
+        if damping_ratio:
+            w2, V = np.linalg.eig(K)
+            C = (V @ np.diag(2 * damping_ratio * np.sqrt(w2.real)) @ np.linalg.inv(V)).real
+            A[m:, m:] = -C
+        B = np.zeros(2 * m)
+        B[m:] = k_m
+        # First-order hold on the sampled angle: exact for a piecewise-linear theta_m.
+        aug = np.zeros((2 * m + 2, 2 * m + 2))
+        aug[: 2 * m, : 2 * m] = A * h_nd
+        aug[: 2 * m, 2 * m] = B * h_nd
+        aug[2 * m, 2 * m + 1] = 1.0
+        E = scipy.linalg.expm(aug)
+        g1, g2 = E[: 2 * m, 2 * m], E[: 2 * m, 2 * m + 1]
+        c = np.concatenate([c_q, np.zeros(m)]) * torque_scale_nm
+        return cls(E[: 2 * m, : 2 * m], g1 - g2, g2, c, float(c_m * torque_scale_nm))
+
+    def torque_nm(self, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The predicted coupling torque along ``angles_rad`` (from rest at the first).
+
+        Parameters
+        ----------
+        angles_rad : ndarray, shape (n,)
+            The motor angle, sample by sample (rad).
+        """
+        m = self.phi.shape[0] // 2
+        x = np.concatenate([np.full(m, angles_rad[0]), np.zeros(m)])
+        out = np.empty(angles_rad.size)
+        out[0] = self.c @ x + self.cm * angles_rad[0]
+        for k in range(1, angles_rad.size):
+            x = self.phi @ x + self.g0 * angles_rad[k - 1] + self.g1 * angles_rad[k]
+            out[k] = self.c @ x + self.cm * angles_rad[k]
+        return out
 
 
 class ImpactDetector:
@@ -59,26 +166,8 @@ class ImpactDetector:
         model = LumpedBeam(params.layout).free()
         scales = params.beam.scales
         ts = params.control.sample_time_s
-        h = ts / scales.time_s
-        m = model.order
-        A = np.zeros((2 * m, 2 * m))
-        A[:m, m:] = np.eye(m)
-        A[m:, :m] = -model.K
-        B = np.zeros(2 * m)
-        B[m:] = model.k_m
-        # First-order hold on the sampled angle: exact for a piecewise-linear theta_m.
-        aug = np.zeros((2 * m + 2, 2 * m + 2))
-        aug[: 2 * m, : 2 * m] = A * h
-        aug[: 2 * m, 2 * m] = B * h
-        aug[2 * m, 2 * m + 1] = 1.0
-        E = scipy.linalg.expm(aug)
-        self._phi = E[: 2 * m, : 2 * m]
-        g1, g2 = E[: 2 * m, 2 * m], E[: 2 * m, 2 * m + 1]
-        self._g0 = g1 - g2  # weight of theta_k
-        self._g1 = g2  # weight of theta_{k+1}
-        torque = scales.factor("torque")
-        self._c = np.concatenate([model.c_q, np.zeros(m)]) * torque
-        self._cm = model.c_m * torque
+        d = DiscreteFreeRod.of(model, ts / scales.time_s, scales.factor("torque"))
+        self._phi, self._g0, self._g1, self._c, self._cm = d.phi, d.g0, d.g1, d.c, d.cm
         self._ts = ts
         self.reset(0.0)
 

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
-from .estimator import ContactEstimate, choose_estimate, estimate_contact, lever_arm_drifted
+from .estimator import ContactEstimate, choose_estimate, estimate_window, lever_arm_drifted
 from .force import DiscreteForcePI, missed_target
 from .impact import ImpactDetector
 from .inner import DiscreteInnerLoop
@@ -257,14 +257,8 @@ class Supervisor:
         if load < st.release_torque_nm:
             self._retract("false_impact", m, load, st.release_torque_nm)
             return
-        est = estimate_contact(
-            self.config.tables,
-            np.asarray(self._window_t),
-            np.asarray(self._window_f),
-            self.ts,
-            interpolate=st.interpolate_fft,
-            table=st.estimator,
-        )
+        window = np.asarray(self._window_t), np.asarray(self._window_f)
+        est = estimate_window(self.config.tables, *window, self.ts, st)
         L = self.robot.beam.length_m
         est, self.estimate_source = choose_estimate(est, L, st.consistency_fraction)
         if self._estimate_scale != 1.0:

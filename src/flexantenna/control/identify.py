@@ -1,0 +1,279 @@
+"""Self-calibration of the rod: its ``EI`` and density from free sweeps (issue I, item 4).
+
+A free sweep that starts abruptly (:data:`TAP_RAMP_S`) taps the rod: it rings at its free
+modes while the motor sweeps at constant speed.  The rod's response to the *measured* motor
+angle is predicted by a fine lumped model of the uniform rod (:func:`~flexantenna.beam.
+lumped.uniform_free_model`, 60 masses, driven exactly as the impact detector's model is,
+:class:`~.impact.DiscreteFreeRod`), with the rod's time scale ``T = sqrt(rho L^4 / EI)``
+and a modal damping ratio as unknowns; the torque scale ``rho L^3 / T^2``, an offset, a
+drift and the weight's ``cos(theta_el)`` enter linearly.  Least squares over the sweeps
+give ``T`` (so ``EI / rho``) and ``rho``; because the model is driven by the measured
+angle, the motor under its loop needs no model (a clamped-base frequency would read 0.56 %
+low: the loop does not clamp the motor at the rod's 10 Hz).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+import scipy.signal
+from numpy.typing import NDArray
+
+from ..backend import Backend
+from ..beam.lumped import uniform_free_model
+from ..design.config import ControllerConfig
+from .impact import DiscreteFreeRod
+from .loop import run_on_backend
+from .settings import STAGES, AxisName, ExperimentSettings
+from .supervisor import Supervisor
+
+__all__ = [
+    "N_MASSES",
+    "TAP_RAMP_S",
+    "DiscreteFreeRod",
+    "RodIdentification",
+    "fit_rod",
+    "identify_rod",
+    "uniform_free_model",
+]
+
+FloatArray = NDArray[np.float64]
+
+TAP_RAMP_S = 0.005
+"""The sweep's start: fast enough to ring the rod (an SNR of about 10 at its first mode)."""
+N_MASSES = 60
+"""Masses of the model of the uniform rod (its first free frequency within 0.02 %)."""
+SKIP_S = 0.01
+"""The start of each sweep left out of the fit (the tap itself, where the encoder's steps
+are largest against the motion)."""
+
+
+@dataclass(frozen=True)
+class RodIdentification:
+    """What :func:`identify_rod` found.
+
+    Attributes
+    ----------
+    time_scale_s : float
+        ``T = sqrt(rho L^4 / EI)`` (s), and its standard deviation ``time_scale_std_s``.
+    density_kg_m : float
+        ``rho`` (kg/m), and ``density_std_kg_m``.
+    flexural_rigidity_n_m2 : float
+        ``EI = rho L^4 / T^2`` (N m^2).
+    damping_ratio : float
+        The rod's modal damping.
+    residual_nm : float
+        Standard deviation of the fit's residual (N m): the sensor's noise if the model fits.
+    samples : int
+        Samples fitted.
+    """
+
+    time_scale_s: float
+    time_scale_std_s: float
+    density_kg_m: float
+    density_std_kg_m: float
+    flexural_rigidity_n_m2: float
+    damping_ratio: float
+    residual_nm: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class _Sweep:
+    angles_rad: FloatArray
+    torque_nm: FloatArray
+    elevation_rad: FloatArray
+    time_s: FloatArray
+
+
+_MODEL = uniform_free_model(N_MASSES)
+
+
+def _modal_filters(
+    T: float, zeta: float, rho_l3: float, ts: float
+) -> list[tuple[FloatArray, FloatArray]]:
+    """The free rod's torque response to the motor angle, one second-order IIR filter per
+    mode (each discretised exactly for a first-order hold on the angle)."""
+    model = _MODEL
+    w2, V = np.linalg.eig(model.K)
+    w2, V = w2.real, V.real
+    b = np.linalg.solve(V, model.k_m)  # modal inputs
+    d = model.c_q @ V * (rho_l3 / T**2)  # modal outputs, N m
+    h = ts / T
+    out = []
+    for wi2, bi, di in zip(w2, b, d, strict=True):
+        rod = DiscreteFreeRod.from_matrices(
+            np.array([[wi2]]), np.array([bi]), np.array([di]), 0.0, h, 1.0, zeta
+        )
+        # x+ = P x + g0 u_k + g1 u_k+1 with y = c x: in standard form with xi = x - g1 u.
+        P, g0, g1, c = rod.phi, rod.g0, rod.g1, rod.c
+        D = np.array([[float(c @ g1)]])
+        num, den = scipy.signal.ss2tf(P, (P @ g1 + g0)[:, None], c[None, :], D)
+        out.append((np.asarray(num[0], dtype=np.float64), np.asarray(den, dtype=np.float64)))
+    return out
+
+
+def _prediction(
+    sweeps: list[_Sweep], T: float, zeta: float, rho_l3: float, ts: float
+) -> list[FloatArray]:
+    """Predicted torque of each sweep, from rest at its first angle (a rigid rotation
+    bears no torque, so the response is that of the angle's change)."""
+    filters = _modal_filters(T, zeta, rho_l3, ts)
+    out = []
+    for s in sweeps:
+        u = s.angles_rad - s.angles_rad[0]
+        y = np.zeros(u.size)
+        for num, den in filters:
+            y += scipy.signal.lfilter(num, den, u)
+        y += _MODEL.c_m * (rho_l3 / T**2) * u
+        out.append(y)
+    return out
+
+
+def _residual(
+    sweeps: list[_Sweep], x: FloatArray, rho_l3: float, ts: float, skip: int
+) -> tuple[FloatArray, float, float]:
+    """Residual after the linear parameters, the torque-scale factor found, and that
+    factor's standard deviation (linear least squares, at fixed ``T`` and damping)."""
+    T, zeta = float(x[0]), float(x[1])
+    preds = _prediction(sweeps, T, zeta, rho_l3, ts)
+    cols, rhs, blocks = [], [], []
+    for i, (s, p) in enumerate(zip(sweeps, preds, strict=True)):
+        n = s.torque_nm.size - skip
+        nuis = np.zeros((n, 3 * len(sweeps)))
+        t = s.time_s[skip:] - s.time_s[skip]
+        nuis[:, 3 * i] = 1.0
+        nuis[:, 3 * i + 1] = t
+        nuis[:, 3 * i + 2] = np.cos(s.elevation_rad[skip:]) - math.cos(float(s.elevation_rad[0]))
+        blocks.append(np.column_stack([p[skip:], nuis]))
+        rhs.append(s.torque_nm[skip:])
+        cols.append(n)
+    X, y = np.vstack(blocks), np.concatenate(rhs)
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    r: FloatArray = y - X @ coef
+    sigma2 = float(r @ r) / max(r.size - X.shape[1], 1)
+    var = float(np.linalg.pinv(X.T @ X)[0, 0]) * sigma2
+    return r, float(coef[0]), math.sqrt(max(var, 0.0))
+
+
+def fit_rod(
+    sweeps: list[_Sweep], *, density_kg_m: float, length_m: float, time_scale_s: float, ts: float
+) -> RodIdentification:
+    """Fit ``T``, the damping and ``rho`` to recorded free sweeps.
+
+    Parameters
+    ----------
+    sweeps : list
+        The sweeps (motor angle, measured torque, elevation, time).
+    density_kg_m, length_m : float
+        The model's density and length (the starting point; ``L`` is not fitted).
+    time_scale_s : float
+        The model's ``T`` (the starting point).
+    ts : float
+        The sampling time (s).
+    """
+    rho_l3 = density_kg_m * length_m**3
+    skip = round(SKIP_S / ts)
+
+    def cost(v: FloatArray) -> float:
+        T, zeta = time_scale_s * float(v[0]), float(v[1])
+        if not (0.5 < v[0] < 2.0 and 0.0 <= zeta < 0.3):
+            return math.inf
+        r = _residual(sweeps, np.array([T, zeta]), rho_l3, ts, skip)[0]
+        return float(r @ r)
+
+    best = scipy.optimize.minimize(
+        cost, np.array([1.0, 0.02]), method="Nelder-Mead",
+        options={"xatol": 1e-7, "fatol": 1e-16, "maxiter": 400},
+    )  # fmt: skip
+    x = np.array([time_scale_s * best.x[0], best.x[1]])
+    r, scale, scale_std = _residual(sweeps, x, rho_l3, ts, skip)
+    dof = max(r.size - 2 - 1 - 3 * len(sweeps), 1)
+    sigma = math.sqrt(float(r @ r) / dof)
+    # Standard deviations from the residual's Jacobian in (T, zeta, scale).
+    J = np.zeros((r.size, 2))
+    for j, h in enumerate((1e-6 * x[0], 1e-5)):
+        dx = np.zeros(2)
+        dx[j] = h
+        J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip)[0] - r) / h
+    cov = np.linalg.pinv(J.T @ J) * sigma**2
+    T = float(x[0])
+    # The torque scale is rho L^3 / T^2 with the model's rho: the factor found is rho's;
+    # T's own spread moves it as 2 dT / T.
+    rho = density_kg_m * scale
+    rho_std = rho * math.hypot(scale_std / scale, 2 * math.sqrt(max(cov[0, 0], 0.0)) / T)
+    return RodIdentification(
+        time_scale_s=T,
+        time_scale_std_s=math.sqrt(max(cov[0, 0], 0.0)),
+        density_kg_m=rho,
+        density_std_kg_m=rho_std,
+        flexural_rigidity_n_m2=rho * length_m**4 / T**2,
+        damping_ratio=float(x[1]),
+        residual_nm=sigma,
+        samples=int(r.size),
+    )
+
+
+def identify_rod(
+    config: ControllerConfig,
+    backend_for_sweep: Callable[[int], Backend],
+    settings: ExperimentSettings,
+    *,
+    axis: AxisName,
+    sweeps: int = 2,
+    sweep_time_s: float = 0.55,
+) -> RodIdentification:
+    """Tap the rod with ``sweeps`` abrupt free sweeps (nothing to touch) and fit it.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The controller (its impact detector is not used: it never fires here).
+    backend_for_sweep : callable
+        ``i -> Backend`` with nothing to touch.
+    settings : ExperimentSettings
+        The procedure (its sweep speed; its ramp is replaced by :data:`TAP_RAMP_S`).
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    sweeps : int
+        How many sweeps.
+    sweep_time_s : float
+        Length of each (s); the travel limit stops a longer one.
+    """
+    tap = dataclasses.replace(settings, sweep_ramp_s=TAP_RAMP_S, sweep_timeout_s=sweep_time_s)
+    recorded = []
+    sweep_stage = float(STAGES.index("sweep"))
+    for i in range(sweeps):
+        sup = Supervisor(config, tap, axis=axis)
+        sup.detector.threshold_nm_s = math.inf
+        run_on_backend(backend_for_sweep(i), sup, max_time_s=tap.tare_s + sweep_time_s)
+        log = sup.log.arrays()
+        keep = log["stage"] == sweep_stage
+        if keep.sum() < 100:
+            continue
+        elevation = log["angle_rad"][keep] if axis == "elevation" else np.zeros(int(keep.sum()))
+        recorded.append(
+            _Sweep(
+                log["angle_rad"][keep],
+                log["torque_measured_nm"][keep],
+                elevation,
+                log["time_s"][keep],
+            )
+        )
+    if not recorded:
+        from .settings import SettingsError
+
+        raise SettingsError("identify: no free sweep lasted 0.1 s (an object in the way?)")
+    beam = config.robot.beam
+    return fit_rod(
+        recorded,
+        density_kg_m=beam.linear_density_kg_m,
+        length_m=beam.length_m,
+        time_scale_s=beam.scales.time_s,
+        ts=config.robot.control.sample_time_s,
+    )

@@ -1,0 +1,94 @@
+"""Self-calibration of the rod (issue I, item 4): free sweeps on twins whose rod is unlike
+the controller's model."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexantenna.cli import main
+from flexantenna.control.identify import DiscreteFreeRod, _prediction, _Sweep, uniform_free_model
+from flexantenna.control.settings import ExperimentSettings
+from flexantenna.experiments import Scenario, calibrated_params, run_scenario
+from flexantenna.experiments.identify import identified_params, identify_on
+from flexantenna.params import SystemParams, load_params
+
+BASE = SystemParams()
+
+
+def _rod(**kw: float) -> SystemParams:
+    return dataclasses.replace(
+        BASE, twin=dataclasses.replace(BASE.twin, rod=dataclasses.replace(BASE.twin.rod, **kw))
+    )
+
+
+def test_the_modal_filters_predict_what_the_full_model_does() -> None:
+    """Two routes to the free rod's torque: one IIR filter per mode (identify) and the
+    full state-space recurrence (the impact detector's)."""
+    T, zeta, ts = BASE.beam.scales.time_s * 0.93, 0.03, 1e-3
+    rho_l3 = BASE.beam.linear_density_kg_m * BASE.beam.length_m**3
+    rng = np.random.default_rng(2)
+    angles = np.cumsum(rng.normal(0, 1e-3, 300)) + 0.2
+    sweep = _Sweep(angles, np.zeros(300), np.zeros(300), np.arange(300) * ts)
+    fast = _prediction([sweep], T, zeta, rho_l3, ts)[0]
+    full = DiscreteFreeRod.of(uniform_free_model(60), ts / T, rho_l3 / T**2, zeta)
+    slow = full.torque_nm(angles) - full.torque_nm(np.full(300, angles[0]))
+    assert fast == pytest.approx(slow, rel=1e-6, abs=1e-12 * np.abs(slow).max())
+
+
+@pytest.mark.parametrize("axis", ["azimuth", "elevation"])
+@pytest.mark.parametrize(
+    "rod", [{"flexural_rigidity_n_m2": 1.15 * 0.08671}, {"linear_density_kg_m": 0.85 * 0.005}]
+)
+def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
+    """Measured: T 0.35-0.45 % below the truth on every rod, at a standard deviation of
+    0.04 % (a bias of the method not yet explained: docs/reproduction.md); the density within
+    1.6 %; the residual at the sensor's noise (the model explains the sweep)."""
+    params = _rod(**rod)
+    ident = identify_on(params, axis=axis)  # type: ignore[arg-type]
+    truth = params.twin_beam
+    assert ident.time_scale_s == pytest.approx(truth.scales.time_s, rel=6e-3)
+    assert ident.density_kg_m == pytest.approx(truth.linear_density_kg_m, rel=2.5e-2)
+    assert ident.residual_nm == pytest.approx(params.twin.sensor.noise_torque_nm, rel=0.15)
+    assert 0.01 < ident.damping_ratio < 0.03  # the twin's rod: 0.02
+    ident_params = identified_params(params, ident)
+    assert ident_params.twin_beam.flexural_rigidity_nm2 == pytest.approx(
+        truth.flexural_rigidity_nm2
+    )
+    assert ident_params.twin_beam.linear_density_kg_m == pytest.approx(truth.linear_density_kg_m)
+    assert ident_params.beam.flexural_rigidity_nm2 == pytest.approx(ident.flexural_rigidity_n_m2)
+
+
+def test_a_model_that_knows_its_rod_finds_the_contact(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The rod 15 % stiffer than the model: 11 mm off at lc 0.5 with the model, within 2 mm
+    (issue I's goal on a rod unlike the model) with the identified rod, through the
+    command line and its file."""
+    (tmp_path / "stiff.toml").write_text("[twin.rod]\nflexural_rigidity_n_m2 = 0.0997165\n")
+    out = tmp_path / "rod.toml"
+    assert (
+        main(["identify", "--params", str(tmp_path / "stiff.toml"), "--out", str(out), "--json"])
+        == 0
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rod_identified"] is True
+    stiff, known = load_params(tmp_path / "stiff.toml"), load_params(out)
+    assert known.twin_beam.flexural_rigidity_nm2 == pytest.approx(
+        stiff.twin_beam.flexural_rigidity_nm2
+    )
+    errors = {}
+    for name, p in (("model", stiff), ("identified", known)):
+        calibrated, _ = calibrated_params(p)
+        r = run_scenario(
+            calibrated, Scenario(contact_nd=0.5, seed=1), settings=ExperimentSettings(force_n=0.1)
+        )
+        assert r.metrics.final_state == "completed"
+        errors[name] = abs(r.metrics.contact_error_mm)
+    assert errors["identified"] < 2.0 < 8.0 < errors["model"]
+    assert not math.isnan(summary["time_scale_std_s"])
