@@ -46,14 +46,14 @@ def test_the_modal_filters_predict_what_the_full_model_does() -> None:
     "rod", [{"flexural_rigidity_n_m2": 1.15 * 0.08671}, {"linear_density_kg_m": 0.85 * 0.005}]
 )
 def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
-    """Measured: T 0.35-0.45 % below the truth on every rod, at a standard deviation of
-    0.04 % (a bias of the method not yet explained: docs/reproduction.md); the density within
-    1.6 %; the residual at the sensor's noise (the model explains the sweep)."""
+    """Measured: T within 0.06 % of the truth (its standard deviation: 0.06-0.07 %), the
+    density within 1.4 %, the damping within 0.002, the residual at the sensor's noise (the
+    model explains the sweep)."""
     params = _rod(**rod)
     ident = identify_on(params, axis=axis)  # type: ignore[arg-type]
     truth = params.twin_beam
-    assert ident.time_scale_s == pytest.approx(truth.scales.time_s, rel=6e-3)
-    assert ident.density_kg_m == pytest.approx(truth.linear_density_kg_m, rel=2.5e-2)
+    assert ident.time_scale_s == pytest.approx(truth.scales.time_s, rel=1.5e-3)
+    assert ident.density_kg_m == pytest.approx(truth.linear_density_kg_m, rel=2e-2)
     assert ident.residual_nm == pytest.approx(params.twin.sensor.noise_torque_nm, rel=0.15)
     assert 0.01 < ident.damping_ratio < 0.03  # the twin's rod: 0.02
     ident_params = identified_params(params, ident)

@@ -6,10 +6,13 @@ angle is predicted by a fine lumped model of the uniform rod (:func:`~flexantenn
 lumped.uniform_free_model`, 60 masses, driven exactly as the impact detector's model is,
 :class:`~.impact.DiscreteFreeRod`), with the rod's time scale ``T = sqrt(rho L^4 / EI)``
 and a modal damping ratio as unknowns; the torque scale ``rho L^3 / T^2``, an offset, a
-drift and the weight's ``cos(theta_el)`` enter linearly.  Least squares over the sweeps
-give ``T`` (so ``EI / rho``) and ``rho``; because the model is driven by the measured
-angle, the motor under its loop needs no model (a clamped-base frequency would read 0.56 %
-low: the loop does not clamp the motor at the rod's 10 Hz).
+drift and the weight's ``cos(theta_el)`` enter linearly, and for ``T`` also the free ring
+of the first two modes (any amplitude and phase: the model's own start, an abrupt sampled
+angle, is the least certain part).  Least squares over the sweeps give ``T`` (so
+``EI / rho``), the damping and ``rho``.  The damping acts on the motion relative to the
+base.  Because the model is driven by the measured angle, the motor under its loop needs
+no model (a clamped-base frequency would read 0.56 % low: the loop does not clamp the motor
+at the rod's 10 Hz).
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ TAP_RAMP_S = 0.005
 """The sweep's start: fast enough to ring the rod (an SNR of about 10 at its first mode)."""
 N_MASSES = 60
 """Masses of the model of the uniform rod (its first free frequency within 0.02 %)."""
+FREE_RING_MODES = 2
+"""Modes whose free ring (any amplitude and phase) the fit may add to the prediction."""
 SKIP_S = 0.01
 """The start of each sweep left out of the fit (the tap itself, where the encoder's steps
 are largest against the motion)."""
@@ -136,20 +141,38 @@ def _prediction(
 
 
 def _residual(
-    sweeps: list[_Sweep], x: FloatArray, rho_l3: float, ts: float, skip: int
+    sweeps: list[_Sweep],
+    x: FloatArray,
+    rho_l3: float,
+    ts: float,
+    skip: int,
+    *,
+    free_ring: int = 0,
 ) -> tuple[FloatArray, float, float]:
     """Residual after the linear parameters, the torque-scale factor found, and that
-    factor's standard deviation (linear least squares, at fixed ``T`` and damping)."""
+    factor's standard deviation (linear least squares, at fixed ``T`` and damping).
+
+    ``free_ring`` modes may add their free ring with any amplitude and phase: what the
+    model's own start (an abrupt, sampled angle) may have got wrong.  They make ``T``
+    robust (its bias fell from -0.21 % to -0.01 % on a noise-free twin) but take part of
+    the amplitude, so ``rho`` is fitted without them."""
     T, zeta = float(x[0]), float(x[1])
     preds = _prediction(sweeps, T, zeta, rho_l3, ts)
+    w = np.sort(np.sqrt(np.linalg.eigvals(_MODEL.K).real))[:free_ring] / T
+    per = 3 + 2 * free_ring
     cols, rhs, blocks = [], [], []
     for i, (s, p) in enumerate(zip(sweeps, preds, strict=True)):
         n = s.torque_nm.size - skip
-        nuis = np.zeros((n, 3 * len(sweeps)))
+        nuis = np.zeros((n, per * len(sweeps)))
         t = s.time_s[skip:] - s.time_s[skip]
-        nuis[:, 3 * i] = 1.0
-        nuis[:, 3 * i + 1] = t
-        nuis[:, 3 * i + 2] = np.cos(s.elevation_rad[skip:]) - math.cos(float(s.elevation_rad[0]))
+        nuis[:, per * i] = 1.0
+        nuis[:, per * i + 1] = t
+        nuis[:, per * i + 2] = np.cos(s.elevation_rad[skip:]) - math.cos(float(s.elevation_rad[0]))
+        for j, wj in enumerate(w):
+            env = np.exp(-zeta * wj * t)
+            wd = wj * math.sqrt(max(1 - zeta**2, 0.0))
+            nuis[:, per * i + 3 + 2 * j] = env * np.cos(wd * t)
+            nuis[:, per * i + 4 + 2 * j] = env * np.sin(wd * t)
         blocks.append(np.column_stack([p[skip:], nuis]))
         rhs.append(s.torque_nm[skip:])
         cols.append(n)
@@ -184,7 +207,7 @@ def fit_rod(
         T, zeta = time_scale_s * float(v[0]), float(v[1])
         if not (0.5 < v[0] < 2.0 and 0.0 <= zeta < 0.3):
             return math.inf
-        r = _residual(sweeps, np.array([T, zeta]), rho_l3, ts, skip)[0]
+        r = _residual(sweeps, np.array([T, zeta]), rho_l3, ts, skip, free_ring=FREE_RING_MODES)[0]
         return float(r @ r)
 
     best = scipy.optimize.minimize(
@@ -192,15 +215,17 @@ def fit_rod(
         options={"xatol": 1e-7, "fatol": 1e-16, "maxiter": 400},
     )  # fmt: skip
     x = np.array([time_scale_s * best.x[0], best.x[1]])
-    r, scale, scale_std = _residual(sweeps, x, rho_l3, ts, skip)
-    dof = max(r.size - 2 - 1 - 3 * len(sweeps), 1)
+    ring = FREE_RING_MODES
+    r, _, _ = _residual(sweeps, x, rho_l3, ts, skip, free_ring=ring)
+    _, scale, scale_std = _residual(sweeps, x, rho_l3, ts, skip)
+    dof = max(r.size - 2 - 1 - (3 + 2 * ring) * len(sweeps), 1)
     sigma = math.sqrt(float(r @ r) / dof)
     # Standard deviations from the residual's Jacobian in (T, zeta, scale).
     J = np.zeros((r.size, 2))
     for j, h in enumerate((1e-6 * x[0], 1e-5)):
         dx = np.zeros(2)
         dx[j] = h
-        J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip)[0] - r) / h
+        J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip, free_ring=ring)[0] - r) / h
     cov = np.linalg.pinv(J.T @ J) * sigma**2
     T = float(x[0])
     # The torque scale is rho L^3 / T^2 with the model's rho: the factor found is rho's;

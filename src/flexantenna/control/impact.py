@@ -108,16 +108,22 @@ class DiscreteFreeRod:
         A = np.zeros((2 * m, 2 * m))
         A[:m, m:] = np.eye(m)
         A[m:, :m] = -K
+        B = np.zeros(2 * m)
+        B[m:] = k_m
+        B_rate = np.zeros(2 * m)
         if damping_ratio:
+            # Damping acts on the motion relative to the base, q' - lambda theta', where
+            # lambda = K^-1 k_m is the rigid rotation (it bears no elastic force either).
             w2, V = np.linalg.eig(K)
             C = (V @ np.diag(2 * damping_ratio * np.sqrt(w2.real)) @ np.linalg.inv(V)).real
             A[m:, m:] = -C
-        B = np.zeros(2 * m)
-        B[m:] = k_m
-        # First-order hold on the sampled angle: exact for a piecewise-linear theta_m.
+            B_rate[m:] = C @ np.linalg.solve(K, k_m)
+        # First-order hold on the sampled angle: exact for a piecewise-linear theta_m.  In
+        # the step's own time tau = t / h the angle is u + w tau, its rate w / h.
         aug = np.zeros((2 * m + 2, 2 * m + 2))
         aug[: 2 * m, : 2 * m] = A * h_nd
         aug[: 2 * m, 2 * m] = B * h_nd
+        aug[: 2 * m, 2 * m + 1] = B_rate
         aug[2 * m, 2 * m + 1] = 1.0
         E = scipy.linalg.expm(aug)
         g1, g2 = E[: 2 * m, 2 * m], E[: 2 * m, 2 * m + 1]
