@@ -89,6 +89,9 @@ def test_a_model_that_knows_its_rod_finds_the_contact(
             calibrated, Scenario(contact_nd=0.5, seed=1), settings=ExperimentSettings(force_n=0.1)
         )
         assert r.metrics.final_state == "completed"
+        assert r.metrics.rod_identified is (name == "identified")
+        # The estimate is made at the end of the hold window (0.7 s after the impact).
+        assert r.metrics.estimation_window_s == pytest.approx(p.control.window_s, abs=2e-3)
         errors[name] = abs(r.metrics.contact_error_mm)
     assert errors["identified"] < 2.0 < 8.0 < errors["model"]
     assert not math.isnan(summary["time_scale_std_s"])

@@ -68,6 +68,7 @@ def identified_params(params: SystemParams, ident: RodIdentification) -> SystemP
         params.beam,
         youngs_modulus_pa=ident.flexural_rigidity_n_m2 / params.beam.area_moment_m4,
         linear_density_kg_m=ident.density_kg_m,
+        identified=True,
     )
     return dataclasses.replace(params, beam=beam, twin=dataclasses.replace(params.twin, rod=rod))
 

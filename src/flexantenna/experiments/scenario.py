@@ -187,6 +187,10 @@ class RunMetrics:
     ended_out_of_contact, ended_at_rest : bool
         The twin's truth at the end: the rod touching nothing, both motors still (within two
         encoder counts over the last 20 samples).
+    estimation_window_s : float
+        From the impact to the contact estimate stage 3 uses (s).
+    rod_identified : bool
+        Whether the controller's ``[beam]`` came from ``flexantenna identify``.
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -221,6 +225,8 @@ class RunMetrics:
     trip_limit: float = math.nan
     ended_out_of_contact: bool = False
     ended_at_rest: bool = False
+    estimation_window_s: float = math.nan
+    rod_identified: bool = False
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

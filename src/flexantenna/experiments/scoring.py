@@ -197,6 +197,10 @@ def score_run(
         trip_time_s=trip.time_s if trip is not None else math.nan,
         trip_value=trip.value if trip is not None else math.nan,
         trip_limit=trip.limit if trip is not None else math.nan,
+        estimation_window_s=(sup.force_start_s - t_det)
+        if sup.force_start_s is not None and t_det is not None
+        else math.nan,
+        rod_identified=params.beam.identified,
         ended_out_of_contact=not bool(truth.in_contact[-1].any()),
         ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
     )

@@ -59,6 +59,9 @@ class BeamParams:
         Second moment of area ``I`` (m^4).
     linear_density_kg_m : float
         Mass per unit length ``rho`` (kg/m).
+    identified : bool
+        Whether ``EI`` and ``rho`` came from ``flexantenna identify`` (the run summary's
+        ``rod_identified``); the model's values otherwise.
     """
 
     length_m: float = 0.475
@@ -66,8 +69,13 @@ class BeamParams:
     youngs_modulus_pa: float = 1.15e11
     area_moment_m4: float = 7.54e-13
     linear_density_kg_m: float = 5e-3
+    identified: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.identified, bool):
+            raise ParameterError(
+                f"BeamParams: identified={self.identified!r} must be true or false"
+            )
         for name, (lo, hi) in BEAM_RANGES.items():
             v = getattr(self, name)
             positive("BeamParams", name, v)
