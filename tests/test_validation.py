@@ -80,6 +80,9 @@ def test_beam_parameters_are_valid_or_refused_by_name(field: str, value: object)
     except ParameterError as exc:
         assert field in str(exc)
         return
+    if field == "identified":  # a flag, not a quantity: only true or false get through
+        assert isinstance(value, bool)
+        return
     assert math.isfinite(getattr(beam, field)) and getattr(beam, field) > 0
 
 
