@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+import numpy as np
 import pytest
 
 from flexantenna.params import BeamParams
@@ -29,3 +32,27 @@ BEAMS = {
 def beam(request: pytest.FixtureRequest) -> BeamParams:
     """Each test using it runs at three different beams."""
     return BEAMS[request.param]
+
+
+def _tip_mass_roots(mu: float, count: int) -> np.ndarray:
+    """``beta L`` of a clamped-free beam with a tip mass ``mu rho L``: the roots of the
+    classic frequency equation ``1 + cos cosh + mu b (cos sinh - sin cosh) = 0``."""
+    from scipy.optimize import brentq
+
+    def f(b: float) -> float:
+        return float(
+            1 + np.cos(b) * np.cosh(b) + mu * b * (np.cos(b) * np.sinh(b) - np.sin(b) * np.cosh(b))
+        )
+
+    grid = np.linspace(0.1, 20.0, 4000)
+    vals = [f(b) for b in grid]
+    roots = [
+        brentq(f, grid[i], grid[i + 1]) for i in range(grid.size - 1) if vals[i] * vals[i + 1] < 0
+    ]
+    return np.asarray(roots[:count])
+
+
+@pytest.fixture
+def tip_mass_roots() -> Callable[[float, int], np.ndarray]:
+    """The exact tip-mass cantilever's ``beta L`` (an independent route for the models)."""
+    return _tip_mass_roots

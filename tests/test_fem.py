@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
@@ -57,34 +59,18 @@ def test_bad_mesh() -> None:
         BeamMesh.build(BeamParams(), 4).node_index(0.1)
 
 
-def _tip_mass_roots(mu: float, count: int) -> np.ndarray:
-    """``beta L`` of a clamped-free beam with a tip mass ``mu rho L`` (the classic
-    frequency equation ``1 + cos cosh + mu b (cos sinh - sin cosh) = 0``)."""
-    from scipy.optimize import brentq
-
-    def f(b: float) -> float:
-        return float(
-            1 + np.cos(b) * np.cosh(b) + mu * b * (np.cos(b) * np.sinh(b) - np.sin(b) * np.cosh(b))
-        )
-
-    grid = np.linspace(0.1, 20.0, 4000)
-    vals = [f(b) for b in grid]
-    roots = [
-        brentq(f, grid[i], grid[i + 1]) for i in range(grid.size - 1) if vals[i] * vals[i + 1] < 0
-    ]
-    return np.asarray(roots[:count])
-
-
 @pytest.mark.parametrize("length_m", [0.475, 0.3])
 @pytest.mark.parametrize("mass_ratio", [0.1, 0.5])
-def test_a_tip_mass_gives_the_exact_frequencies(length_m: float, mass_ratio: float) -> None:
+def test_a_tip_mass_gives_the_exact_frequencies(
+    length_m: float, mass_ratio: float, tip_mass_roots: Callable[[float, int], np.ndarray]
+) -> None:
     from flexantenna.beam.fem import BeamMesh
     from flexantenna.params import BeamParams
 
     beam = BeamParams(length_m=length_m)
     mesh = BeamMesh.build(beam, 40, tip_mass_kg=mass_ratio * beam.mass_kg)
     got = mesh.frequencies_rad_s(modes=3)
-    b = _tip_mass_roots(mass_ratio, 3)
+    b = tip_mass_roots(mass_ratio, 3)
     want = b**2 * np.sqrt(beam.flexural_rigidity_nm2 / (beam.linear_density_kg_m * length_m**4))
     assert got == pytest.approx(want, rel=1e-6)
     plain = BeamMesh.build(beam, 40).frequencies_rad_s(modes=1)[0]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
@@ -249,24 +251,14 @@ def test_bad_contact_points() -> None:
 
 
 @pytest.mark.parametrize("tip", [0.0, 0.1])
-def test_the_fine_uniform_model_converges_to_the_exact_free_rod(tip: float) -> None:
+def test_the_fine_uniform_model_converges_to_the_exact_free_rod(
+    tip: float, tip_mass_roots: Callable[[float, int], np.ndarray]
+) -> None:
     """Trapezoidal lumping converges as 1/n^2 to the exact cantilever (with a tip mass, the
     classic frequency equation), a second route to the Wittrick-Williams/FEM ones."""
-    from scipy.optimize import brentq
-
     from flexantenna.beam.lumped import uniform_free_model
 
-    def f(b: float) -> float:
-        return float(
-            1 + np.cos(b) * np.cosh(b) + tip * b * (np.cos(b) * np.sinh(b) - np.sin(b) * np.cosh(b))
-        )
-
-    grid = np.linspace(0.5, 8.0, 2000)
-    vals = [f(b) for b in grid]
-    roots = [
-        brentq(f, grid[i], grid[i + 1]) for i in range(grid.size - 1) if vals[i] * vals[i + 1] < 0
-    ]
-    exact = np.asarray(roots[:2]) ** 2
+    exact = tip_mass_roots(tip, 2) ** 2
     errors = []
     for n in (30, 60):
         w = uniform_free_model(n, tip_mass_nd=tip).frequencies_nd[:2]
