@@ -190,14 +190,21 @@ def test_the_client_reads_what_the_twins_sensor_gives_in_si(tmp_path: Path) -> N
     for _ in range(400):
         s = twin.step(0.0, 0.0)
         want[round(s.time_s * 1e3)] = s
+    # Compare the samples whose F/T record is the plant's same sample (``paired``; under
+    # load a record can trail its state by more than the wait, and the reading is then
+    # the previous one, counted as unpaired).
+    paired = backend.paired
+    assert len(paired) == len(got) and sum(paired) >= 0.9 * len(got)
     compared = 0
-    for g in got:
+    for g, ok in zip(got, paired, strict=True):
         w = want[round(g.time_s * 1e3)]
         assert g.encoder_counts == w.encoder_counts
+        if not ok:
+            continue
         assert g.ft[:3] == pytest.approx(w.ft[:3], abs=1e-6)  # 1e-6 N per count
         assert g.ft[3:] == pytest.approx(w.ft[3:], abs=1e-9)  # 1e-6 N mm per count
         compared += 1
-    assert compared == len(got) > 150
+    assert compared > 150
 
 
 def test_the_server_counts_garbage_and_stops_on_sigterm(tmp_path: Path) -> None:

@@ -30,7 +30,7 @@ __all__ = ["HilBackend", "HilError"]
 
 STATE_TIMEOUT_S = 0.05
 """No state from the plant for this long: it is gone (the run stops)."""
-PAIR_WAIT_S = 5e-4
+PAIR_WAIT_S = 1e-3
 """How long to wait for the F/T record of the plant's current sample."""
 
 NAN6 = (math.nan,) * 6
@@ -80,6 +80,7 @@ class HilBackend(Backend):
         self.raw: list[tuple[float, ...]] = []
         self.sensor_faults = 0
         self.unpaired = 0
+        self.paired: list[bool] = []  # per sample: its F/T record is the plant's same sample
         self._seq = 0
         self._last: ml.State | None = None
         self._last_wall: float | None = None
@@ -205,6 +206,7 @@ class HilBackend(Backend):
             time.sleep(2e-5)  # let the receive thread have the interpreter (and the CPU)
         if ahead is None or ahead >= 0x80000000:
             self.unpaired += 1
+        self.paired.append(ahead == 0)
         try:
             r = self.sensor.read()
         except NetFTError:
