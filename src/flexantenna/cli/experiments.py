@@ -27,7 +27,7 @@ from .common import (
     progress_on,
     seed,
 )
-from .rig import rig_of, run_on_rig_cli
+from .rig import add_free_sweep_options, rig_of, run_on_rig_cli
 
 __all__ = ["add_commands"]
 
@@ -332,18 +332,7 @@ def add_commands(
     p.set_defaults(func=_cmd_run)
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
-    p.add_argument(
-        "--axis", choices=("azimuth", "elevation"), default="azimuth", help="the axis that sweeps"
-    )
-    p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--hardware", type=Path, metavar="FILE",
-                   help="sweep the rig of FILE's [hardware] section (object removed)")  # fmt: skip
-    p.add_argument("--hil", metavar="HOST", help="sweep a served twin (twin serve --no-object)")
-    for name in ("rdt", "http", "motor"):
-        p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
-    add_realtime_options(p)
+    add_free_sweep_options(p)
     p.set_defaults(func=_cmd_calibrate)
 
     p = add("campaign", "run a campaign file's grids of experiments (locally or on Dask)")

@@ -7,9 +7,41 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UserError
-from .common import EXIT_ABORTED, EXIT_OK, add_command, params_of, port, positive_int, print_json
+from .common import (
+    EXIT_ABORTED,
+    EXIT_OK,
+    add_command,
+    add_realtime_options,
+    params_of,
+    port,
+    positive_int,
+    print_json,
+)
 
-__all__ = ["add_commands", "rig_of", "run_on_rig_cli"]
+__all__ = ["add_commands", "add_free_sweep_options", "rig_of", "run_on_rig_cli"]
+
+
+def add_free_sweep_options(p: argparse.ArgumentParser) -> None:
+    """The options of a command that sweeps free and writes a parameter file (calibrate,
+    identify): where to sweep (the twin, ``--hardware`` or ``--hil``) and what to write.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command.
+    """
+    p.add_argument(
+        "--axis", choices=("azimuth", "elevation"), default="azimuth", help="the axis that sweeps"
+    )
+    p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--hardware", type=Path, metavar="FILE",
+                   help="sweep the rig of FILE's [hardware] section (object removed)")  # fmt: skip
+    p.add_argument("--hil", metavar="HOST", help="sweep a served twin (twin serve --no-object)")
+    for name in ("rdt", "http", "motor"):
+        p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
+    add_realtime_options(p)
 
 
 def rig_of(args: argparse.Namespace, sample_time_s: float) -> Any:
@@ -68,13 +100,15 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
 def _cmd_identify(args: argparse.Namespace) -> int:
     from ..experiments.identify import identification_json, identified_params, identify_on
     from ..params import save_params
+    from ..rig.rtloop import realtime
 
     params = params_of(args)
-    backend = None
     if args.hardware is not None or args.hil is not None:
         rig = rig_of(args, params.control.sample_time_s)
-        backend = lambda i: rig  # noqa: E731  (every sweep on the one rig)
-    ident = identify_on(params, backend, axis=args.axis)
+        with realtime(priority=args.rt_priority, lock_memory=args.lock_memory):
+            ident = identify_on(params, lambda i: rig, axis=args.axis)  # one rig, every sweep
+    else:
+        ident = identify_on(params, axis=args.axis)
     save_params(identified_params(params, ident), args.out)
     if args.json:
         print_json({**identification_json(ident, params), "out": str(args.out)})
@@ -126,15 +160,7 @@ def add_commands(
         return add_command(sub, common, name, help_text)
 
     p = add("identify", "the rod's EI and density from free sweeps; write them as [beam]")
-    p.add_argument("--axis", choices=("azimuth", "elevation"), default="azimuth")
-    p.add_argument("--params", metavar="FILE", help="TOML parameter file to start from")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="TOML file to write")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--hardware", type=Path, metavar="FILE",
-                   help="sweep the rig of FILE's [hardware] section (object removed)")  # fmt: skip
-    p.add_argument("--hil", metavar="HOST", help="sweep a served twin (twin serve --no-object)")
-    for name in ("rdt", "http", "motor"):
-        p.add_argument(f"--{name}-port", type=port, metavar="PORT", help=f"--hil: its {name} port")
+    add_free_sweep_options(p)
     p.set_defaults(func=_cmd_identify)
 
     p = add("hardware", "the rig's hardware: read an ATI calibration file")

@@ -8,13 +8,18 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ..backend import Backend
 from ..design.config import ControllerConfig
 from .loop import run_on_backend
 from .settings import STAGES, AxisName, ExperimentSettings, SettingsError
 from .supervisor import Supervisor
 
-__all__ = ["ThresholdCalibration", "calibrate_threshold"]
+__all__ = ["ThresholdCalibration", "calibrate_threshold", "free_sweeps"]
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -72,14 +77,47 @@ def calibrate_threshold(
     if not margin > 1:
         raise SettingsError(f"calibrate_threshold: {margin=} must be > 1")
     worst = 0.0
+    for rows in free_sweeps(config, backend_for_sweep, settings, axis, sweeps, sweep_time_s):
+        if rows["time_s"].size:
+            worst = max(worst, float(abs(rows["residual_rate_nm_s"]).max()))
+    return ThresholdCalibration(margin * worst, worst, margin, sweeps)
+
+
+def free_sweeps(
+    config: ControllerConfig,
+    backend_for_sweep: Callable[[int], Backend],
+    settings: ExperimentSettings,
+    axis: AxisName,
+    sweeps: int,
+    sweep_time_s: float,
+) -> list[dict[str, FloatArray]]:
+    """Run ``sweeps`` free sweeps (the impact detector never fires) and return each one's
+    log rows of the sweep stage (the threshold calibration's data, and the rod's
+    identification's).
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The controller.
+    backend_for_sweep : callable
+        ``i -> Backend`` with nothing to touch.
+    settings : ExperimentSettings
+        The sweep (its ``sweep_timeout_s`` is replaced by ``sweep_time_s``).
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    sweeps : int
+        How many.
+    sweep_time_s : float
+        Length of each (s).
+    """
     settings = dataclasses.replace(settings, sweep_timeout_s=sweep_time_s)
     sweep_stage = float(STAGES.index("sweep"))
+    out = []
     for i in range(sweeps):
         sup = Supervisor(config, settings, axis=axis)
         sup.detector.threshold_nm_s = math.inf  # record the rates; never fire
         run_on_backend(backend_for_sweep(i), sup, max_time_s=settings.tare_s + sweep_time_s)
-        rates = sup.log.arrays()
-        in_sweep = rates["stage"] == sweep_stage
-        if in_sweep.any():
-            worst = max(worst, float(abs(rates["residual_rate_nm_s"][in_sweep]).max()))
-    return ThresholdCalibration(margin * worst, worst, margin, sweeps)
+        log = sup.log.arrays()
+        keep = log["stage"] == sweep_stage
+        out.append({name: values[keep] for name, values in log.items()})
+    return out

@@ -30,10 +30,9 @@ from numpy.typing import NDArray
 from ..backend import Backend
 from ..beam.lumped import uniform_free_model
 from ..design.config import ControllerConfig
+from .calibrate import free_sweeps
 from .impact import DiscreteFreeRod
-from .loop import run_on_backend
-from .settings import STAGES, AxisName, ExperimentSettings
-from .supervisor import Supervisor
+from .settings import AxisName, ExperimentSettings, SettingsError
 
 __all__ = [
     "N_MASSES",
@@ -270,29 +269,15 @@ def identify_rod(
     sweep_time_s : float
         Length of each (s); the travel limit stops a longer one.
     """
-    tap = dataclasses.replace(settings, sweep_ramp_s=TAP_RAMP_S, sweep_timeout_s=sweep_time_s)
+    tap = dataclasses.replace(settings, sweep_ramp_s=TAP_RAMP_S)
     recorded = []
-    sweep_stage = float(STAGES.index("sweep"))
-    for i in range(sweeps):
-        sup = Supervisor(config, tap, axis=axis)
-        sup.detector.threshold_nm_s = math.inf
-        run_on_backend(backend_for_sweep(i), sup, max_time_s=tap.tare_s + sweep_time_s)
-        log = sup.log.arrays()
-        keep = log["stage"] == sweep_stage
-        if keep.sum() < 100:
+    for rows in free_sweeps(config, backend_for_sweep, tap, axis, sweeps, sweep_time_s):
+        if rows["time_s"].size < 100:
             continue
-        elevation = log["angle_rad"][keep] if axis == "elevation" else np.zeros(int(keep.sum()))
-        recorded.append(
-            _Sweep(
-                log["angle_rad"][keep],
-                log["torque_measured_nm"][keep],
-                elevation,
-                log["time_s"][keep],
-            )
-        )
+        angle = rows["angle_rad"]
+        elevation = angle if axis == "elevation" else np.zeros(angle.size)
+        recorded.append(_Sweep(angle, rows["torque_measured_nm"], elevation, rows["time_s"]))
     if not recorded:
-        from .settings import SettingsError
-
         raise SettingsError("identify: no free sweep lasted 0.1 s (an object in the way?)")
     beam = config.robot.beam
     return fit_rod(
