@@ -33,6 +33,11 @@ GOALS = {
     "campaign_paper_grid_s": ("<=", 60.0),
     "loop_deadline_rate_hz": (">=", 999.0),
     "hil_runs_completed_fraction": (">=", 1.0),
+    "detect_cusum_x1_delay_mean_ms": ("<=", 1.0),
+    "detect_cusum_x1_delay_max_ms": ("<=", 2.0),
+    "detect_cusum_x2_delay_mean_ms": ("<=", 1.0),
+    "detect_cusum_x2_delay_max_ms": ("<=", 2.0),
+    "detect_cusum_x2_false_in_free": ("<=", 0.0),
 }
 
 
@@ -234,7 +239,28 @@ def bench_hil(runs: int = 5) -> dict[str, float]:
     }
 
 
+def bench_detection(free_runs: int = 1000) -> dict[str, float]:
+    """Issue I's detection acceptance: delays over the fine grid (both axes, 3 seeds) at
+    the default and twice the default F/T noise, and false impacts in ``free_runs`` free
+    sweeps at twice the noise; the default CUSUM test and the paper's rate test (its
+    threshold calibrated at each noise, as a user would)."""
+    from flexantenna.experiments.detection import detection_study, with_noise_scale
+
+    out: dict[str, float] = {}
+    for scale in (1.0, 2.0):
+        p = with_noise_scale(SystemParams(), scale)
+        for name in ("cusum", "paper"):
+            settings = ExperimentSettings(detector=name)
+            if name == "paper":
+                p, _ = calibrated_params(p, settings)
+            study = detection_study(p, settings, free_runs=free_runs if scale == 2.0 else 0)
+            for key, value in study.summary().items():
+                out[f"detect_{name}_x{scale:g}_{key}"] = value
+    return out
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "detection": bench_detection,
     "loop": bench_loop,
     "hil": bench_hil,
     "campaign": bench_campaign,

@@ -34,6 +34,9 @@ from flexantenna.params import SystemParams
 
 SMALL = """
 name = "small"
+# The paper's impact test: these campaigns calibrate its threshold once and share it.
+[settings]
+detector = "paper"
 [[grid]]
 name = "az"
 axes = "azimuth"
@@ -91,6 +94,7 @@ def test_overrides_reach_the_experiment_and_change_its_key(tmp_path: Path) -> No
 params_file = "robot.toml"
 [settings]
 force_s = 1.2
+detector = "paper"
 [[grid]]
 name = "base"
 contact = 0.5
@@ -115,6 +119,19 @@ consistency_fraction = inf
     assert soft.settings().consistency_fraction == math.inf  # the paper's procedure
     assert base.key != soft.key
     assert base.calibration() is not None and base.calibration() != soft.calibration()
+
+
+def test_a_campaign_with_the_cusum_test_calibrates_nothing(tmp_path: Path) -> None:
+    """The default impact test sets its thresholds from the noise of each run's tare: no
+    free sweeps to calibrate, nothing stored, every run completed after its contact."""
+    campaign = load_campaign(_write(tmp_path, SMALL.replace('detector = "paper"', "")))
+    assert all(e.calibration() is None for e in campaign.experiments())
+    result = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert result.failed == {} and result.ran == 4
+    assert ResultStore(tmp_path / "out").calibrations() == {}
+    rows = ResultStore(tmp_path / "out").table().to_pylist()
+    assert {r["final_state"] for r in rows} == {"completed"}
+    assert all(r["false_impacts"] == 0 and r["impact_delay_ms"] >= 0 for r in rows)
 
 
 @pytest.mark.parametrize(

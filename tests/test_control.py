@@ -188,7 +188,8 @@ def test_impact_detector_tracks_free_motion_and_fires_at_contact(params: SystemP
     p = dataclasses.replace(
         params, twin=dataclasses.replace(params.twin, sensor=SensorParams.ideal())
     )
-    sup = Supervisor(controller_config(p), ExperimentSettings(), axis="azimuth")
+    settings = ExperimentSettings(detector="paper")  # the paper's rate test, never firing
+    sup = Supervisor(controller_config(p), settings, axis="azimuth")
     sup.detector.threshold_nm_s = math.inf
     twin = DigitalTwin(p, [place_cylinder(p, "azimuth", 0.6, theta_e_rad=0.08)])
     run_on_backend(twin, sup, max_time_s=1.0)

@@ -229,14 +229,17 @@ def test_faults_refuse_nonsense() -> None:
         # the range the DAQ believes, or a dead one.
         (Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,)), "sensor_stale", None),
         (Fault("nan", start_s=0.4, duration_s=1e-3, channels=(0,)), "invalid_sensor", None),
-        # A slow bias ramp in the free sweep: the residual grows, not its rate.
+        # A slow bias ramp in the free sweep: the residual grows, not its rate (the paper's
+        # test does not see it; the safety monitor's drift bound does).
         (Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,)), "unexpected_load", None),
     ],
 )
 def test_sensor_faults_stop_with_a_named_state(
     params: SystemParams, fault: Fault, state: str, reaction: str | None
 ) -> None:
-    sup, twin = _run(params, ExperimentSettings(), [fault])
+    paper_test = state == "unexpected_load"
+    settings = ExperimentSettings(detector="paper") if paper_test else ExperimentSettings()
+    sup, twin = _run(params, settings, [fault])
     assert sup.final_state == state
     trip = sup.trip
     assert trip is not None and trip.state == state
@@ -499,10 +502,23 @@ def test_a_run_that_cannot_write_leaves_the_old_outputs_whole(
     assert (out / "summary.json").read_text() == '{"old": true}\n'
 
 
+def test_a_bias_ramp_seen_by_the_cusum_test_is_refused_as_a_contact(params: SystemParams) -> None:
+    """The same ramp with the default detector: the CUSUM test accumulates it and fires
+    in the sweep, long before the drift bound; the hold window then shows no load of a
+    contact's sign, and the run stops as a false impact, out of contact and at rest."""
+    ramp = Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,))
+    sup, twin = _run(params, ExperimentSettings(), [ramp])
+    assert sup.impact_time_s is not None and sup.impact_time_s < 0.31 + 0.1
+    assert sup.final_state == "false_impact"
+    truth = twin.ground_truth()
+    assert not truth.in_contact.any()
+
+
 # --------------------------------------------- defect 3: completed without ever touching
 def test_a_false_impact_in_a_noisy_sweep_is_not_a_completed_run(params: SystemParams) -> None:
-    """The threshold calibrated for the prototype's sensor, then five times its noise: the
-    detector fires in the air.  The hold window shows no static load, so the run stops as a
+    """The paper's threshold calibrated for the prototype's sensor, then five times its
+    noise: the paper's test fires in the air (the default CUSUM test adapts:
+    tests/test_detector.py).  The hold window shows no static load, so the run stops as a
     false impact instead of pushing on nothing and reporting completed with 100 % error."""
     sensor = params.twin.sensor
     noisy = dataclasses.replace(
@@ -512,7 +528,9 @@ def test_a_false_impact_in_a_noisy_sweep_is_not_a_completed_run(params: SystemPa
     )
     p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=noisy))
     for seed in (0, 1):
-        result = fa.run_scenario(p, fa.Scenario(seed=seed))
+        result = fa.run_scenario(
+            p, fa.Scenario(seed=seed), settings=ExperimentSettings(detector="paper")
+        )
         m = result.metrics
         assert m.false_impacts == 1
         assert m.final_state == "false_impact" and m.reaction == "retract"

@@ -110,7 +110,9 @@ def free_sweeps(
     sweep_time_s : float
         Length of each (s).
     """
-    settings = dataclasses.replace(settings, sweep_timeout_s=sweep_time_s)
+    # The paper's rate test with an infinite threshold: it records the rates and never
+    # fires (the CUSUM test would stop an abrupt sweep as an impact).
+    settings = dataclasses.replace(settings, sweep_timeout_s=sweep_time_s, detector="paper")
     sweep_stage = float(STAGES.index("sweep"))
     out = []
     for i in range(sweeps):

@@ -28,6 +28,7 @@ __all__ = [
     "Stage",
     "axis_index",
     "check_range",
+    "needs_threshold",
 ]
 
 AxisName = Literal["azimuth", "elevation"]
@@ -160,6 +161,13 @@ class ExperimentSettings:
         Invert the measured pinned frequency through the exact beam's ``w1(lc)``, or
         through the controller's lumped model as the paper does (its Fig. 4: 0.7-3 mm of
         model error at lc 0.45-0.95 on the nominal rod; docs/reproduction.md).
+    detector : {"cusum", "paper"}
+        The impact test on the free-model residual: a two-sided CUSUM with a one-sample
+        jump test, its threshold set from the torque noise measured during the tare and
+        ``false_alarm_rate_per_s`` (:class:`~.impact.CusumTest`); or the paper's
+        ``|d|r|/dt| > threshold``, with the threshold calibrated on free sweeps.
+    false_alarm_rate_per_s : float
+        The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
         The frequency estimate is trusted only within this fraction of ``L`` of the static
         one (:func:`~.estimator.is_consistent`); beyond it, the static estimate is used.
@@ -196,6 +204,8 @@ class ExperimentSettings:
     force_check_n: float = 0.01
     interpolate_fft: bool = True
     estimator: Literal["exact", "paper"] = "exact"
+    detector: Literal["cusum", "paper"] = "cusum"
+    false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
 
     def __post_init__(self) -> None:
@@ -216,6 +226,8 @@ class ExperimentSettings:
             )
         if self.estimator not in ("exact", "paper"):
             raise SettingsError(f"{owner}: estimator={self.estimator!r} must be 'exact' or 'paper'")
+        if self.detector not in ("cusum", "paper"):
+            raise SettingsError(f"{owner}: detector={self.detector!r} must be 'cusum' or 'paper'")
         if not isinstance(self.interpolate_fft, bool):
             raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
         check = self.force_check_n
@@ -231,6 +243,12 @@ class ExperimentSettings:
             raise SettingsError(
                 f"{owner}: consistency_fraction={frac!r} must be > 0 (inf: the paper's procedure)"
             )
+
+
+def needs_threshold(settings: ExperimentSettings) -> bool:
+    """Whether the procedure's impact test needs a calibrated threshold (the paper's does;
+    the CUSUM test sets its own from the noise it measures)."""
+    return settings.detector == "paper"
 
 
 RangeKind = Literal["float", "int"]
@@ -258,6 +276,7 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "max_stuck_samples": (2, 100_000, "int"),
     "max_late_ticks": (1, 1000, "int"),
     "drift_limit_nm": (0.0, 10.0, "float"),
+    "false_alarm_rate_per_s": (0.0, 1.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
 ``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a

@@ -25,7 +25,7 @@ from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
 from .estimator import ContactEstimate, choose_estimate, estimate_window, lever_arm_drifted
 from .force import DiscreteForcePI, missed_target
-from .impact import ImpactDetector
+from .impact import impact_detector
 from .inner import DiscreteInnerLoop
 from .log import RunLog
 from .measure import Measure, measure, rod_weight_load
@@ -91,7 +91,7 @@ class Supervisor:
         self.k_axis = axis_index(axis)
         self.ts = self.robot.control.sample_time_s
         self.inner = [DiscreteInnerLoop(d, self.ts) for d in config.inner]
-        self.detector = ImpactDetector(self.robot, with_gravity=self.k_axis == 1)
+        self.detector = impact_detector(self.robot, settings, self.k_axis)
         watched = AXIS_CHANNELS[self.k_axis]  # its shear and torque: checked for stuck values
         self.safety = SafetyMonitor(settings, config.sensor_range, self.ts, watched)
         self.trip: Trip | None = None
@@ -210,7 +210,9 @@ class Supervisor:
         self._tare.append(s.ft)
         if tau < self.settings.tare_s:
             return tau
-        mean = np.mean(np.asarray(self._tare), axis=0)
+        tare = np.asarray(self._tare)
+        self.detector.learn_noise(tare[:, AXIS_CHANNELS[self.k_axis][1]])
+        mean = np.mean(tare, axis=0)
         expected = rod_weight_load(self.robot, m.angles[1])
         self._offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
         self._enter("sweep", m.t)

@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..control.loop import run_on_backend
-from ..control.settings import ExperimentSettings
+from ..control.settings import ExperimentSettings, needs_threshold
 from ..control.supervisor import Supervisor
 from ..errors import UserError
 from ..params import SystemParams
@@ -105,7 +105,7 @@ def run_hil(
             f"the plant samples at {info['sample_time_s']} s, the controller's params at {ts} s"
         )
     config = controller_config(params)
-    calibrated_here = not params.control.impact_threshold_calibrated
+    calibrated_here = needs_threshold(settings) and not params.control.impact_threshold_calibrated
     if calibrated_here:
         params, _ = _calibrate(params, config, settings, scenario.axis)
         config = config.with_threshold(params.control.impact_threshold_nm_s)

@@ -19,7 +19,7 @@ import numpy as np
 from ..backend import Backend
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
-from ..control.settings import AxisName, ExperimentSettings
+from ..control.settings import AxisName, ExperimentSettings, needs_threshold
 from ..control.supervisor import Supervisor
 from ..errors import UserError
 from ..files import staging, write_atomic, write_text
@@ -93,7 +93,7 @@ def run_on_rig(
     lock_memory : bool
         Ask for ``mlockall``.
     """
-    if not params.control.impact_threshold_calibrated:
+    if needs_threshold(settings) and not params.control.impact_threshold_calibrated:
         raise UserError(
             "a rig's impact threshold must be calibrated on the rig: flexantenna calibrate "
             "--hardware FILE --out params.toml (with the object removed), then --params "

@@ -16,7 +16,13 @@ from tqdm import tqdm
 from ..control.approach import closest_stoppable_contact_nd
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
-from ..control.settings import AxisName, ExperimentSettings, SettingsError, axis_index
+from ..control.settings import (
+    AxisName,
+    ExperimentSettings,
+    SettingsError,
+    axis_index,
+    needs_threshold,
+)
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
 from ..params import SystemParams
@@ -191,7 +197,7 @@ def run_scenario(
     """
     settings = settings if settings is not None else ExperimentSettings()
     config = controller_config(params)
-    calibrated_here = not params.control.impact_threshold_calibrated
+    calibrated_here = needs_threshold(settings) and not params.control.impact_threshold_calibrated
     if calibrated_here:
         params, _ = _calibrate(params, config, settings, scenario.axis)
         config = config.with_threshold(params.control.impact_threshold_nm_s)

@@ -9,6 +9,7 @@ import time
 from typing import Any
 
 from ..._version import __version__
+from ...control.settings import needs_threshold
 from ..run import calibrated_params, run_scenario
 from .definition import CalibrationTask, CampaignError, Experiment
 
@@ -68,7 +69,7 @@ def run_experiment(exp: Experiment, threshold_nm_s: float | None) -> dict[str, A
     params = exp.params()
     if threshold_nm_s is not None:
         params = params.with_impact_threshold(threshold_nm_s)
-    elif not params.control.impact_threshold_calibrated:
+    elif needs_threshold(exp.settings()) and not params.control.impact_threshold_calibrated:
         raise CampaignError(f"experiment {exp.key}: no calibrated impact threshold given")
     settings = exp.settings()
     result = run_scenario(params, exp.scenario, settings=settings)

@@ -1,0 +1,145 @@
+"""The CUSUM impact test: its thresholds against a simulation of its false alarms, its
+reaction to a jump and to a slow rise, and its adaptation to the sensor's noise."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import flexantenna as fa
+from flexantenna.control.impact import (
+    CusumTest,
+    ImpactDetector,
+    cusum_run_length,
+    impact_detector,
+    noise_from_samples,
+)
+from flexantenna.control.settings import ExperimentSettings, SettingsError
+from flexantenna.experiments.run import calibrated_params
+from flexantenna.params import SystemParams
+
+
+@pytest.fixture(scope="module")
+def params() -> SystemParams:
+    """The prototype with the paper's threshold calibrated for its own sensor."""
+    p, _ = calibrated_params(SystemParams(), ExperimentSettings(detector="paper"))
+    return p
+
+
+def _alarms(test: CusumTest, x: np.ndarray, sigma: float) -> int:
+    """Alarms over ``x`` (N m), the test restarted after each."""
+    test.set_noise(sigma)
+    count = 0
+    for v in x:
+        if test.update(float(v)):
+            count += 1
+            test.set_noise(sigma)
+    return count
+
+
+@pytest.mark.parametrize("drift, threshold", [(0.5, 3.0), (1.0, 2.5)])
+def test_siegmund_run_length_matches_a_simulated_one_sided_cusum(
+    drift: float, threshold: float
+) -> None:
+    """The approximation against the CUSUM itself on unit Gaussian increments (an
+    independent route): the mean samples to the first alarm, over many restarts."""
+    rng = np.random.default_rng(3)
+    lengths = []
+    for _ in range(400):
+        g, n = 0.0, 0
+        while True:
+            n += 1
+            g = max(0.0, g + rng.standard_normal() - drift)
+            if g > threshold:
+                break
+        lengths.append(n)
+    simulated = float(np.mean(lengths))
+    assert cusum_run_length(threshold, drift) == pytest.approx(simulated, rel=0.15)
+
+
+@pytest.mark.parametrize("rate_per_s", [2.0, 10.0])
+def test_false_alarm_rate_on_white_noise_is_the_design_rate(rate_per_s: float) -> None:
+    """Rates high enough to count in a simulated minute of free motion at 1 kHz; the
+    baseline's own noise makes the real rate a little higher than the design, never
+    more than twice it."""
+    ts = 1e-3
+    test = CusumTest.for_rate(rate_per_s, ts)
+    sigma = 5e-4
+    x = np.random.default_rng(0).normal(0.0, sigma, 60_000)
+    rate = _alarms(test, x, sigma) / (x.size * ts)
+    assert 0.5 * rate_per_s < rate < 2.0 * rate_per_s
+
+
+def test_design_thresholds_grow_as_the_rate_falls() -> None:
+    loose, strict = CusumTest.for_rate(1.0, 1e-3), CusumTest.for_rate(1e-6, 1e-3)
+    assert strict.threshold > loose.threshold and strict.jump > loose.jump
+    # The jump test's own share: a quarter of the per-sample budget in each tail.
+    from scipy.stats import norm
+
+    assert loose.jump == pytest.approx(norm.isf(1e-3 / 4))
+
+
+def test_a_jump_fires_at_once_and_a_slow_rise_within_the_cusum_time() -> None:
+    sigma = 1e-3
+    test = CusumTest.for_rate(1e-4, 1e-3)
+    test.set_noise(sigma)
+    assert not any(test.update(0.0) for _ in range(50))
+    assert test.update(1.2 * test.jump * sigma)  # one sample: the jump test
+    # A ramp of 1.5 sigma per sample stays under the jump test for a while, and the sum
+    # catches it: within the samples it needs to climb h at (1.5 k - nu) per sample.
+    test.set_noise(sigma)
+    k = 0
+    while not test.update(1.5 * sigma * (k + 1)):
+        k += 1
+    bound = math.ceil(
+        max(math.sqrt(2 * test.threshold / 1.5), test.jump / 1.5) + 2
+    )  # sum_k (1.5 k - 1) > h
+    assert k + 1 <= bound
+
+
+def test_noise_estimate_ignores_a_slow_drift() -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(300) * 1e-3
+    sigma = 4e-4
+    x = 0.01 * t + rng.normal(0.0, sigma, t.size)  # a 10 mN m/s drift under the noise
+    assert noise_from_samples(x) == pytest.approx(sigma, rel=0.12)
+
+
+def test_the_detector_needs_a_tare_long_enough_to_measure_the_noise(
+    params: SystemParams,
+) -> None:
+    with pytest.raises(SettingsError, match=r"tare_s=0\.005 must hold at least 20 samples"):
+        impact_detector(params.robot, ExperimentSettings(tare_s=0.005), 0)
+    # The paper's test needs no noise estimate.
+    det = impact_detector(params.robot, ExperimentSettings(tare_s=0.005, detector="paper"), 0)
+    assert isinstance(det, ImpactDetector) and det.test is None
+
+
+def test_cusum_detector_refuses_to_run_before_the_noise_is_known(params: SystemParams) -> None:
+    det = impact_detector(params.robot, ExperimentSettings(), 0)
+    det.reset(0.0)
+    with pytest.raises(RuntimeError, match="set_noise"):
+        det.update(0.0, 0.0)
+
+
+@pytest.mark.parametrize("noise", [2.0, 5.0])
+def test_default_detector_adapts_to_a_noisier_sensor(params: SystemParams, noise: float) -> None:
+    """Fault injection: the F/T noise multiplied after the threshold was calibrated.  The
+    paper's test, calibrated for the prototype's sensor, fires in the air (a false
+    impact); the CUSUM test measures the new noise during the tare, waits for the
+    contact and the run completes."""
+    sensor = params.twin.sensor
+    noisy = dataclasses.replace(
+        sensor,
+        noise_force_n=tuple(noise * v for v in sensor.noise_force_n),
+        noise_torque_nm=noise * sensor.noise_torque_nm,
+    )
+    p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=noisy))
+    paper = fa.run_scenario(p, fa.Scenario(seed=1), settings=ExperimentSettings(detector="paper"))
+    assert paper.metrics.false_impacts == 1
+    default = fa.run_scenario(p, fa.Scenario(seed=1)).metrics
+    assert default.false_impacts == 0 and default.final_state == "completed"
+    assert default.impact_delay_ms >= 0  # after the contact, not before
