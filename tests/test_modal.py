@@ -115,3 +115,77 @@ def test_bad_input_is_refused() -> None:
         fit_damped_modes(np.zeros(6), TS, [100.0])
     with pytest.raises(ValueError, match="regressors"):
         fit_damped_modes(np.zeros(100), TS, [100.0], regressors=np.ones((50, 1)))
+
+
+# ------------------------------------------------ the contact estimate's own uncertainty
+@pytest.fixture(scope="module", params=["prototype", "long_steel"])
+def tables(request: pytest.FixtureRequest):  # type: ignore[no-untyped-def]
+    """Design tables at two beams (the surface-angle grid coarse: unused here)."""
+    from conftest import BEAMS
+
+    from flexantenna.design.tables import DesignTables
+    from flexantenna.params import SystemParams
+
+    params = SystemParams(beam=BEAMS[request.param])
+    return DesignTables.compute(params, theta_step_deg=90.0)
+
+
+def _window(tables, lc_nd: float, noise: float, seed: int):  # type: ignore[no-untyped-def]
+    """A hold window pinned at ``lc_nd``: the exact w1 ringing and decaying on a static
+    load, force = torque / lever arm, white noise on both."""
+    rng = np.random.default_rng(seed)
+    L = tables.params.beam.length_m
+    w = float(np.interp(lc_nd, tables.contact_nd, tables.w1_exact_rad_s))
+    n = 700
+    t = np.arange(n) * TS
+    torque = 0.01 + 0.004 * np.exp(-0.02 * w * t) * np.cos(w * t + 0.3)
+    force = 0.01 / (lc_nd * L) + 0.0 * t
+    return torque + rng.normal(0, noise, n), force + rng.normal(0, 30 * noise, n)
+
+
+def test_ring_frequency_std_is_the_bound_of_the_fitted_ring() -> None:
+    from flexantenna.control.estimator import FREQUENCY_FLOOR, ring_frequency_std_rad_s
+
+    rng = np.random.default_rng(5)
+    n, w, s, a, sigma = 700, 2 * math.pi * 30.0, 3.0, 4e-3, 5e-4
+    y = 0.01 + _ring(n, [(a, w, s, 0.7)]) + rng.normal(0, sigma, n)
+    got = ring_frequency_std_rad_s(y, TS, w)
+    bound = damped_mode_crb(a, w, s, sigma, n, TS)
+    assert got == pytest.approx(math.hypot(bound, FREQUENCY_FLOOR * w), rel=0.2)
+    assert got >= FREQUENCY_FLOOR * w
+
+
+def test_uncertainty_covers_the_truth_and_grows_at_the_peak_of_w1(tables) -> None:  # type: ignore[no-untyped-def]
+    """The uncertainty holds the true point about two times in three or more everywhere
+    (24 noise seeds per point):
+    at lc 0.4 (on the long steel rod, under two periods of its 2.7 Hz ring in the window:
+    the FFT peak's bias widens it), at lc 0.6 (a fraction of a millimetre per metre of
+    rod) and at the peak of w1(lc), where dw1/dlc vanishes and it is several times
+    wider."""
+    from flexantenna.control.estimator import estimate_contact
+
+    L = tables.params.beam.length_m
+    peak_nd = float(tables.contact_nd[int(np.argmax(tables.w1_exact_rad_s))])
+    widths = {}
+    for lc_nd in (0.4, 0.6, peak_nd):
+        ests = [estimate_contact(tables, *_window(tables, lc_nd, 5e-4, s), TS) for s in range(24)]
+        covered = [abs(e.contact_m - lc_nd * L) <= e.uncertainty_m for e in ests]
+        # One standard deviation of the frequency: two in three expected (more where the
+        # floor dominates); fewer than half would be an uncertainty that lies.
+        assert sum(covered) >= 12
+        widths[lc_nd] = float(np.median([e.uncertainty_m for e in ests]))
+    assert widths[0.6] < 0.01 * L
+    assert widths[peak_nd] > 3 * widths[0.6]
+
+
+def test_a_static_estimate_carries_the_static_ratios_error() -> None:
+    from flexantenna.control.estimator import (
+        STATIC_RELATIVE_ERROR,
+        ContactEstimate,
+        choose_estimate,
+    )
+
+    est = ContactEstimate(0.1, 20.0, (0.1,), 0.3, uncertainty_m=1e-4)
+    chosen, source = choose_estimate(est, 0.475, 0.2)
+    assert source == "static (frequency inconsistent)"
+    assert chosen.uncertainty_m == pytest.approx(STATIC_RELATIVE_ERROR * 0.3)

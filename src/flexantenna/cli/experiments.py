@@ -78,7 +78,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"impact delay      {s['impact_delay_ms']:.2f} ms  (false impacts: {s['false_impacts']})")
     if math.isfinite(s["contact_estimate_mm"]):
         print(
-            f"contact point     {s['contact_estimate_mm']:.1f} mm, true "
+            f"contact point     {s['contact_estimate_mm']:.1f} "
+            f"+- {s.get('contact_uncertainty_mm', math.nan):.1f} mm, true "
             f"{s['contact_true_mm']:.1f} mm (error {s['contact_error_mm']:+.1f} mm)"
         )
     else:

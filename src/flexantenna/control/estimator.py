@@ -23,17 +23,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
+from .modal import damped_mode_crb
 from .settings import EstimateSource, ExperimentSettings
 
 __all__ = [
     "SEARCH_BAND",
     "ContactEstimate",
     "choose_estimate",
+    "contact_uncertainty_m",
     "estimate_contact",
     "estimate_window",
     "is_consistent",
     "lever_arm_drifted",
     "peak_frequency_hz",
+    "ring_frequency_std_rad_s",
 ]
 
 SEARCH_BAND = (0.8, 1.2)
@@ -41,6 +44,21 @@ SEARCH_BAND = (0.8, 1.2)
 highest: a little beyond what any contact point gives, so a peak at the edge is found."""
 
 FloatArray = NDArray[np.float64]
+
+FREQUENCY_FLOOR = 0.0015
+"""Relative error of a measured pinned frequency that no window removes: the twin's rod
+rings 0.13 % (rms) off the exact pinned beam where the Cramer-Rao bound is far smaller
+(lc <= 0.7, issue I's fine grid): the motor is held by its loop, not clamped."""
+FEW_CYCLES = 3.0
+"""Below this many periods in the window the interpolated FFT peak is biased ..."""
+FEW_CYCLES_BIAS_BINS = 0.17
+"""... by up to this fraction of a bin (``1 / window``): measured on clean damped rings of
+1.5-2 periods over every phase and damping ratios 0.005-0.05 (0.01 bins at 3 periods,
+0.001 at 5).  A long rod's low contact frequencies fall there."""
+STATIC_RELATIVE_ERROR = 0.10
+"""Relative error of the static lever arm torque / force: the shear channel's bias (its
+tare and its drift, 1-2 mN) against a static load of 0.03 N at the tip; 9.3 % at worst on
+issue I's fine grid."""
 
 
 @dataclass(frozen=True)
@@ -57,12 +75,18 @@ class ContactEstimate:
         The candidates from the frequency table (m), rising branch first.
     static_m : float
         The static estimate ``torque / force`` (m), over the second half of the window.
+    uncertainty_m : float
+        Half-width of the contact points the window cannot tell from the estimate (m):
+        the points of the chosen branch whose ``w1`` lies within one standard deviation
+        of the measured one, and the other branch too where the static ratio cannot tell
+        the two apart (:func:`contact_uncertainty_m`); NaN if not computed.
     """
 
     contact_m: float
     frequency_hz: float
     candidates_m: tuple[float, ...]
     static_m: float
+    uncertainty_m: float = math.nan
 
 
 def peak_frequency_hz(
@@ -152,7 +176,104 @@ def estimate_contact(
         chosen = candidates[0] if len(candidates) == 1 else candidates[-1]
     else:
         chosen = min(candidates, key=lambda c: abs(c - static))
-    return ContactEstimate(chosen, f1, candidates, static)
+    sigma_w = (
+        ring_frequency_std_rad_s(torque_nm, sample_time_s, 2 * math.pi * f1)
+        if math.isfinite(f1)
+        else math.nan
+    )
+    est = ContactEstimate(chosen, f1, candidates, static)
+    unc = contact_uncertainty_m(est, w, tables.contact_nd * L, sigma_w)
+    return dataclasses.replace(est, uncertainty_m=unc)
+
+
+def ring_frequency_std_rad_s(signal: FloatArray, sample_time_s: float, w_rad_s: float) -> float:
+    """Standard deviation of a ring's measured frequency ``w_rad_s`` (rad/s): the
+    Cramer-Rao bound of the damped sinusoid that best fits ``signal`` at that frequency
+    (its amplitude, its decay from a grid, the residual as its noise), the floor
+    :data:`FREQUENCY_FLOOR` beneath it, and the peak's bias when the window holds fewer
+    than :data:`FEW_CYCLES` periods.  Linear least squares only: cheap enough for the
+    tick that ends the window.
+
+    Parameters
+    ----------
+    signal : ndarray, shape (n,)
+        The window.
+    sample_time_s : float
+        Sampling time (s).
+    w_rad_s : float
+        The measured frequency (rad/s).
+    """
+    y = np.asarray(signal, dtype=float)
+    n = y.size
+    t = np.arange(n) * sample_time_s
+    best = (math.inf, 0.0, 0.0)  # residual, amplitude, decay
+    for decay in np.geomspace(0.2, 0.3 * w_rad_s, 16):
+        env = np.exp(-decay * t)
+        a = np.column_stack(
+            [np.ones(n), t, t**2, env * np.cos(w_rad_s * t), env * np.sin(w_rad_s * t)]
+        )
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        res = float(np.sum((y - a @ coef) ** 2))
+        if res < best[0]:
+            best = (res, float(math.hypot(coef[3], coef[4])), float(decay))
+    res, amp, decay = best
+    noise = math.sqrt(res / max(n - 5, 1))
+    if not (amp > 0 and noise > 0):
+        return FREQUENCY_FLOOR * w_rad_s
+    crb = damped_mode_crb(amp, w_rad_s, decay, noise, n, sample_time_s)
+    sigma = math.hypot(crb, FREQUENCY_FLOOR * w_rad_s)
+    if w_rad_s * n * sample_time_s / (2 * math.pi) < FEW_CYCLES:
+        sigma = math.hypot(sigma, FEW_CYCLES_BIAS_BINS * 2 * math.pi / (n * sample_time_s))
+    return sigma
+
+
+def contact_uncertainty_m(
+    estimate: ContactEstimate, w1_rad_s: FloatArray, contact_m: FloatArray, sigma_w_rad_s: float
+) -> float:
+    """Half-width of the contact points consistent with the window (m).
+
+    On the branch of ``w1(lc)`` the estimate lies on, the points whose frequency is within
+    ``sigma_w_rad_s`` of the measured one; where the other branch's candidate lies within
+    the static ratio's error (:data:`STATIC_RELATIVE_ERROR`) of it, the other branch's
+    too.  An estimate from the static ratio alone carries the static
+    ratio's error.
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The estimate.
+    w1_rad_s : ndarray, shape (C,)
+        The table's ``w1`` (rad/s).
+    contact_m : ndarray, shape (C,)
+        Its contact points (m).
+    sigma_w_rad_s : float
+        The measured frequency's standard deviation (rad/s).
+    """
+    lc, static = estimate.contact_m, estimate.static_m
+    static_err = STATIC_RELATIVE_ERROR * abs(static) if math.isfinite(static) else math.inf
+    if not math.isfinite(lc):
+        return math.nan
+    if not estimate.candidates_m or not math.isfinite(sigma_w_rad_s):
+        return static_err
+    if lc not in estimate.candidates_m:  # the static ratio stood in for the frequency
+        return static_err
+    w = 2 * math.pi * estimate.frequency_hz
+    k = int(np.argmax(w1_rad_s))
+    branches = [np.arange(0, k + 1), np.arange(k, w1_rad_s.size)]
+    on = 0 if lc <= contact_m[k] else 1
+    keep = [on]
+    if len(estimate.candidates_m) == 2:
+        other = max(estimate.candidates_m, key=lambda c: abs(c - lc))
+        if abs(other - static) <= static_err:
+            keep.append(1 - on)  # the static ratio's error could reach it
+    points = [lc]
+    for b in keep:
+        idx = branches[b]
+        near = idx[np.abs(w1_rad_s[idx] - w) <= sigma_w_rad_s]
+        if near.size == 0:  # the measured frequency is beyond the branch: its end
+            near = idx[[int(np.argmin(np.abs(w1_rad_s[idx] - w)))]]
+        points += [float(contact_m[near].min()), float(contact_m[near].max())]
+    return float(max(abs(p - lc) for p in points))
 
 
 def estimate_window(
@@ -229,9 +350,10 @@ def choose_estimate(
     if not estimate.candidates_m:
         return estimate, "static (no frequency candidate)"
     if fraction is not None and not is_consistent(estimate, length_m, fraction):
-        return dataclasses.replace(estimate, contact_m=estimate.static_m), (
-            "static (frequency inconsistent)"
-        )
+        static_err = STATIC_RELATIVE_ERROR * abs(estimate.static_m)
+        return dataclasses.replace(
+            estimate, contact_m=estimate.static_m, uncertainty_m=static_err
+        ), ("static (frequency inconsistent)")
     return estimate, "frequency"
 
 

@@ -118,6 +118,7 @@ def run_on_rig(
         "impact_threshold_nm_s": params.control.impact_threshold_nm_s,
         "impact_time_s": sup.impact_time_s if sup.impact_time_s is not None else math.nan,
         "contact_estimate_mm": est.contact_m * 1e3 if est else math.nan,
+        "contact_uncertainty_mm": est.uncertainty_m * 1e3 if est else math.nan,
         "frequency_hz": est.frequency_hz if est else math.nan,
         "estimate_source": sup.estimate_source,
     }

@@ -189,6 +189,10 @@ class RunMetrics:
         encoder counts over the last 20 samples).
     estimation_window_s : float
         From the impact to the contact estimate stage 3 uses (s).
+    contact_uncertainty_mm : float
+        The estimator's own uncertainty on the contact point (mm): the half-width of the
+        contact points the window cannot tell from its estimate (one standard deviation
+        of the measured frequency, both branches where the static ratio cannot choose).
     rod_identified : bool
         Whether the controller's ``[beam]`` came from ``flexantenna identify``.
     measured : MeasuredMetrics
@@ -226,6 +230,7 @@ class RunMetrics:
     ended_out_of_contact: bool = False
     ended_at_rest: bool = False
     estimation_window_s: float = math.nan
+    contact_uncertainty_mm: float = math.nan
     rod_identified: bool = False
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 

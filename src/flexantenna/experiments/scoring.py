@@ -200,6 +200,7 @@ def score_run(
         estimation_window_s=(sup.force_start_s - t_det)
         if sup.force_start_s is not None and t_det is not None
         else math.nan,
+        contact_uncertainty_mm=est.uncertainty_m * 1e3 if est is not None else math.nan,
         rod_identified=params.beam.identified,
         ended_out_of_contact=not bool(truth.in_contact[-1].any()),
         ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
