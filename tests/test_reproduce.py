@@ -166,14 +166,25 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
         }
         assert len(widths) == 1, widths
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["campaign"]["total"] == 42 and summary["campaign"]["failed"] == {}
+    # The paper's grid twice: its procedure and this project's, on the same runs.
+    assert summary["campaign"]["total"] == 84 and summary["campaign"]["failed"] == {}
+    assert set(summary["headline_project"]) == {"azimuth", "elevation"}
+    assert (out / "tables" / "table5_procedures.md").read_text().startswith("**Table 5, both")
 
 
 def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     """Recompute cells of Tables 4-6 straight from results.csv, a second route."""
     with open(reproduced / "campaign" / "results.csv", newline="") as f:
-        raw = list(csv.DictReader(f))
-    assert len(raw) == 42
+        every = list(csv.DictReader(f))
+    assert len(every) == 84 and {r["grid"] for r in every} == {"paper", "project"}
+    raw = [r for r in every if r["grid"] == "paper"]
+    project = [r for r in every if r["grid"] == "project"]
+    assert len(raw) == len(project) == 42
+    # The same scenarios and noise seeds.
+    key = ("axis", "contact_nd", "force_n", "seed")
+    assert sorted(tuple(r[k] for k in key) for r in raw) == sorted(
+        tuple(r[k] for k in key) for r in project
+    )
     assert {(r["axis"], float(r["contact_nd"]), float(r["force_n"])) for r in raw} == {
         (a, lc, f)
         for a in ("azimuth", "elevation")
@@ -187,6 +198,20 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
             return list(csv.DictReader(f))
 
     t4, t5, t6 = table("table4"), table("table5"), table("table6")
+    both = table("table5_procedures")
+    for lc in (0.3, 0.8):
+        row5 = next(r for r in t5 if r["lambda_c"] == str(lc))
+        row = next(r for r in both if r["lambda_c"] == str(lc))
+        assert float(row["az_error_mm_paper_procedure"]) == pytest.approx(
+            float(row5["az_error_mm"])
+        )
+        sel = [r for r in project if r["axis"] == "azimuth" and float(r["contact_nd"]) == lc]
+        assert float(row["az_error_mm_project"]) == pytest.approx(
+            np.mean([float(r["contact_error_mm"]) for r in sel])
+        )
+    for r in project:
+        assert r["final_state"] == "completed" and r["false_impacts"] == "0"
+        assert float(r["contact_uncertainty_mm"]) > 0
     for lc in (0.3, 0.9):
         sel = [r for r in raw if r["axis"] == "elevation" and float(r["contact_nd"]) == lc]
         row4 = next(r for r in t4 if r["lambda_c"] == str(lc))
@@ -232,14 +257,15 @@ def test_reproduce_again_reuses_every_experiment(
     before = (reproduced / "tables" / "table4.csv").read_text()
     assert main(["reproduce", "--out", str(reproduced), "--workers", "2", "--json"]) == 0
     camp = json.loads(capsys.readouterr().out)["campaign"]
-    assert (camp["done_before"], camp["ran"]) == (42, 0)
+    assert (camp["done_before"], camp["ran"]) == (84, 0)
     assert (reproduced / "tables" / "table4.csv").read_text() == before
 
 
 def test_paper_campaign_is_the_papers_grid() -> None:
     c = paper_campaign(3)
     exps = c.experiments()
-    assert len(exps) == 7 * 3 * 2 * 3
+    assert [g.name for g in c.grids] == ["paper", "project"]
+    assert len(exps) == 2 * 7 * 3 * 2 * 3
     assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)
     assert {e.settings().force_n for e in exps} == set(paper_data.FORCES_N)
 

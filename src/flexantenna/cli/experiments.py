@@ -211,17 +211,24 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             f"now on {camp['executor']}, {len(camp['failed'])} failed) in "
             f"{camp['wall_time_s']:.1f} s"
         )
-        for axis, h in summary["headline"].items():
-            d, c, t = h["impact_delay_ms"], h["contact_abs_error_mm"], h["settling_time_s"]
 
-            def f(x: Any, fmt: str) -> str:
-                return "-" if x is None else format(x, fmt)
+        def f(x: Any, fmt: str) -> str:
+            return "-" if x is None else format(x, fmt)
 
-            print(
-                f"{axis:9s}  delay {f(d['ours'], '.2f')} ms (paper {d['paper']:.2f})  "
-                f"|contact error| {f(c['ours'], '.2f')} mm (paper {c['paper']:.2f})  "
-                f"settling {f(t['ours'], '.3f')} s (paper {t['paper']:.2f})"
-            )
+        for title, key in (
+            ("the paper's procedure", "headline"),
+            ("this project's", "headline_project"),
+        ):
+            if not summary.get(key):
+                continue
+            print(f"{title}:")
+            for axis, h in summary[key].items():
+                d, c, t = h["impact_delay_ms"], h["contact_abs_error_mm"], h["settling_time_s"]
+                print(
+                    f"  {axis:9s}  delay {f(d['ours'], '.2f')} ms (paper {d['paper']:.2f})  "
+                    f"|contact error| {f(c['ours'], '.2f')} mm (paper {c['paper']:.2f})  "
+                    f"settling {f(t['ours'], '.3f')} s (paper {t['paper']:.2f})"
+                )
         print(f"wrote {args.out / 'report.md'}, {args.out / 'report.html'}, tables/ and figures/")
     return EXIT_FAILED if summary["campaign"]["failed"] else EXIT_OK
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from ..beam.curves import FrequencyCurves
@@ -93,17 +94,24 @@ def plot_fig15(rows: Sequence[Row]) -> Figure:
     )
 
 
-def plot_fig13(rows: Sequence[Row], length_m: float) -> Figure:
-    """Fig. 13: estimated contact point against the real one, every experiment.
+def plot_fig13(rows: Sequence[Row], length_m: float, project_rows: Sequence[Row] = ()) -> Figure:
+    """Fig. 13: estimated contact point against the real one, every experiment; with
+    ``project_rows``, a second panel of both procedures' errors along the rod.
 
     Parameters
     ----------
     rows : sequence of mapping
-        The campaign's rows.
+        The campaign's rows (the paper's procedure).
     length_m : float
         The rod's length (m).
+    project_rows : sequence of mapping
+        The same runs with this project's procedure (none: one panel).
     """
-    fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained")
+    if project_rows:
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13.0, 6.0), layout="constrained")
+        _fig13_errors(ax2, rows, project_rows, length_m)
+    else:
+        fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained")
     lo, hi = 0.0, length_m * 1e3
     ax.plot([lo, hi], [lo, hi], "k-", lw=1.0, label=r"$l_c = l_c^*$")
     ax.fill_between(
@@ -117,6 +125,17 @@ def plot_fig13(rows: Sequence[Row], length_m: float) -> Figure:
         ax.plot(
             x, y, marker[a], color=COLORS[a], ms=5, alpha=0.7, ls="none", label=f"{a}, this twin"
         )
+        sel_p = [r for r in project_rows if r["axis"] == a and r["contact_estimate_mm"] is not None]
+        if sel_p:
+            ax.plot(
+                [r["contact_true_mm"] for r in sel_p],
+                [r["contact_estimate_mm"] for r in sel_p],
+                "x",
+                color=COLORS[a],
+                ms=6,
+                ls="none",
+                label=f"{a}, this project's procedure",
+            )
         px = [lc * length_m * 1e3 for lc in paper_data.TABLE5_MM]
         py = [v[a][0] for v in paper_data.TABLE5_MM.values()]
         ax.plot(
@@ -255,3 +274,51 @@ def plot_fig4_measured(
     ax.legend(fontsize=8)
     ax.set_title("First contact frequency against the contact point (Fig. 4)")
     return fig
+
+
+def _fig13_errors(ax: Axes, paper: Sequence[Row], project: Sequence[Row], length_m: float) -> None:
+    """Fig. 13's second panel: the contact error along the rod, both procedures, with the
+    project's own uncertainty and the paper's published errors."""
+    marker = {"azimuth": "o", "elevation": "s"}
+    for a in AXES:
+        for rows, m, label in (
+            (paper, marker[a], "paper's procedure"),
+            (project, "x", "this project"),
+        ):
+            sel = [r for r in rows if r["axis"] == a and r["contact_error_mm"] is not None]
+            ax.plot(
+                [r["contact_true_mm"] for r in sel],
+                [r["contact_error_mm"] for r in sel],
+                m,
+                color=COLORS[a],
+                ms=5,
+                alpha=0.7,
+                ls="none",
+                label=f"{a}, {label}",
+            )
+        sel = [r for r in project if r["axis"] == a and r["contact_uncertainty_mm"] is not None]
+        if sel:
+            ax.errorbar(
+                [r["contact_true_mm"] for r in sel],
+                [r["contact_error_mm"] for r in sel],
+                yerr=[r["contact_uncertainty_mm"] for r in sel],
+                fmt="none",
+                ecolor=COLORS[a],
+                alpha=0.35,
+                capsize=2,
+            )
+        px = [lc * length_m * 1e3 for lc in paper_data.TABLE5_MM]
+        py = [v[a][1] for v in paper_data.TABLE5_MM.values()]
+        ax.plot(px, py, marker[a], color=COLORS[a], mfc="none", ms=9, ls="none",
+                label=f"{a}, paper (Table 5)")  # fmt: skip
+    ax.axhline(0.0, color="k", lw=0.8)
+    errors = [
+        abs(r["contact_error_mm"]) for r in [*paper, *project] if r["contact_error_mm"] is not None
+    ]
+    published = [abs(v[a][1]) for v in paper_data.TABLE5_MM.values() for a in AXES]
+    top = 1.2 * max([*errors, *published, 2.0])
+    ax.set_ylim(-top, top)  # a wide uncertainty runs off the axes
+    ax.set_xlabel(r"real contact point $l_c^*$ (mm)")
+    ax.set_ylabel("contact error (mm)")
+    ax.set_title("error along the rod (bars: this project's own uncertainty)")
+    ax.legend(fontsize=7, ncols=2)

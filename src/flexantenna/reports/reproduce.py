@@ -29,6 +29,8 @@ from ..experiments.paper_tables import (
     ResultTable,
     headline,
     paper_campaign,
+    procedures_table,
+    split_procedures,
     table4,
     table5,
     table6,
@@ -49,7 +51,9 @@ __all__ = ["reproduce"]
 Row = Mapping[str, Any]
 
 
-def _figures(out: Path, params: SystemParams, rows: Sequence[Row]) -> dict[str, str]:
+def _figures(
+    out: Path, params: SystemParams, rows: Sequence[Row], project: Sequence[Row]
+) -> dict[str, str]:
     """Write the eight figures; return file name -> caption."""
     L = params.beam.length_m
     T = params.beam.scales.time_s
@@ -74,9 +78,11 @@ def _figures(out: Path, params: SystemParams, rows: Sequence[Row]) -> dict[str, 
             "Fig. 11: histogram of the impact-detection delay.",
         ),
         "fig13_contact_points.png": (
-            lambda: plot_fig13(rows, L),
+            lambda: plot_fig13(rows, L, project),
             "Fig. 13: estimated against real contact point, every experiment, with the "
-            "paper's means.",
+            "paper's means (left; crosses: this project's procedure on the same runs); the "
+            "error along the rod of both procedures, with this project's own uncertainty "
+            "(right).",
         ),
         "fig15_settling_time.png": (
             lambda: plot_fig15(rows),
@@ -110,6 +116,7 @@ def _report_md(
     headline: Mapping[str, Any],
     versions: Mapping[str, str],
     command: str,
+    project: Mapping[str, Any] | None = None,
 ) -> str:
     c = report.campaign
     lines = [
@@ -159,6 +166,22 @@ def _report_md(
         f"| completed / experiments | {az['completed']} / {az['experiments']} | | "
         f"{el['completed']} / {el['experiments']} | |"
     )
+    if project:
+        lines += [
+            "",
+            "The same runs with this project's procedure (the exact beam's frequency table "
+            "and the CUSUM impact test, the defaults):",
+            "",
+            "| | azimuth | elevation |",
+            "|---|---:|---:|",
+        ]
+        for label, key, fmt in (
+            ("impact delay, mean (ms)", "impact_delay_ms", ".2f"),
+            ("contact point, mean abs. error (mm)", "contact_abs_error_mm", ".2f"),
+            ("settling time, mean (s)", "settling_time_s", ".3f"),
+        ):
+            az, el = project["azimuth"][key]["ours"], project["elevation"][key]["ours"]
+            lines.append(f"| {label} | {num(az, fmt)} | {num(el, fmt)} |")
     lines += ["", "## Tables", ""]
     for t in tables:
         lines += [t.to_markdown(), f"CSV: `tables/{t.name}.csv`", ""]
@@ -235,23 +258,31 @@ def reproduce(
     store = ResultStore(out / "campaign")
     keys = [e.key for e in campaign.experiments() if e.key not in report.failed]
     store.write_csv(out / "campaign" / "results.csv", keys)
-    rows = store.table(keys).to_pylist()
+    all_rows = store.table(keys).to_pylist()
+    paper_rows, project = split_procedures(all_rows)
+    # A campaign of other grids than the paper's two: every row is "the paper's".
+    rows = paper_rows if paper_rows else all_rows
     run_params = campaign.experiments()[0].params()
-    tables = [table4(rows), table5(rows, run_params.beam.length_m), table6(rows)]
+    L = run_params.beam.length_m
+    tables = [table4(rows), table5(rows, L), table6(rows)]
+    if project:
+        tables.append(procedures_table(rows, project, L))
     (out / "tables").mkdir(exist_ok=True)
     for t in tables:
         write_text(out / "tables" / f"{t.name}.csv", t.to_csv())
         write_text(out / "tables" / f"{t.name}.md", t.to_markdown() + "\n")
-    captions = _figures(out / "figures", run_params, rows)
+    captions = _figures(out / "figures", run_params, rows, project)
     head = headline(rows, tables[0], tables[1])
+    head_project = headline(project, table4(project), table5(project, L)) if project else None
     vers = versions()
     write_text(out / "params.toml", tomli_w.dumps(params_to_dict(run_params)))
-    md = _report_md(report, run_params, tables, captions, head, vers, command)
+    md = _report_md(report, run_params, tables, captions, head, vers, command, head_project)
     write_text(out / "report.md", md)
     write_text(out / "report.html", render_html(md, out))
     summary = {
         "campaign": report.as_dict(),
         "headline": head,
+        "headline_project": head_project,
         "versions": vers,
         "tables": [f"tables/{t.name}.{ext}" for t in tables for ext in ("csv", "md")],
         "figures": [f"figures/{n}" for n in captions],
