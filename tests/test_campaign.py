@@ -122,9 +122,11 @@ consistency_fraction = inf
 
 
 def test_a_campaign_with_the_cusum_test_calibrates_nothing(tmp_path: Path) -> None:
-    """The default impact test sets its thresholds from the noise of each run's tare: no
+    """The CUSUM impact test sets its thresholds from the noise of each run's tare: no
     free sweeps to calibrate, nothing stored, every run completed after its contact."""
-    campaign = load_campaign(_write(tmp_path, SMALL.replace('detector = "paper"', "")))
+    campaign = load_campaign(
+        _write(tmp_path, SMALL.replace('detector = "paper"', 'detector = "cusum"'))
+    )
     assert all(e.calibration() is None for e in campaign.experiments())
     result = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
     assert result.failed == {} and result.ran == 4
@@ -491,3 +493,33 @@ def test_pool_workers_exit_when_their_parent_is_killed(tmp_path: Path) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+
+
+def test_a_grid_can_run_its_own_robot_file(tmp_path: Path) -> None:
+    """A grid's ``params_file`` (the output of ``flexantenna identify``, say) replaces the
+    campaign's robot for that grid; the campaign's [params] still apply on top."""
+    (tmp_path / "rod.toml").write_text("[beam]\nlinear_density_kg_m = 0.0055\n")
+    c = load_campaign(
+        _write(
+            tmp_path,
+            """
+[params.twin.rod]
+damping_ratio = 0.03
+[[grid]]
+name = "nominal"
+[[grid]]
+name = "identified"
+params_file = "rod.toml"
+""",
+        )
+    )
+    nominal, identified = c.experiments()
+    assert nominal.params().beam.linear_density_kg_m == SystemParams().beam.linear_density_kg_m
+    assert identified.params().beam.linear_density_kg_m == 0.0055
+    assert (
+        identified.params().twin.rod.damping_ratio
+        == 0.03
+        == nominal.params().twin.rod.damping_ratio
+    )
+    with pytest.raises(CampaignError, match=r"grid 1 \('a'\)|grid 1.*params_file=5"):
+        load_campaign(_write(tmp_path, '[[grid]]\nname = "a"\nparams_file = 5\n', "bad.toml"))

@@ -112,21 +112,21 @@ def test_the_detector_needs_a_tare_long_enough_to_measure_the_noise(
     params: SystemParams,
 ) -> None:
     with pytest.raises(SettingsError, match=r"tare_s=0\.005 must hold at least 20 samples"):
-        impact_detector(params.robot, ExperimentSettings(tare_s=0.005), 0)
+        impact_detector(params.robot, ExperimentSettings(tare_s=0.005, detector="cusum"), 0)
     # The paper's test needs no noise estimate.
     det = impact_detector(params.robot, ExperimentSettings(tare_s=0.005, detector="paper"), 0)
     assert isinstance(det, ImpactDetector) and det.test is None
 
 
 def test_cusum_detector_refuses_to_run_before_the_noise_is_known(params: SystemParams) -> None:
-    det = impact_detector(params.robot, ExperimentSettings(), 0)
+    det = impact_detector(params.robot, ExperimentSettings(detector="cusum"), 0)
     det.reset(0.0)
     with pytest.raises(RuntimeError, match="set_noise"):
         det.update(0.0, 0.0)
 
 
 @pytest.mark.parametrize("noise", [2.0, 5.0])
-def test_default_detector_adapts_to_a_noisier_sensor(params: SystemParams, noise: float) -> None:
+def test_cusum_detector_adapts_to_a_noisier_sensor(params: SystemParams, noise: float) -> None:
     """Fault injection: the F/T noise multiplied after the threshold was calibrated.  The
     paper's test, calibrated for the prototype's sensor, fires in the air (a false
     impact); the CUSUM test measures the new noise during the tare, waits for the
@@ -140,6 +140,7 @@ def test_default_detector_adapts_to_a_noisier_sensor(params: SystemParams, noise
     p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=noisy))
     paper = fa.run_scenario(p, fa.Scenario(seed=1), settings=ExperimentSettings(detector="paper"))
     assert paper.metrics.false_impacts == 1
-    default = fa.run_scenario(p, fa.Scenario(seed=1)).metrics
+    cusum = ExperimentSettings(detector="cusum")
+    default = fa.run_scenario(p, fa.Scenario(seed=1), settings=cusum).metrics
     assert default.false_impacts == 0 and default.final_state == "completed"
     assert default.impact_delay_ms >= 0  # after the contact, not before

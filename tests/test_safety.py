@@ -503,11 +503,11 @@ def test_a_run_that_cannot_write_leaves_the_old_outputs_whole(
 
 
 def test_a_bias_ramp_seen_by_the_cusum_test_is_refused_as_a_contact(params: SystemParams) -> None:
-    """The same ramp with the default detector: the CUSUM test accumulates it and fires
+    """The same ramp with the CUSUM detector: the test accumulates it and fires
     in the sweep, long before the drift bound; the hold window then shows no load of a
     contact's sign, and the run stops as a false impact, out of contact and at rest."""
     ramp = Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3,))
-    sup, twin = _run(params, ExperimentSettings(), [ramp])
+    sup, twin = _run(params, ExperimentSettings(detector="cusum"), [ramp])
     assert sup.impact_time_s is not None and sup.impact_time_s < 0.31 + 0.1
     assert sup.final_state == "false_impact"
     truth = twin.ground_truth()

@@ -149,18 +149,27 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
+    from ..reports.campaign import write_campaign_outputs
+
     store = ResultStore(out)
     keys = [e.key for e in campaign.experiments() if e.key not in report.failed]
     csv = store.write_csv(out / "results.csv", keys)
+    stats = write_campaign_outputs(out, store.table(keys).to_pylist())
     if args.json:
-        print_json(report.as_dict())
+        print_json({**report.as_dict(), "contact_errors": stats})
     else:
         print(
             f"{campaign.name}: {report.total} experiments; {report.done_before} were done, "
             f"{report.ran} ran now ({report.executor}), {len(report.failed)} failed; "
             f"{report.wall_time_s:.1f} s"
         )
-        print(f"results: {store.results} (Parquet dataset), {csv}")
+        for grid, st in stats.items():
+            print(
+                f"  {grid}: |contact error| mean {st['mean_abs_error_mm']:.2f} mm, max "
+                f"{st['max_abs_error_mm']:.2f} mm, {100 * st['within_1mm']:.0f} % within 1 mm, "
+                f"{100 * st['covered_by_uncertainty']:.0f} % within their uncertainty"
+            )
+        print(f"results: {store.results} (Parquet dataset), {csv}, figures/contact_error.png")
     if report.failed:
         for key, why in report.failed.items():
             print(f"flexantenna: failed: {key}: {why}", file=sys.stderr)

@@ -37,6 +37,7 @@ __all__ = [
     "lever_arm_drifted",
     "peak_frequency_hz",
     "ring_frequency_std_rad_s",
+    "with_uncertainty",
 ]
 
 SEARCH_BAND = (0.8, 1.2)
@@ -139,6 +140,7 @@ def estimate_contact(
     *,
     interpolate: bool = True,
     table: Literal["exact", "paper"] = "exact",
+    uncertainty: bool = True,
 ) -> ContactEstimate:
     """Estimate ``l_c`` from the hold window's torque and force (gravity corrected, tared).
 
@@ -155,6 +157,9 @@ def estimate_contact(
     table : {"exact", "paper"}
         Invert the measured frequency through the exact pinned beam's ``w1(lc)``
         (``DesignTables.w1_exact_rad_s``), or through the lumped model's, as the paper does.
+    uncertainty : bool
+        Compute :attr:`ContactEstimate.uncertainty_m` (0.3-0.5 ms; the supervisor leaves
+        it to :func:`with_uncertainty` after the run, off the real-time tick).
     """
     L = tables.params.beam.length_m
     w = tables.w1_exact_rad_s if table == "exact" else tables.w1_rad_s
@@ -176,14 +181,47 @@ def estimate_contact(
         chosen = candidates[0] if len(candidates) == 1 else candidates[-1]
     else:
         chosen = min(candidates, key=lambda c: abs(c - static))
+    est = ContactEstimate(chosen, f1, candidates, static)
+    return (
+        with_uncertainty(tables, est, torque_nm, sample_time_s, table=table) if uncertainty else est
+    )
+
+
+def with_uncertainty(
+    tables: DesignTables,
+    estimate: ContactEstimate,
+    torque_nm: FloatArray,
+    sample_time_s: float,
+    *,
+    table: Literal["exact", "paper"] = "exact",
+) -> ContactEstimate:
+    """``estimate`` with its :attr:`~ContactEstimate.uncertainty_m`, from the window's torque.
+
+    Parameters
+    ----------
+    tables : DesignTables
+        The tables the estimate came from.
+    estimate : ContactEstimate
+        The estimate (from the frequency or the static ratio).
+    torque_nm : ndarray, shape (n,)
+        The window's torque (N m).
+    sample_time_s : float
+        Sampling time (s).
+    table : {"exact", "paper"}
+        Which ``w1(lc)`` the estimate inverted.
+    """
+    f1 = estimate.frequency_hz
+    w_table = tables.w1_exact_rad_s if table == "exact" else tables.w1_rad_s
     sigma_w = (
-        ring_frequency_std_rad_s(torque_nm, sample_time_s, 2 * math.pi * f1)
-        if math.isfinite(f1)
+        ring_frequency_std_rad_s(
+            np.asarray(torque_nm, dtype=float), sample_time_s, 2 * math.pi * f1
+        )
+        if math.isfinite(f1) and len(torque_nm) > 8
         else math.nan
     )
-    est = ContactEstimate(chosen, f1, candidates, static)
-    unc = contact_uncertainty_m(est, w, tables.contact_nd * L, sigma_w)
-    return dataclasses.replace(est, uncertainty_m=unc)
+    L = tables.params.beam.length_m
+    unc = contact_uncertainty_m(estimate, w_table, tables.contact_nd * L, sigma_w)
+    return dataclasses.replace(estimate, uncertainty_m=unc)
 
 
 def ring_frequency_std_rad_s(signal: FloatArray, sample_time_s: float, w_rad_s: float) -> float:
@@ -206,16 +244,24 @@ def ring_frequency_std_rad_s(signal: FloatArray, sample_time_s: float, w_rad_s: 
     y = np.asarray(signal, dtype=float)
     n = y.size
     t = np.arange(n) * sample_time_s
-    best = (math.inf, 0.0, 0.0)  # residual, amplitude, decay
-    for decay in np.geomspace(0.2, 0.3 * w_rad_s, 16):
+    # The slow part (a quadratic) projected out once; for each decay only the ring's two
+    # columns are projected and fitted (2 x 2 normal equations): about 0.2 ms in all.
+    q, _ = np.linalg.qr(np.column_stack([np.ones(n), t, t**2]))
+    y_p = y - q @ (q.T @ y)
+    cos_wt, sin_wt = np.cos(w_rad_s * t), np.sin(w_rad_s * t)
+    best = (float(y_p @ y_p), 0.0, 0.0)  # residual, amplitude, decay
+    for decay in np.geomspace(0.2, 0.3 * w_rad_s, 12):
         env = np.exp(-decay * t)
-        a = np.column_stack(
-            [np.ones(n), t, t**2, env * np.cos(w_rad_s * t), env * np.sin(w_rad_s * t)]
-        )
-        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-        res = float(np.sum((y - a @ coef) ** 2))
+        a = np.column_stack([env * cos_wt, env * sin_wt])
+        a -= q @ (q.T @ a)
+        gram = a.T @ a
+        if abs(np.linalg.det(gram)) < 1e-300:
+            continue
+        coef = np.linalg.solve(gram, a.T @ y_p)
+        r = y_p - a @ coef
+        res = float(r @ r)
         if res < best[0]:
-            best = (res, float(math.hypot(coef[3], coef[4])), float(decay))
+            best = (res, float(math.hypot(coef[0], coef[1])), float(decay))
     res, amp, decay = best
     noise = math.sqrt(res / max(n - 5, 1))
     if not (amp > 0 and noise > 0):
@@ -304,6 +350,7 @@ def estimate_window(
         sample_time_s,
         interpolate=settings.interpolate_fft,
         table=settings.estimator,
+        uncertainty=False,  # not on the real-time tick: with_uncertainty after the run
     )
 
 

@@ -9,7 +9,7 @@ moves freely; an impact makes ``|d|r|/dt|`` exceed the threshold.  (The paper pr
 
 The paper's test fires on one large difference of ``|r|``, with a threshold calibrated on
 free sweeps at one noise level: at twice that noise it fires in free air.
-:class:`CusumTest` is the project's default: the residual's innovations over a slowly
+:class:`CusumTest` (``detector = "cusum"``) takes the residual's innovations over a slowly
 tracking baseline, in units of the torque noise measured during the tare, accumulated by
 a two-sided CUSUM (Page 1954) and checked one by one for a jump; both thresholds follow
 from the false-alarm rate asked for (Siegmund's approximation of the CUSUM's run length,

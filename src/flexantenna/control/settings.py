@@ -161,11 +161,16 @@ class ExperimentSettings:
         Invert the measured pinned frequency through the exact beam's ``w1(lc)``, or
         through the controller's lumped model as the paper does (its Fig. 4: 0.7-3 mm of
         model error at lc 0.45-0.95 on the nominal rod; docs/reproduction.md).
-    detector : {"cusum", "paper"}
-        The impact test on the free-model residual: a two-sided CUSUM with a one-sample
-        jump test, its threshold set from the torque noise measured during the tare and
-        ``false_alarm_rate_per_s`` (:class:`~.impact.CusumTest`); or the paper's
-        ``|d|r|/dt| > threshold``, with the threshold calibrated on free sweeps.
+    detector : {"paper", "cusum"}
+        The impact test on the free-model residual: the paper's ``|d|r|/dt| >
+        threshold``, with the threshold calibrated on free sweeps of the robot itself; or a
+        two-sided CUSUM with a one-sample jump test, its thresholds set from the torque
+        noise measured during the tare and ``false_alarm_rate_per_s``
+        (:class:`~.impact.CusumTest`).  The CUSUM test follows a sensor twice as noisy
+        without a false impact in a thousand free sweeps, where the calibrated paper's test
+        has 16; but it takes the free model's own error for an impact (a tip mass of 10 %
+        of the rod's: 18 free sweeps in 200), so it suits a rod the model knows
+        (docs/estimation.md).
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
@@ -204,7 +209,7 @@ class ExperimentSettings:
     force_check_n: float = 0.01
     interpolate_fft: bool = True
     estimator: Literal["exact", "paper"] = "exact"
-    detector: Literal["cusum", "paper"] = "cusum"
+    detector: Literal["cusum", "paper"] = "paper"
     false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
 

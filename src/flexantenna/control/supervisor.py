@@ -102,6 +102,7 @@ class Supervisor:
         self.log = RunLog()
         self.impact_time_s: float | None = None
         self.estimate: ContactEstimate | None = None
+        self.hold_window: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self.estimate_source: EstimateSource = "none"
         self.force_start_s: float | None = None
         self.torque_reference_nm = 0.0
@@ -259,7 +260,7 @@ class Supervisor:
         if load < st.release_torque_nm:
             self._retract("false_impact", m, load, st.release_torque_nm)
             return
-        window = np.asarray(self._window_t), np.asarray(self._window_f)
+        window = self.hold_window = np.asarray(self._window_t), np.asarray(self._window_f)
         est = estimate_window(self.config.tables, *window, self.ts, st)
         L = self.robot.beam.length_m
         est, self.estimate_source = choose_estimate(est, L, st.consistency_fraction)

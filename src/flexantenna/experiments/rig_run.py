@@ -28,7 +28,7 @@ from ..params import SystemParams
 from ..rig.rtloop import realtime
 from .run import controller_config, max_run_time_s
 from .scenario import RAW_COLUMNS
-from .scoring import FINAL_WINDOW_S, period_mean, settling_time
+from .scoring import FINAL_WINDOW_S, period_mean, scored_estimate, settling_time
 
 __all__ = ["NO_TRUTH", "calibrate_on_rig", "run_on_rig", "write_rig_run"]
 
@@ -103,7 +103,7 @@ def run_on_rig(
     sup = Supervisor(config, settings, axis=axis)
     with realtime(priority=priority, lock_memory=lock_memory):
         run_on_backend(backend, sup, max_time_s=max_run_time_s(params, settings))
-    est = sup.estimate
+    est = scored_estimate(sup)
     trip = sup.trip
     out: dict[str, Any] = {
         "scored_on": NO_TRUTH,

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..control.estimator import ContactEstimate, with_uncertainty
 from ..control.retract import REST_SAMPLES
 from ..control.settings import ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor
@@ -37,6 +38,7 @@ __all__ = [
     "over_limit_after_trip_ms",
     "period_mean",
     "score_run",
+    "scored_estimate",
     "settling_time",
 ]
 
@@ -47,6 +49,22 @@ FINAL_WINDOW_S = 0.5
 """The final value is the mean of the last 0.5 s."""
 REST_COUNTS = 2
 """At rest at the end: each motor within two encoder counts over the last REST_SAMPLES."""
+
+
+def scored_estimate(sup: Supervisor) -> ContactEstimate | None:
+    """The supervisor's contact estimate with its uncertainty, computed from the hold
+    window after the run (the real-time tick leaves it out).
+
+    Parameters
+    ----------
+    sup : Supervisor
+        The controller after the run.
+    """
+    est = sup.estimate
+    if est is None or sup.hold_window is None:
+        return est
+    torque = sup.hold_window[0]
+    return with_uncertainty(sup.config.tables, est, torque, sup.ts, table=sup.settings.estimator)
 
 
 def longest_run(flags: NDArray[np.bool_]) -> int:
@@ -161,7 +179,7 @@ def score_run(
         if truth.in_contact[:, k].any()
         else scenario.contact_nd * L
     )
-    est = sup.estimate
+    est = scored_estimate(sup)
     contact_est = est.contact_m if est is not None else math.nan
     t = series["time_s"]
     force = series["true_contact_force_n"]

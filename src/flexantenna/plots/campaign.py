@@ -17,7 +17,14 @@ from matplotlib.figure import Figure
 from ..beam.curves import FrequencyCurves
 from ..experiments import paper_data
 
-__all__ = ["plot_fig4_measured", "plot_fig11", "plot_fig13", "plot_fig15", "plot_fig16"]
+__all__ = [
+    "plot_contact_error",
+    "plot_fig4_measured",
+    "plot_fig11",
+    "plot_fig13",
+    "plot_fig15",
+    "plot_fig16",
+]
 
 Row = Mapping[str, Any]
 AXES = ("azimuth", "elevation")
@@ -273,6 +280,47 @@ def plot_fig4_measured(
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("First contact frequency against the contact point (Fig. 4)")
+    return fig
+
+
+def plot_contact_error(rows: Sequence[Row]) -> Figure:
+    """A campaign's contact error along the rod, one panel per axis, one series per grid,
+    with the estimator's own uncertainty as bars and the +-1 and +-2 mm lines.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The campaign's rows.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(13.0, 5.0), layout="constrained", sharey=True)
+    grids = sorted({str(r["grid"]) for r in rows})
+    markers = "osx^vD+*<>"
+    errors = [abs(r["contact_error_mm"]) for r in rows if r["contact_error_mm"] is not None]
+    finite = [e for e in errors if math.isfinite(e)]
+    top = 1.2 * max([*finite, 2.5]) if finite else 2.5
+    for ax, a in zip(axes, AXES, strict=True):
+        for i, g in enumerate(grids):
+            sel = [r for r in rows if r["axis"] == a and r["grid"] == g]
+            sel = [r for r in sel if r["contact_error_mm"] is not None]
+            if not sel:
+                continue
+            x = [r["contact_nd"] for r in sel]
+            y = [r["contact_error_mm"] for r in sel]
+            u = [r.get("contact_uncertainty_mm") or 0.0 for r in sel]
+            ax.errorbar(x, y, yerr=u, fmt=markers[i % len(markers)], ms=4, capsize=2,
+                        alpha=0.7, label=g)  # fmt: skip
+        for level, style in ((1.0, ":"), (2.0, "--")):
+            ax.axhline(level, color="0.5", ls=style, lw=0.8)
+            ax.axhline(-level, color="0.5", ls=style, lw=0.8)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylim(-top, top)
+        ax.set_xlabel(r"contact point $\lambda_c = l_c / L$")
+        ax.set_title(f"{a}: contact error (bars: the estimator's uncertainty)")
+    axes[0].set_ylabel("contact error (mm)")
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+            break
     return fig
 
 

@@ -29,12 +29,11 @@ from ..experiments.paper_tables import (
     ResultTable,
     headline,
     paper_campaign,
-    procedures_table,
-    split_procedures,
     table4,
     table5,
     table6,
 )
+from ..experiments.procedures import procedures_table, split_procedures
 from ..files import write_text
 from ..jsonutil import jsonable
 from ..linear.curves import truncation_curves

@@ -17,6 +17,8 @@ Layout::
     touch_angle_rad = 0.08          # where the object stands (one value or a list)
     repetitions = 2
     seed = 0                        # each experiment's seed derives from it
+    params_file = "rod.toml"        # optional: this grid's robot, in place of the
+                                    # campaign's (e.g. `flexantenna identify`'s output)
     [grid.params]                   # this grid's own overrides (on top of the above)
     [grid.settings]
 """
@@ -48,6 +50,7 @@ _GRID_KEYS = {
     "repetitions",
     "seed",
     "params",
+    "params_file",
     "settings",
 }
 _TOP_KEYS = {"name", "description", "params_file", "params", "settings", "grid"}
@@ -107,14 +110,9 @@ def campaign_from_dict(
     description = data.get("description", "")
     base = params if params is not None else SystemParams()
     if "params_file" in data:
-        params_file = data["params_file"]
-        if not isinstance(params_file, str) or not params_file:
-            raise CampaignError(f"{source}: params_file={params_file!r} must be a file name")
-        path = Path(params_file)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
-        base = load_params(path)
-    base_params = _merge(params_to_dict(base), _table(data, "params", source))
+        base = _params_file(data["params_file"], source, base_dir)
+    top_params = _table(data, "params", source)
+    base_params = _merge(params_to_dict(base), top_params)
     base_settings = _table(data, "settings", source)
     grids_data = data.get("grid")
     if not isinstance(grids_data, list) or not grids_data:
@@ -125,12 +123,26 @@ def campaign_from_dict(
         where = f"{source}: grid {i + 1}"
         if not isinstance(g, Mapping):
             raise CampaignError(f"{where}: expected a table, got {g!r}")
-        grid = _grid(g, where, base_params, base_settings, f"grid{i + 1}")
+        grid_base = base_params
+        if "params_file" in g:
+            own = _params_file(g["params_file"], where, base_dir)
+            grid_base = _merge(params_to_dict(own), top_params)
+        grid = _grid(g, where, grid_base, base_settings, f"grid{i + 1}")
         if grid.name in names:
             raise CampaignError(f"{where}: the name {grid.name!r} is used twice")
         names.add(grid.name)
         grids.append(grid)
     return Campaign(name, str(description), tuple(grids), source)
+
+
+def _params_file(value: object, where: str, base_dir: Path | None) -> SystemParams:
+    """The parameters of a ``params_file`` key (relative to the campaign file)."""
+    if not isinstance(value, str) or not value:
+        raise CampaignError(f"{where}: params_file={value!r} must be a file name")
+    path = Path(value)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    return load_params(path)
 
 
 def _refuse_unknown(data: Mapping[str, Any], known: set[str], where: str) -> None:
