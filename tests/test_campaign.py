@@ -121,16 +121,17 @@ consistency_fraction = inf
     assert base.calibration() is not None and base.calibration() != soft.calibration()
 
 
-def test_a_campaign_with_the_cusum_test_calibrates_nothing(tmp_path: Path) -> None:
-    """The CUSUM impact test sets its thresholds from the noise of each run's tare: no
-    free sweeps to calibrate, nothing stored, every run completed after its contact."""
+def test_a_campaign_with_the_cusum_test_calibrates_its_model_error(tmp_path: Path) -> None:
+    """The CUSUM impact test takes its thresholds from the noise of each run's tare and the
+    free model's error from the campaign's one calibration (none on the nominal rod);
+    every run completes after its contact."""
     campaign = load_campaign(
         _write(tmp_path, SMALL.replace('detector = "paper"', 'detector = "cusum"'))
     )
-    assert all(e.calibration() is None for e in campaign.experiments())
     result = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
     assert result.failed == {} and result.ran == 4
-    assert ResultStore(tmp_path / "out").calibrations() == {}
+    (cal,) = ResultStore(tmp_path / "out").calibrations().values()
+    assert cal["model_error_nm"] >= 0.0 and cal["threshold_nm_s"] > 0
     rows = ResultStore(tmp_path / "out").table().to_pylist()
     assert {r["final_state"] for r in rows} == {"completed"}
     assert all(r["false_impacts"] == 0 and r["impact_delay_ms"] >= 0 for r in rows)

@@ -144,3 +144,46 @@ def test_cusum_detector_adapts_to_a_noisier_sensor(params: SystemParams, noise: 
     default = fa.run_scenario(p, fa.Scenario(seed=1), settings=cusum).metrics
     assert default.false_impacts == 0 and default.final_state == "completed"
     assert default.impact_delay_ms >= 0  # after the contact, not before
+
+
+def test_model_error_calibration_is_zero_on_noise_and_covers_a_wrong_model() -> None:
+    """Free sweeps of white noise need no model error; a residual that also oscillates
+    slowly (a free model with the wrong first frequency) needs one, of the order of the
+    oscillation, and with it the test keeps silent over those sweeps."""
+    from flexantenna.control.impact import calibrate_model_error_nm
+
+    rng = np.random.default_rng(11)
+    sigma, n = 5e-4, 400
+    t = np.arange(n) * 1e-3
+    test = CusumTest.for_rate(1e-4, 1e-3)
+    noise = [rng.normal(0, sigma, n) for _ in range(4)]
+    assert calibrate_model_error_nm(noise, [sigma] * 4, test) == 0.0
+    wrong = [x + 1.5e-3 * np.sin(2 * np.pi * 10.0 * t) for x in noise]  # 3 sigma at 10 Hz
+    error = calibrate_model_error_nm(wrong, [sigma] * 4, test, margin=1.0)
+    assert 0.2 * 1.5e-3 < error < 3 * 1.5e-3
+    for x in wrong:
+        test.set_noise(math.hypot(sigma, error))
+        assert not any(test.update(float(v)) for v in x)
+
+
+def test_cusum_detector_calibrated_on_a_rod_with_a_tip_mass_stays_silent_in_free_air() -> None:
+    """Fault injection: a tip mass of 10 % of the rod's that the controller's free model
+    does not have.  Uncalibrated (no model error) the CUSUM test fires in free sweeps;
+    calibrated on four free sweeps of that rod, it does not, and it still finds the object."""
+    p = SystemParams()
+    rod = dataclasses.replace(p.twin.rod, tip_mass_kg=0.1 * p.beam.mass_kg)
+    p = dataclasses.replace(p, twin=dataclasses.replace(p.twin, rod=rod))
+    cusum = ExperimentSettings(detector="cusum")
+    calibrated, cal = calibrated_params(p, cusum)
+    assert cal.model_error_nm > 0
+    from flexantenna.experiments.detection import detection_study
+
+    bare = detection_study(
+        p.with_impact_threshold(calibrated.control.impact_threshold_nm_s, 0.0),
+        cusum,
+        contacts=(),
+        free_runs=20,
+    )
+    study = detection_study(calibrated, cusum, contacts=(0.4, 0.8), seeds=1, free_runs=20)
+    assert bare.false_in_free > 0
+    assert study.false_in_free == 0 and study.false_in_grid == 0 and study.missed == 0

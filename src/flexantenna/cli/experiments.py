@@ -118,11 +118,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
                 "max_free_rate_nm_s": cal.max_free_rate_nm_s,
                 "margin": cal.margin,
                 "sweeps": cal.sweeps,
+                "model_error_nm": cal.model_error_nm,
             }
         )
     else:
         print(f"largest |d|r|/dt| in {cal.sweeps} free sweeps: {cal.max_free_rate_nm_s:.3f} N m/s")
         print(f"threshold = {cal.margin:g} x that = {cal.threshold_nm_s:.3f} N m/s")
+        print(f"free model's error for the CUSUM test: {cal.model_error_nm * 1e3:.3f} mN m")
         print(f"saved to {args.out}")
     return EXIT_OK
 

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from ..backend import Backend
 from ..design.config import ControllerConfig
+from .impact import CusumTest, calibrate_model_error_nm, noise_from_samples
 from .loop import run_on_backend
 from .settings import STAGES, AxisName, ExperimentSettings, SettingsError
 from .supervisor import Supervisor
@@ -36,12 +37,16 @@ class ThresholdCalibration:
         The factor applied.
     sweeps : int
         Free sweeps run.
+    model_error_nm : float
+        The free model's error the CUSUM test must allow for (N m), margin included
+        (:func:`~.impact.calibrate_model_error_nm`).
     """
 
     threshold_nm_s: float
     max_free_rate_nm_s: float
     margin: float
     sweeps: int
+    model_error_nm: float = 0.0
 
 
 def calibrate_threshold(
@@ -53,6 +58,7 @@ def calibrate_threshold(
     sweeps: int = 4,
     sweep_time_s: float = 1.5,
     margin: float = 1.3,
+    model_sweeps: int = 16,
 ) -> ThresholdCalibration:
     """Run ``sweeps`` free sweeps (no object) and return the threshold.
 
@@ -72,15 +78,30 @@ def calibrate_threshold(
     sweep_time_s : float
         Length of each sweep (s).
     margin : float
-        Safety factor on the largest free-motion rate, > 1.
+        Safety factor on the largest free-motion rate, > 1 (and on how near the CUSUM
+        test may come to firing).
+    model_sweeps : int
+        With ``settings.detector == "cusum"``, this many sweeps (the first ``sweeps`` of
+        them set the threshold as before) measure the free model's error: four sweeps
+        certify little (on a rod with its density 15 % off, a model error calibrated on
+        four left 29 false impacts in 200 free sweeps; on sixteen, 10).
     """
     if not margin > 1:
         raise SettingsError(f"calibrate_threshold: {margin=} must be > 1")
     worst = 0.0
-    for rows in free_sweeps(config, backend_for_sweep, settings, axis, sweeps, sweep_time_s):
+    n_runs = max(sweeps, model_sweeps) if settings.detector == "cusum" else sweeps
+    runs = free_sweeps(config, backend_for_sweep, settings, axis, n_runs, sweep_time_s)
+    for rows in runs[:sweeps]:
         if rows["time_s"].size:
             worst = max(worst, float(abs(rows["residual_rate_nm_s"]).max()))
-    return ThresholdCalibration(margin * worst, worst, margin, sweeps)
+    test = CusumTest.for_rate(settings.false_alarm_rate_per_s, config.robot.control.sample_time_s)
+    model_error = calibrate_model_error_nm(
+        [r["residual_nm"] for r in runs if r["time_s"].size],
+        [noise_from_samples(r["tare_torque_nm"]) for r in runs if r["time_s"].size],
+        test,
+        margin=margin,
+    )
+    return ThresholdCalibration(margin * worst, worst, margin, sweeps, model_error)
 
 
 def free_sweeps(
@@ -93,7 +114,7 @@ def free_sweeps(
 ) -> list[dict[str, FloatArray]]:
     """Run ``sweeps`` free sweeps (the impact detector never fires) and return each one's
     log rows of the sweep stage (the threshold calibration's data, and the rod's
-    identification's).
+    identification's), and under ``tare_torque_nm`` the torque read during the tare.
 
     Parameters
     ----------
@@ -121,5 +142,8 @@ def free_sweeps(
         run_on_backend(backend_for_sweep(i), sup, max_time_s=settings.tare_s + sweep_time_s)
         log = sup.log.arrays()
         keep = log["stage"] == sweep_stage
-        out.append({name: values[keep] for name, values in log.items()})
+        rows = {name: values[keep] for name, values in log.items()}
+        tare = log["stage"] == float(STAGES.index("tare"))
+        rows["tare_torque_nm"] = log["torque_measured_nm"][tare]  # not a row: the tare
+        out.append(rows)
     return out

@@ -19,53 +19,35 @@ the Gaussian tail for the jump), so the test adapts to the sensor it is given.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from scipy.optimize import brentq
-from scipy.stats import norm
 
 from ..beam.lumped import LinearBeamModel, LumpedBeam
 from ..params.robot import RobotParams
+from .cusum import (
+    CusumTest,
+    calibrate_model_error_nm,
+    cusum_run_length,
+    noise_from_samples,
+)
 from .settings import ExperimentSettings, SettingsError
 
 __all__ = [
     "CusumTest",
     "DiscreteFreeRod",
     "ImpactDetector",
+    "calibrate_model_error_nm",
     "cusum_run_length",
     "gravity_torque_nm",
     "impact_detector",
     "noise_from_samples",
 ]
 
-CUSUM_DRIFT = 1.0
-"""The CUSUM's reference value ``nu`` (noise units): tuned to a shift of 2 sigma."""
-BASELINE_TIME_S = 0.05
-"""Time constant of the baseline the innovations are taken from (s): slower than an
-impact's rise (1-3 ms), faster than the free model's error over a sweep."""
 MIN_TARE_SAMPLES = 20
 """The fewest tare samples the CUSUM detector measures the noise on."""
-MIN_NOISE_NM = 1e-6
-"""Floor of the measured torque noise (N m): a reading that never changed (a simulation
-without noise) would otherwise make every model error an impact."""
-
-
-def cusum_run_length(threshold: float, drift: float) -> float:
-    """Mean number of samples to a false alarm of a one-sided CUSUM on unit Gaussian
-    increments (Siegmund's approximation).
-
-    Parameters
-    ----------
-    threshold : float
-        ``h`` (noise units).
-    drift : float
-        ``nu`` (noise units), > 0.
-    """
-    b = 2.0 * drift * (threshold + 1.166)
-    return (math.exp(b) - b - 1.0) / (2.0 * drift**2)
 
 
 def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
@@ -193,99 +175,6 @@ class DiscreteFreeRod:
         return out
 
 
-@dataclass
-class CusumTest:
-    """A two-sided CUSUM with a jump test on the residual's innovations (noise units).
-
-    Parameters
-    ----------
-    threshold : float
-        ``h``: the CUSUM fires when either sum exceeds it.
-    jump : float
-        One innovation beyond this fires at once.
-    drift : float
-        ``nu``, subtracted from each innovation before it is summed.
-    baseline_gain : float
-        Weight of each new residual in the baseline (``Ts / BASELINE_TIME_S``); the
-        baseline holds while a sum is building.
-    """
-
-    threshold: float
-    jump: float
-    drift: float = CUSUM_DRIFT
-    baseline_gain: float = 0.02
-    noise_nm: float = field(default=math.nan, init=False)
-    statistic: float = field(default=0.0, init=False)
-    _baseline: float = field(default=0.0, init=False, repr=False)
-    _up: float = field(default=0.0, init=False, repr=False)
-    _down: float = field(default=0.0, init=False, repr=False)
-
-    @classmethod
-    def for_rate(cls, false_alarm_rate_per_s: float, sample_time_s: float) -> CusumTest:
-        """The test whose false alarms in free motion come at ``false_alarm_rate_per_s``:
-        half of it from the two sums, half from the jump test.
-
-        Parameters
-        ----------
-        false_alarm_rate_per_s : float
-            The design rate (1/s), > 0.
-        sample_time_s : float
-            The sampling time (s).
-        """
-        p = false_alarm_rate_per_s * sample_time_s  # per sample
-        run = 4.0 / p  # each of the two sums gets a quarter of the budget
-        h = brentq(lambda h: cusum_run_length(h, CUSUM_DRIFT) - run, 0.0, 200.0)
-        return cls(
-            threshold=float(h),
-            jump=float(norm.isf(p / 4.0)),  # both tails share the other half
-            baseline_gain=min(1.0, sample_time_s / BASELINE_TIME_S),
-        )
-
-    def set_noise(self, noise_nm: float) -> None:
-        """Set the torque noise the innovations are scaled by (N m).
-
-        Parameters
-        ----------
-        noise_nm : float
-            The standard deviation of one sample (N m).
-        """
-        self.noise_nm = max(float(noise_nm), MIN_NOISE_NM) if math.isfinite(noise_nm) else math.nan
-        # The reading is tared at rest, where the free model predicts no torque: the
-        # residual starts about zero.
-        self._baseline = 0.0
-        self._up = self._down = self.statistic = 0.0
-
-    def update(self, residual_nm: float) -> bool:
-        """Feed one residual; True when the test fires.
-
-        Parameters
-        ----------
-        residual_nm : float
-            The free-model residual (N m).
-        """
-        if not math.isfinite(self.noise_nm):
-            raise RuntimeError("CusumTest: set_noise() before update()")
-        e = (residual_nm - self._baseline) / self.noise_nm
-        self._up = max(0.0, self._up + e - self.drift)
-        self._down = max(0.0, self._down - e - self.drift)
-        self.statistic = max(self._up, self._down)
-        if self._up == 0.0 and self._down == 0.0:
-            self._baseline += self.baseline_gain * (residual_nm - self._baseline)
-        return self.statistic > self.threshold or abs(e) > self.jump
-
-
-def noise_from_samples(torque_nm: NDArray[np.float64]) -> float:
-    """The white noise of a reading at rest (N m): the spread of its first differences
-    over root 2, blind to a slow drift.
-
-    Parameters
-    ----------
-    torque_nm : ndarray, shape (n,)
-        The reading, n >= 3.
-    """
-    return float(np.std(np.diff(np.asarray(torque_nm, dtype=float)))) / math.sqrt(2.0)
-
-
 class ImpactDetector:
     """Residual-based impact detection for one axis.
 
@@ -367,8 +256,9 @@ class ImpactDetector:
         return abs(self.rate_nm_s) > self.threshold_nm_s
 
     def learn_noise(self, torque_nm: NDArray[np.float64]) -> None:
-        """Scale the test by the noise of the torque read at rest (the tare); no effect on
-        the paper's test.
+        """Scale the test by the noise of the torque read at rest (the tare), with the free
+        model's calibrated error (``control.impact_model_error_nm``) added in quadrature;
+        no effect on the paper's test.
 
         Parameters
         ----------
@@ -376,7 +266,8 @@ class ImpactDetector:
             The axis's torque over the tare (N m).
         """
         if self.test is not None:
-            self.test.set_noise(noise_from_samples(torque_nm))
+            model_error = self.params.control.impact_model_error_nm
+            self.test.set_noise(math.hypot(noise_from_samples(torque_nm), model_error))
 
 
 def impact_detector(

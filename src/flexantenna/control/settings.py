@@ -28,7 +28,6 @@ __all__ = [
     "Stage",
     "axis_index",
     "check_range",
-    "needs_threshold",
 ]
 
 AxisName = Literal["azimuth", "elevation"]
@@ -164,13 +163,13 @@ class ExperimentSettings:
     detector : {"paper", "cusum"}
         The impact test on the free-model residual: the paper's ``|d|r|/dt| >
         threshold``, with the threshold calibrated on free sweeps of the robot itself; or a
-        two-sided CUSUM with a one-sample jump test, its thresholds set from the torque
-        noise measured during the tare and ``false_alarm_rate_per_s``
-        (:class:`~.impact.CusumTest`).  The CUSUM test follows a sensor twice as noisy
-        without a false impact in a thousand free sweeps, where the calibrated paper's test
-        has 16; but it takes the free model's own error for an impact (a tip mass of 10 %
-        of the rod's: 18 free sweeps in 200), so it suits a rod the model knows
-        (docs/estimation.md).
+        two-sided CUSUM with a one-sample jump test (:class:`~.impact.CusumTest`), its
+        thresholds set from ``false_alarm_rate_per_s`` and the torque noise measured
+        during the tare, with the free model's error (calibrated on free sweeps of the
+        robot, ``control.impact_model_error_nm``) added.  On the nominal rod the CUSUM
+        test follows a sensor twice as noisy without a false impact in a thousand free
+        sweeps, where the paper's recalibrated test has 16; on rods unlike the model both
+        have some (docs/estimation.md).
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
@@ -248,12 +247,6 @@ class ExperimentSettings:
             raise SettingsError(
                 f"{owner}: consistency_fraction={frac!r} must be > 0 (inf: the paper's procedure)"
             )
-
-
-def needs_threshold(settings: ExperimentSettings) -> bool:
-    """Whether the procedure's impact test needs a calibrated threshold (the paper's does;
-    the CUSUM test sets its own from the noise it measures)."""
-    return settings.detector == "paper"
 
 
 RangeKind = Literal["float", "int"]

@@ -440,6 +440,7 @@ class Supervisor:
             if self.stage in ("tare", "sweep")
             else math.nan,
             residual_rate_nm_s=self.detector.rate_nm_s,
+            residual_nm=self.detector.residual_nm if self.stage == "sweep" else math.nan,
             force_measured_n=m.force_c,
             torque_reference_nm=self.torque_reference_nm,
             voltage_azimuth_v=volts[0],

@@ -92,15 +92,20 @@ class ControllerConfig:
         """The impact detector's threshold on ``|d|r|/dt|`` (N m / s)."""
         return self.robot.control.impact_threshold_nm_s
 
-    def with_threshold(self, threshold_nm_s: float) -> ControllerConfig:
-        """The same controller with a calibrated impact threshold (nothing is redesigned).
+    def with_threshold(
+        self, threshold_nm_s: float, model_error_nm: float = 0.0
+    ) -> ControllerConfig:
+        """The same controller with a calibrated impact detector (nothing is redesigned).
 
         Parameters
         ----------
         threshold_nm_s : float
-            The threshold (N m / s), > 0.
+            The paper's threshold (N m / s), > 0.
+        model_error_nm : float
+            The free model's error for the CUSUM test (N m), >= 0.
         """
-        return dataclasses.replace(self, robot=self.robot.with_impact_threshold(threshold_nm_s))
+        robot = self.robot.with_impact_threshold(threshold_nm_s, model_error_nm)
+        return dataclasses.replace(self, robot=robot)
 
     def save(self, path: str | Path) -> Path:
         """Write the tables, the robot and the sensor range to one ``.npz`` file; return it."""

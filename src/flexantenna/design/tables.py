@@ -303,7 +303,8 @@ def exact_w1_rad_s(params: RobotParams, contact_nd: FloatArray) -> FloatArray:
 
 
 def same_design(a: RobotParams, b: RobotParams) -> bool:
-    """Whether the tables of robot ``a`` serve robot ``b``: equal but for the impact threshold.
+    """Whether the tables of robot ``a`` serve robot ``b``: equal but for the impact
+    detector's calibration.
 
     Parameters
     ----------
@@ -316,6 +317,7 @@ def same_design(a: RobotParams, b: RobotParams) -> bool:
             r.control,
             impact_threshold_nm_s=ControlParams.impact_threshold_nm_s,
             impact_threshold_calibrated=False,
+            impact_model_error_nm=ControlParams.impact_model_error_nm,
         )
         return dataclasses.replace(r.robot, control=control)
 

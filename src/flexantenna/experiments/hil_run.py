@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..control.loop import run_on_backend
-from ..control.settings import ExperimentSettings, needs_threshold
+from ..control.settings import ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..errors import UserError
 from ..params import SystemParams
@@ -105,10 +105,11 @@ def run_hil(
             f"the plant samples at {info['sample_time_s']} s, the controller's params at {ts} s"
         )
     config = controller_config(params)
-    calibrated_here = needs_threshold(settings) and not params.control.impact_threshold_calibrated
+    calibrated_here = not params.control.impact_threshold_calibrated
     if calibrated_here:
         params, _ = _calibrate(params, config, settings, scenario.axis)
-        config = config.with_threshold(params.control.impact_threshold_nm_s)
+        c = params.control
+        config = config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm)
     supervisor = Supervisor(config, settings, axis=scenario.axis)
     logger.info("running on the plant at %s: %s, lc = %g", host, scenario.axis, scenario.contact_nd)
     with realtime(priority=priority, lock_memory=lock_memory) as notes:

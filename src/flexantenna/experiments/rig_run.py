@@ -19,7 +19,7 @@ import numpy as np
 from ..backend import Backend
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
-from ..control.settings import AxisName, ExperimentSettings, needs_threshold
+from ..control.settings import AxisName, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..errors import UserError
 from ..files import staging, write_atomic, write_text
@@ -64,7 +64,7 @@ def calibrate_on_rig(
     config = controller_config(params)
     with realtime(priority=priority, lock_memory=lock_memory):
         cal = calibrate_threshold(config, lambda i: backend, settings, axis=axis)
-    return params.with_impact_threshold(cal.threshold_nm_s), cal
+    return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
 
 
 def run_on_rig(
@@ -93,7 +93,7 @@ def run_on_rig(
     lock_memory : bool
         Ask for ``mlockall``.
     """
-    if needs_threshold(settings) and not params.control.impact_threshold_calibrated:
+    if not params.control.impact_threshold_calibrated:
         raise UserError(
             "a rig's impact threshold must be calibrated on the rig: flexantenna calibrate "
             "--hardware FILE --out params.toml (with the object removed), then --params "

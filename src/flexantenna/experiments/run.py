@@ -21,7 +21,6 @@ from ..control.settings import (
     ExperimentSettings,
     SettingsError,
     axis_index,
-    needs_threshold,
 )
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
@@ -100,7 +99,7 @@ def _calibrate(
         cal.margin,
         cal.max_free_rate_nm_s,
     )
-    return params.with_impact_threshold(cal.threshold_nm_s), cal
+    return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
 
 
 def calibrated_params(
@@ -197,10 +196,11 @@ def run_scenario(
     """
     settings = settings if settings is not None else ExperimentSettings()
     config = controller_config(params)
-    calibrated_here = needs_threshold(settings) and not params.control.impact_threshold_calibrated
+    calibrated_here = not params.control.impact_threshold_calibrated
     if calibrated_here:
         params, _ = _calibrate(params, config, settings, scenario.axis)
-        config = config.with_threshold(params.control.impact_threshold_nm_s)
+        c = params.control
+        config = config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm)
     obj = place_cylinder(
         params, scenario.axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad
     )

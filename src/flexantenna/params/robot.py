@@ -183,6 +183,10 @@ class ControlParams:
     impact_threshold_calibrated : bool
         Whether ``impact_threshold_nm_s`` was calibrated for this robot
         (``flexantenna calibrate``); if not, ``flexantenna run`` calibrates first.
+    impact_model_error_nm : float
+        The free model's own error on this robot as the CUSUM impact test sees it (N m,
+        >= 0): calibrated on the same free sweeps, added (in quadrature) to the noise the
+        test measures during the tare.  0 for a robot the model knows exactly.
     """
 
     sample_time_s: float = 1e-3
@@ -191,6 +195,7 @@ class ControlParams:
     impact_threshold_nm_s: float = 5.0
     window_s: float = 0.7
     impact_threshold_calibrated: bool = False
+    impact_model_error_nm: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.impact_threshold_calibrated, bool):
@@ -200,6 +205,11 @@ class ControlParams:
             )
         for name in ("sample_time_s", "impact_threshold_nm_s", "window_s"):
             positive("ControlParams", name, getattr(self, name))
+        err = self.impact_model_error_nm
+        if isinstance(err, bool) or not isinstance(err, int | float) or not 0 <= err < math.inf:
+            raise ParameterError(
+                f"ControlParams: impact_model_error_nm={err!r} must be a number >= 0 (N m)"
+            )
         lo, hi = SAMPLE_TIME_RANGE_S
         if not lo <= self.sample_time_s <= hi:
             raise ParameterError(
@@ -325,16 +335,22 @@ class RobotParams:
             return self
         return RobotParams(**{f.name: getattr(self, f.name) for f in fields(RobotParams)})
 
-    def with_impact_threshold(self, threshold_nm_s: float) -> Self:
-        """The same parameters with a calibrated impact threshold (N m / s).
+    def with_impact_threshold(self, threshold_nm_s: float, model_error_nm: float = 0.0) -> Self:
+        """The same parameters with a calibrated impact threshold (N m / s) and the free
+        model's calibrated error (N m, for the CUSUM test).
 
         Parameters
         ----------
         threshold_nm_s : float
             The threshold, > 0.
+        model_error_nm : float
+            The model's error, >= 0.
         """
         control = replace(
-            self.control, impact_threshold_nm_s=threshold_nm_s, impact_threshold_calibrated=True
+            self.control,
+            impact_threshold_nm_s=threshold_nm_s,
+            impact_threshold_calibrated=True,
+            impact_model_error_nm=model_error_nm,
         )
         return replace(self, control=control)
 

@@ -15,7 +15,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from ...control.settings import AxisName, ExperimentSettings, needs_threshold
+from ...control.settings import AxisName, ExperimentSettings
 from ...errors import UserError
 from ...params import SystemParams, params_from_dict
 from ..scenario import Scenario
@@ -152,7 +152,7 @@ class Experiment:
     def calibration(self) -> CalibrationTask | None:
         """The calibration this experiment needs (None if its threshold is given)."""
         params = json.loads(self.params_json)
-        if params["control"]["impact_threshold_calibrated"] or not needs_threshold(self.settings()):
+        if params["control"]["impact_threshold_calibrated"]:
             return None
         sweep = {k: v for k, v in json.loads(self.settings_json).items() if k != "force_n"}
         return CalibrationTask(canonical_json(params), canonical_json(sweep), self.scenario.axis)

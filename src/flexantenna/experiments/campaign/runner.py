@@ -164,13 +164,16 @@ def _run(
                     store.add_calibration(res)
                     thresholds[res["key"]] = res
                 bar.set_postfix_str("")
-            runnable: list[tuple[Experiment, float | None]] = []
+            runnable: list[tuple[Experiment, float | None, float]] = []
             for e in todo:
                 c = e.calibration()
                 if c is None:
-                    runnable.append((e, None))
+                    runnable.append((e, None, 0.0))
                 elif c.key in thresholds:
-                    runnable.append((e, float(thresholds[c.key]["threshold_nm_s"])))
+                    cal = thresholds[c.key]
+                    # A calibration stored before the CUSUM test's model error: none.
+                    error = float(cal.get("model_error_nm", 0.0))
+                    runnable.append((e, float(cal["threshold_nm_s"]), error))
                 else:
                     failed[e.key] = f"no impact threshold: calibration {c.key} failed"
             for args, row, err in executor.map(run_experiment, runnable):

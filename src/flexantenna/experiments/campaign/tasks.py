@@ -9,7 +9,6 @@ import time
 from typing import Any
 
 from ..._version import __version__
-from ...control.settings import needs_threshold
 from ..run import calibrated_params, run_scenario
 from .definition import CalibrationTask, CampaignError, Experiment
 
@@ -45,13 +44,16 @@ def calibrate_task(cal: CalibrationTask) -> dict[str, Any]:
         "key": cal.key,
         "axis": cal.axis,
         "threshold_nm_s": result.threshold_nm_s,
+        "model_error_nm": result.model_error_nm,
         "max_free_rate_nm_s": result.max_free_rate_nm_s,
         "margin": result.margin,
         "sweeps": result.sweeps,
     }
 
 
-def run_experiment(exp: Experiment, threshold_nm_s: float | None) -> dict[str, Any]:
+def run_experiment(
+    exp: Experiment, threshold_nm_s: float | None, model_error_nm: float = 0.0
+) -> dict[str, Any]:
     """Run one experiment and return its row of the results table.
 
     The row holds the definition (:data:`DEFINITION_COLUMNS`), every field of
@@ -64,12 +66,14 @@ def run_experiment(exp: Experiment, threshold_nm_s: float | None) -> dict[str, A
         What to run.
     threshold_nm_s : float or None
         The calibrated impact threshold (N m / s); None when the parameters carry one.
+    model_error_nm : float
+        The calibrated free-model error (N m) that goes with it.
     """
     start = time.perf_counter()
     params = exp.params()
     if threshold_nm_s is not None:
-        params = params.with_impact_threshold(threshold_nm_s)
-    elif needs_threshold(exp.settings()) and not params.control.impact_threshold_calibrated:
+        params = params.with_impact_threshold(threshold_nm_s, model_error_nm)
+    elif not params.control.impact_threshold_calibrated:
         raise CampaignError(f"experiment {exp.key}: no calibrated impact threshold given")
     settings = exp.settings()
     result = run_scenario(params, exp.scenario, settings=settings)
