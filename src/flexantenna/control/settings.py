@@ -168,7 +168,7 @@ class ExperimentSettings:
         during the tare, with the free model's error (calibrated on free sweeps of the
         robot, ``control.impact_model_error_nm``) added.  On the nominal rod the CUSUM
         test follows a sensor twice as noisy without a false impact in a thousand free
-        sweeps, where the paper's recalibrated test has 16; on rods unlike the model both
+        sweeps, where the paper's recalibrated test has 12; on rods unlike the model both
         have some (docs/estimation.md).
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
