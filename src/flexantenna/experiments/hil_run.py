@@ -24,7 +24,7 @@ from ..params import SystemParams
 from ..rig.hil import HilBackend
 from ..rig.rtloop import realtime
 from ..twin import GroundTruth
-from .run import _calibrate, collect_series, controller_config, max_run_time_s
+from .run import collect_series, designed_and_calibrated, max_run_time_s
 from .scenario import RunResult, Scenario
 from .scoring import score_run
 from .serve import truth_from_arrays
@@ -104,12 +104,7 @@ def run_hil(
         raise UserError(
             f"the plant samples at {info['sample_time_s']} s, the controller's params at {ts} s"
         )
-    config = controller_config(params)
-    calibrated_here = not params.control.impact_threshold_calibrated
-    if calibrated_here:
-        params, _ = _calibrate(params, config, settings, scenario.axis)
-        c = params.control
-        config = config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm)
+    params, config, calibrated_here = designed_and_calibrated(params, settings, scenario.axis)
     supervisor = Supervisor(config, settings, axis=scenario.axis)
     logger.info("running on the plant at %s: %s, lc = %g", host, scenario.axis, scenario.contact_nd)
     with realtime(priority=priority, lock_memory=lock_memory) as notes:

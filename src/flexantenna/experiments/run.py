@@ -37,6 +37,7 @@ __all__ = [
     "calibrated_params",
     "collect_series",
     "controller_config",
+    "designed_and_calibrated",
     "load_settings",
     "max_run_time_s",
     "run_scenario",
@@ -100,6 +101,30 @@ def _calibrate(
         cal.max_free_rate_nm_s,
     )
     return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
+
+
+def designed_and_calibrated(
+    params: SystemParams, settings: ExperimentSettings, axis: AxisName
+) -> tuple[SystemParams, ControllerConfig, bool]:
+    """The controller of ``params``, its impact detector calibrated on free twins unless
+    ``params`` carry a calibration; and whether it was calibrated here.  The controller is
+    designed once, for the calibration and the run.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and its twin.
+    settings : ExperimentSettings
+        The sweep to calibrate for.
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    """
+    config = controller_config(params)
+    if params.control.impact_threshold_calibrated:
+        return params, config, False
+    params, _ = _calibrate(params, config, settings, axis)
+    c = params.control
+    return params, config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm), True
 
 
 def calibrated_params(
@@ -195,12 +220,7 @@ def run_scenario(
         Show a progress bar of the samples.
     """
     settings = settings if settings is not None else ExperimentSettings()
-    config = controller_config(params)
-    calibrated_here = not params.control.impact_threshold_calibrated
-    if calibrated_here:
-        params, _ = _calibrate(params, config, settings, scenario.axis)
-        c = params.control
-        config = config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm)
+    params, config, calibrated_here = designed_and_calibrated(params, settings, scenario.axis)
     obj = place_cylinder(
         params, scenario.axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad
     )
