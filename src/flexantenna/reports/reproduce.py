@@ -168,8 +168,8 @@ def _report_md(
     if project:
         lines += [
             "",
-            "The same runs with this project's procedure (the exact beam's frequency table "
-            "and the CUSUM impact test, the defaults):",
+            "The same runs with this project's defaults (the exact beam's frequency table; "
+            "the same impact test):",
             "",
             "| | azimuth | elevation |",
             "|---|---:|---:|",
