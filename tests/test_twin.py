@@ -539,3 +539,74 @@ def test_the_twins_own_rod_differs_from_the_controllers_by_its_rod_section() -> 
     save_params(base, path)
     assert "flexural_rigidity_n_m2" not in path.read_text()  # absent: the [beam]'s
     assert load_params(path) == base
+
+
+# --------------------------------------------- a compliant clamp (issue I, item 1)
+def _spring_clamped_roots(kappa: float, count: int) -> np.ndarray:
+    """``beta L`` of a cantilever on a rotational spring ``kappa = k L / EI`` at its base:
+    the zeros of the determinant of the classic boundary conditions
+    w(0) = 0, EI w''(0) = k w'(0), w''(L) = w'''(L) = 0 (an independent route: the
+    frequency equation, not the finite elements)."""
+    from scipy.optimize import brentq
+
+    def det(b: float) -> float:
+        c, s, ch, sh = np.cos(b), np.sin(b), np.cosh(b), np.sinh(b)
+        # w = A cos + B sin + C cosh + D sinh (in x/L); w(0)=0 gives C = -A.
+        # EI w''(0) = k w'(0):  (b^2)(-A + C) = kappa b (B + D)  ->  -2 A b = kappa (B + D)
+        # w''(1) = 0 and w'''(1) = 0:
+        m = np.array(
+            [
+                [-2 * b, -kappa, -kappa],  # unknowns A, B, D
+                [-c - ch, -s, sh],
+                [s - sh, -c, ch],
+            ]
+        )
+        return float(np.linalg.det(m))
+
+    grid = np.linspace(0.3, 4 * count + 4, 4000)
+    vals = [det(b) for b in grid]
+    pairs = zip(grid, grid[1:], vals, vals[1:], strict=False)
+    roots = [brentq(det, a, b) for a, b, fa, fb in pairs if fa * fb < 0]
+    return np.array(roots[:count])
+
+
+@pytest.mark.parametrize("kappa", [5.0, 50.0])
+def test_a_compliant_clamp_gives_the_spring_supported_cantilevers_frequencies(
+    beam: BeamParams, kappa: float
+) -> None:
+    rigidity = beam.flexural_rigidity_nm2
+    k = kappa * rigidity / beam.length_m
+    rod = dataclasses.replace(RodParams(), clamp_stiffness_nm_per_rad=k, n_elements=24)
+    p = SystemParams(beam=beam, twin=dataclasses.replace(TwinParams(), rod=rod))
+    w = twin_frequencies_nd(p, None, modes=3)
+    exact = _spring_clamped_roots(kappa, 3) ** 2
+    assert w == pytest.approx(exact, rel=2e-4)
+    # Softer than the rigid clamp, and it tends to it as the spring stiffens.
+    rigid = twin_frequencies_nd(SystemParams(beam=beam), None, modes=3)
+    assert np.all(w < rigid)
+    stiff = dataclasses.replace(rod, clamp_stiffness_nm_per_rad=1e5 * rigidity / beam.length_m)
+    stiff_p = SystemParams(beam=beam, twin=dataclasses.replace(TwinParams(), rod=stiff))
+    same_mesh = dataclasses.replace(rod, clamp_stiffness_nm_per_rad=math.inf)
+    rigid_p = SystemParams(beam=beam, twin=dataclasses.replace(TwinParams(), rod=same_mesh))
+    assert twin_frequencies_nd(stiff_p, None, modes=3) == pytest.approx(
+        twin_frequencies_nd(rigid_p, None, modes=3), rel=1e-4
+    )
+
+
+def test_an_experiment_on_a_rod_in_a_compliant_clamp_completes_balanced() -> None:
+    """The whole experiment on a rod in a clamp of 20 N m/rad (kL/EI = 110) the controller
+    does not know: it completes, and over the last 0.1 s of stage 3 the twin's sensor
+    torque is the contact force times its lever arm, the clamp's rotation included in the
+    dynamics."""
+    import flexantenna as fa
+
+    rod = dataclasses.replace(RodParams(), clamp_stiffness_nm_per_rad=20.0)
+    p = SystemParams(twin=dataclasses.replace(TwinParams(), rod=rod))
+    result = fa.run_scenario(p, fa.Scenario(contact_nd=0.5))
+    assert result.metrics.final_state == "completed"
+    stage3 = np.flatnonzero(result.series["stage"] == 3.0)
+    last = slice(stage3[-1] - 100, stage3[-1])
+    truth = result.truth
+    torque = np.mean(np.abs(truth.coupling_torque_nm[last, 0]))
+    moment = np.mean(np.abs(truth.contact_force_n[last, 0]) * truth.contact_point_m[last, 0])
+    assert torque == pytest.approx(moment, rel=1e-2)

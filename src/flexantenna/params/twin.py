@@ -3,6 +3,7 @@ lacks (a distributed rod, friction, sensor imperfections, compliant contact).  S
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .validate import ParameterError, finite, nonnegative, positive
@@ -48,6 +49,9 @@ class RodParams:
         Its own linear density (kg/m); absent: the ``[beam]``'s.
     tip_mass_kg : float
         A point mass at its tip (kg), >= 0.
+    clamp_stiffness_nm_per_rad : float
+        A rotational spring between the sensor and the rod's base (N m/rad), > 0;
+        ``inf`` (the default): a rigid clamp.
     """
 
     n_elements: int = 16
@@ -55,6 +59,7 @@ class RodParams:
     flexural_rigidity_n_m2: float | None = None
     linear_density_kg_m: float | None = None
     tip_mass_kg: float = 0.0
+    clamp_stiffness_nm_per_rad: float = math.inf
 
     def __post_init__(self) -> None:
         if isinstance(self.n_elements, bool) or not isinstance(self.n_elements, int):
@@ -68,6 +73,11 @@ class RodParams:
             if getattr(self, name) is not None:
                 positive("RodParams", name, getattr(self, name))
         nonnegative("RodParams", "tip_mass_kg", self.tip_mass_kg)
+        k = self.clamp_stiffness_nm_per_rad
+        if isinstance(k, bool) or not isinstance(k, int | float) or not k > 0 or math.isnan(k):
+            raise ParameterError(
+                f"RodParams: clamp_stiffness_nm_per_rad={k!r} must be > 0 (N m/rad; inf: rigid)"
+            )
 
 
 @dataclass(frozen=True)

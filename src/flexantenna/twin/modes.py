@@ -35,11 +35,12 @@ def twin_frequencies_nd(
     beam = params.twin_beam
     points = () if contact_nd is None else (contact_nd * beam.length_m,)
     plane = PlaneModel(beam, params.azimuth, params.twin.rod, points)
-    K = plane.mesh.stiffness.copy()
+    # The motor held: the rod's coordinates after theta_m (a compliant clamp's among them).
+    K = plane.K[1:, 1:].copy()
     if contact_nd is not None:
-        n_w = plane.mesh.shape_vector(contact_nd * beam.length_m)
+        n_w = plane.contact_vector(contact_nd * beam.length_m)[1:]
         K += stepped_stiffness_n_m(params, params.twin.contact.stiffness_n_m) * np.outer(n_w, n_w)
-    w2 = scipy.linalg.eigh(K, plane.mesh.mass, eigvals_only=True, subset_by_index=[0, modes - 1])
+    w2 = scipy.linalg.eigh(K, plane.M[1:, 1:], eigvals_only=True, subset_by_index=[0, modes - 1])
     if not np.all(np.isfinite(w2) & (w2 > 0)):
         # A node this close to the clamp makes the mesh's matrices singular to round-off.
         raise UserError(

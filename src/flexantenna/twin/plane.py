@@ -8,6 +8,12 @@ are ``r theta_m + P w`` with the rigid-rotation shape ``r = [x_i, 1]``, so
     M = [[J + r'M r, r'M P], [P'M r, P'M P]],   K = diag(0, K_w),
     C = diag(B_motor, C_w)  (C_w: modal damping of the clamped rod),
 
+A compliant clamp (``RodParams.clamp_stiffness_nm_per_rad`` finite) adds the rod's base
+rotation relative to the sensor, ``phi``, after ``theta_m``: the rod turns rigidly by
+``theta_m + phi`` (displacements ``r (theta_m + phi) + P w``) and the spring stores
+``k phi^2 / 2``.  The coupling torque and shear are the rod's own moment and force balance
+about the base, what the sensor between the hub and the spring reads, whatever the clamp.
+
 with inputs ``u = [tau (N m), a_g (m/s^2), z_c (m)]``: the motor torque (drive, Coulomb
 friction), the transverse gravity acceleration ``g cos(theta_el)`` (elevation plane only),
 and the surface position of the contacted object at the contact point.  Contact is a
@@ -22,6 +28,7 @@ spring, and conserves energy to round-off when undamped.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,28 +149,41 @@ class PlaneModel:
         t[0::2] = 1.0
         Mf = mesh.mass_full
         nw = n_full - 2
-        self.nq = nq = nw + 1
-        M = np.zeros((nq, nq))
-        M[0, 0] = motor.inertia_output_kg_m2 + r @ Mf @ r
-        M[0, 1:] = r @ Mf[:, 2:]
-        M[1:, 0] = M[0, 1:]
-        M[1:, 1:] = Mf[2:, 2:]
+        self.n_rigid = n_rigid = 2 if math.isfinite(rod.clamp_stiffness_nm_per_rad) else 1
+        self.nq = nq = nw + n_rigid
+        # The rigid-rotation coordinates (theta_m, and phi if any) share the shape r.
+        G = np.zeros((n_full, nq))
+        G[:, :n_rigid] = r[:, None]
+        G[2:, n_rigid:] = np.eye(nw)
+        if n_rigid == 1:  # (spelt out: the rigid clamp's numbers stay those of before)
+            M = np.zeros((nq, nq))
+            M[0, 0] = motor.inertia_output_kg_m2 + r @ Mf @ r
+            M[0, 1:] = r @ Mf[:, 2:]
+            M[1:, 0] = M[0, 1:]
+            M[1:, 1:] = Mf[2:, 2:]
+        else:
+            M = G.T @ Mf @ G
+            M[0, 0] += motor.inertia_output_kg_m2
         K = np.zeros((nq, nq))
-        K[1:, 1:] = mesh.stiffness
+        K[n_rigid:, n_rigid:] = mesh.stiffness
+        if n_rigid == 2:
+            K[1, 1] = rod.clamp_stiffness_nm_per_rad
         # Modal damping of the clamped rod: C_w = M_w Phi diag(2 zeta w) Phi' M_w.
         w2, modes = scipy.linalg.eigh(mesh.stiffness, mesh.mass)
         Mw = mesh.mass
         Cw = Mw @ modes @ np.diag(2 * rod.damping_ratio * np.sqrt(np.abs(w2))) @ modes.T @ Mw
         C = np.zeros((nq, nq))
         C[0, 0] = motor.viscous_friction_output_nm_s
-        C[1:, 1:] = Cw
-        self.M, self.K, self.C = M, K, C
+        C[n_rigid:, n_rigid:] = Cw
+        self.M, self.K, self.C, self.G = M, K, C, G
         self.r, self.t, self.Mf = r, t, Mf
         # Generalised loads per unit input: motor torque, transverse gravity acceleration.
         self.b_tau = np.zeros(nq)
         self.b_tau[0] = 1.0
         grav_full = -(Mf @ t)  # consistent load of a unit acceleration field, downward
-        self.b_g = np.concatenate([[r @ grav_full], grav_full[2:]])
+        self.b_g = (
+            np.concatenate([[r @ grav_full], grav_full[2:]]) if n_rigid == 1 else G.T @ grav_full
+        )
         self.grav_full = grav_full
         self._cache: dict[tuple[float | None, bool, float], Mode] = {}
 
@@ -174,11 +194,15 @@ class PlaneModel:
 
     def contact_vector(self, position_m: float) -> FloatArray:
         """``n_c`` with ``n_c . q`` the absolute transverse displacement at ``position_m``."""
-        return np.concatenate([[position_m], self.mesh.shape_vector(position_m)])
+        rigid = np.full(self.n_rigid, position_m)
+        return np.concatenate([rigid, self.mesh.shape_vector(position_m)])
 
     def tip_vector(self) -> FloatArray:
-        """``n . q`` = rod deflection at the tip in the base frame (m)."""
-        return np.concatenate([[0.0], self.mesh.shape_vector(self.beam.length_m)])
+        """``n . q`` = rod deflection at the tip in the base (hub) frame (m): a compliant
+        clamp's rotation included."""
+        rigid = np.zeros(self.n_rigid)
+        rigid[1:] = self.beam.length_m
+        return np.concatenate([rigid, self.mesh.shape_vector(self.beam.length_m)])
 
     def _matrices(self, spring: ContactSpring | None, stuck: bool) -> tuple[FloatArray, ...]:
         nq = self.nq
@@ -236,10 +260,12 @@ class PlaneModel:
         acc = np.concatenate([A[nq:], Bx[nq:]], axis=1)  # (nq, nx + 3)
         if stuck:
             acc[0] = 0.0
-        # Absolute nodal accelerations of the full rod: r theta_m'' + P w''.
-        P_acc = np.zeros((self.r.size, nx + N_INPUTS))
-        P_acc += np.outer(self.r, acc[0])
-        P_acc[2:] += acc[1:]
+        # Absolute nodal accelerations of the full rod: r (theta_m'' + phi'') + P w''.
+        if self.n_rigid == 1:
+            P_acc = np.outer(self.r, acc[0])
+            P_acc[2:] += acc[1:]
+        else:
+            P_acc = self.G @ acc
         grav = np.zeros(nx + N_INPUTS)
         grav[nx + 1] = 1.0  # a_g input
         contact_force = np.zeros(nx + N_INPUTS)

@@ -149,10 +149,10 @@ class PlaneState:
         try:
             self._place(obj)
             T = old_model.mesh.transfer_to(self.model.mesh)
-            n_old, nq = old_model.nq, self.nq
+            n_old, nq, nr = old_model.nq, self.nq, self.model.n_rigid
             x = np.zeros(self.nx)
-            x[0], x[1:nq] = old_x[0], T @ old_x[1:n_old]
-            x[nq], x[nq + 1 :] = old_x[n_old], T @ old_x[n_old + 1 :]
+            x[:nr], x[nr:nq] = old_x[:nr], T @ old_x[nr:n_old]
+            x[nq : nq + nr], x[nq + nr :] = old_x[n_old : n_old + nr], T @ old_x[n_old + nr :]
             self.x = x
             self.xu = np.zeros(self.nx + 3)
             self.u = [self.u[0], self.u[1], self.z_c]
