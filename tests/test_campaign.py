@@ -524,3 +524,34 @@ params_file = "rod.toml"
     )
     with pytest.raises(CampaignError, match=r"grid 1 \('a'\)|grid 1.*params_file=5"):
         load_campaign(_write(tmp_path, '[[grid]]\nname = "a"\nparams_file = 5\n', "bad.toml"))
+
+
+def test_contact_error_statistics_per_grid() -> None:
+    """A second route to contact_errors.json's numbers, on hand-made rows: an estimate with
+    no uncertainty (a tip clipped to the table's end, 0 mm) is covered when exact; a run
+    without an estimate is left out, its window too."""
+    from flexantenna.experiments.procedures import contact_errors_by_grid
+
+    def row(grid: str, err: float | None, unc: float | None, win: float | None) -> dict:
+        return {
+            "grid": grid,
+            "contact_error_mm": err,
+            "contact_uncertainty_mm": unc,
+            "estimation_window_s": win,
+        }
+
+    rows = [
+        row("a", 0.5, 1.0, 0.7),
+        row("a", -3.0, 1.0, 0.7),
+        row("a", 0.0, 0.0, 0.7),
+        row("a", None, None, None),
+        row("b", 1.5, 2.0, 0.5),
+    ]
+    stats = contact_errors_by_grid(rows)
+    a = stats["a"]
+    assert a["estimates"] == 3 and a["mean_abs_error_mm"] == pytest.approx(3.5 / 3)
+    assert a["max_abs_error_mm"] == 3.0 and a["within_1mm"] == pytest.approx(2 / 3)
+    assert a["within_2mm"] == pytest.approx(2 / 3)
+    assert a["covered_by_uncertainty"] == pytest.approx(2 / 3)
+    assert a["estimation_window_s"] == pytest.approx(0.7)
+    assert stats["b"]["within_1mm"] == 0.0 and stats["b"]["covered_by_uncertainty"] == 1.0

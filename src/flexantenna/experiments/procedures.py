@@ -3,6 +3,7 @@ and the contact error of any campaign, grid by grid (``flexantenna campaign``)."
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -114,6 +115,11 @@ def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: flo
     )
 
 
+def _number(value: Any) -> float:
+    """A row's value as a float (None: NaN)."""
+    return math.nan if value is None else float(value)
+
+
 def contact_errors_by_grid(rows: Sequence[Row]) -> dict[str, dict[str, float]]:
     """Per grid: how many estimates, their mean and largest absolute error (mm), the
     fractions within 1 and 2 mm, the share the estimator's own uncertainty covers, and the
@@ -129,10 +135,11 @@ def contact_errors_by_grid(rows: Sequence[Row]) -> dict[str, dict[str, float]]:
         sel = [r for r in rows if r["grid"] == grid and r["contact_error_mm"] is not None]
         err = np.abs(np.array([float(r["contact_error_mm"]) for r in sel], dtype=float))
         err = err[np.isfinite(err)]
-        unc = np.array([float(r.get("contact_uncertainty_mm") or np.nan) for r in sel], dtype=float)
+        unc = np.array([_number(r.get("contact_uncertainty_mm")) for r in sel], dtype=float)
         raw = np.array([float(r["contact_error_mm"]) for r in sel], dtype=float)
         ok = np.isfinite(raw) & np.isfinite(unc)
-        win = [float(r["estimation_window_s"]) for r in sel if r.get("estimation_window_s")]
+        windows = [_number(r.get("estimation_window_s")) for r in sel]
+        win = [w for w in windows if math.isfinite(w)]
         out[grid] = {
             "estimates": float(err.size),
             "mean_abs_error_mm": float(np.mean(err)) if err.size else float("nan"),
