@@ -187,3 +187,16 @@ def test_cusum_detector_calibrated_on_a_rod_with_a_tip_mass_stays_silent_in_free
     study = detection_study(calibrated, cusum, contacts=(0.4, 0.8), seeds=1, free_runs=20)
     assert bare.false_in_free > 0
     assert study.false_in_free == 0 and study.false_in_grid == 0 and study.missed == 0
+
+
+def test_model_error_calibration_refuses_sweeps_that_were_not_free() -> None:
+    """Fault injection: an object in the way during the calibration (a 5 N m step in the
+    residual): a clear error, not a model error that would blind the test."""
+    from flexantenna.control.impact import calibrate_model_error_nm
+    from flexantenna.errors import UserError
+
+    rng = np.random.default_rng(2)
+    x = rng.normal(0, 5e-4, 400)
+    x[200:] += 5.0
+    with pytest.raises(UserError, match="object in the way"):
+        calibrate_model_error_nm([x], [5e-4], CusumTest.for_rate(1e-4, 1e-3))

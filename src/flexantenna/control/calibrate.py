@@ -36,7 +36,8 @@ class ThresholdCalibration:
     margin : float
         The factor applied.
     sweeps : int
-        Free sweeps run.
+        Free sweeps the threshold came from (the CUSUM test's model error comes from
+        ``model_sweeps`` of them, these included).
     model_error_nm : float
         The free model's error the CUSUM test must allow for (N m), margin included
         (:func:`~.impact.calibrate_model_error_nm`).

@@ -13,6 +13,8 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from scipy.stats import norm
 
+from ..errors import UserError
+
 __all__ = [
     "BASELINE_TIME_S",
     "CUSUM_DRIFT",
@@ -198,7 +200,10 @@ def calibrate_model_error_nm(
     while not quiet(hi):
         hi *= 2.0
         if hi > 1.0:
-            raise RuntimeError("calibrate_model_error_nm: free sweeps fire at any noise")
+            raise UserError(
+                "calibrating the CUSUM test: a free sweep's residual reached 1 N m above its "
+                "noise (an object in the way? the calibration needs free air)"
+            )
     lo = 0.0
     for _ in range(20):
         mid = 0.5 * (lo + hi)

@@ -229,8 +229,8 @@ def ring_frequency_std_rad_s(signal: FloatArray, sample_time_s: float, w_rad_s: 
     Cramer-Rao bound of the damped sinusoid that best fits ``signal`` at that frequency
     (its amplitude, its decay from a grid, the residual as its noise), the floor
     :data:`FREQUENCY_FLOOR` beneath it, and the peak's bias when the window holds fewer
-    than :data:`FEW_CYCLES` periods.  Linear least squares only: cheap enough for the
-    tick that ends the window.
+    than :data:`FEW_CYCLES` periods.  Linear least squares only (about 0.4 ms; the
+    supervisor leaves it to :func:`with_uncertainty` after the run).
 
     Parameters
     ----------
