@@ -96,7 +96,13 @@ class DiscreteInnerLoop:
         self.saturated = False
 
     def update(
-        self, reference_rad: float, measured_rad: float, coupling_torque_nm: float = 0.0
+        self,
+        reference_rad: float,
+        measured_rad: float,
+        coupling_torque_nm: float = 0.0,
+        feedforward_v: float = 0.0,
+        friction_direction: float | None = None,
+        frozen: bool = False,
     ) -> float:
         """One sample: the voltage to apply (V), compensated and saturated.
 
@@ -108,20 +114,32 @@ class DiscreteInnerLoop:
             The measured motor angle (rad).
         coupling_torque_nm : float
             The measured coupling torque (N m), fed forward.
+        feedforward_v : float
+            A planned motion's voltage (V), added to the controller's output before the
+            dead-zone compensation (it is a demand for motion).
+        friction_direction : float, optional
+            The direction of a planned motion, in [-1, 1]: the dead zone is then
+            compensated in that direction instead of the controller output's (which, near
+            the end of a move, turns to brake while the motor still moves).
+        frozen : bool
+            Hold the controller's state (its integrator) as it is, as while saturated: a
+            motor held by its stiction where the force is right is left there, instead of
+            creeping as the integrator winds through the dead zone.
         """
         x, C, D = self.x, self._C, self._D
-        v = D[0] * reference_rad + D[1] * measured_rad
+        v = D[0] * reference_rad + D[1] * measured_rad + feedforward_v
         for i in range(self._n):
             v += C[i] * x[i]
         # The dead zone is compensated in the direction the position controller demands
         # (its own output); the coupling-torque feed-forward only cancels the rod's load,
         # so it is added outside the sign logic (inside, a load of more than ``band``
         # volts would make the break-away asymmetric and the motor hunt).
-        v += self.dead_zone_v * max(-1.0, min(1.0, v / self.band_v))
+        side = v / self.band_v if friction_direction is None else friction_direction
+        v += self.dead_zone_v * max(-1.0, min(1.0, side))
         v += coupling_torque_nm / self.gain_nm_per_v
         out = max(-self.v_sat, min(self.v_sat, v))
         self.saturated = out != v
-        if not self.saturated:  # anti-windup: hold the state while saturated
+        if not (self.saturated or frozen):  # anti-windup: hold the state while saturated
             A, B = self._A, self._B
             self.x = [
                 sum(A[i][j] * x[j] for j in range(self._n))

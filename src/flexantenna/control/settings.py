@@ -170,6 +170,17 @@ class ExperimentSettings:
         test follows a sensor twice as noisy without a false impact in a thousand free
         sweeps, where the paper's recalibrated test has 12; on rods unlike the model both
         have some (docs/estimation.md).
+    controller : {"paper", "fast"}
+        Stage 3's force law: the paper's PI with its double pole at ``p_F``, designed on the
+        first-mode truncation and started as a step; or the fast controller
+        (:class:`~.force.FastForce`, ``docs/force-control.md``): the move from the hold
+        force to the target as one shaped, drive-limited transition fed forward through
+        the full model's DC gain, the motor made to follow it by feeding its acceleration
+        forward, and an integral loop on what the model did not predict.
+    shaper : {"zv", "zvd", "none"}
+        The fast controller's input shaper at the measured pinned frequency: zero
+        vibration (two impulses half a period apart), ZVD (three, a period; robust to a
+        frequency error about twice as large), or none.
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
@@ -209,6 +220,8 @@ class ExperimentSettings:
     interpolate_fft: bool = True
     estimator: Literal["exact", "paper"] = "exact"
     detector: Literal["cusum", "paper"] = "paper"
+    controller: Literal["fast", "paper"] = "paper"
+    shaper: Literal["none", "zv", "zvd"] = "zv"
     false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
 
@@ -232,6 +245,12 @@ class ExperimentSettings:
             raise SettingsError(f"{owner}: estimator={self.estimator!r} must be 'exact' or 'paper'")
         if self.detector not in ("cusum", "paper"):
             raise SettingsError(f"{owner}: detector={self.detector!r} must be 'cusum' or 'paper'")
+        if self.controller not in ("fast", "paper"):
+            raise SettingsError(
+                f"{owner}: controller={self.controller!r} must be 'fast' or 'paper'"
+            )
+        if self.shaper not in ("none", "zv", "zvd"):
+            raise SettingsError(f"{owner}: shaper={self.shaper!r} must be 'none', 'zv' or 'zvd'")
         if not isinstance(self.interpolate_fft, bool):
             raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
         check = self.force_check_n

@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.inner_loop import smooth_ramp
-from .estimator import ContactEstimate, choose_estimate, estimate_window, lever_arm_drifted
-from .force import DiscreteForcePI, missed_target
+from .estimator import ContactEstimate, choose_estimate, estimate_window
+from .force import FastForce, ForceCommand, PaperForce, force_law, stage3_verdict
 from .impact import impact_detector
 from .inner import DiscreteInnerLoop
 from .log import RunLog
@@ -37,7 +37,6 @@ from .procedure import (
     REFLEX_CLEAR_SAMPLES,
     REFLEX_MAX_S,
     REFLEX_RELEASE,
-    TARGET_BAND,
     TARGET_CHECK_S,
 )
 from .retract import REST_SAMPLES, RetractPlan, smoothstep
@@ -114,7 +113,8 @@ class Supervisor:
         self._ref = [0.0, 0.0]
         self._window_t: list[float] = []
         self._window_f: list[float] = []
-        self._force_pi: DiscreteForcePI | None = None
+        self._law: PaperForce | FastForce | None = None
+        self._cmd = ForceCommand(0.0)  # the force law's last command (its motion, voltage)
         self._lost = 0
         self._plan: RetractPlan | None = None
         self._reflex = False
@@ -172,6 +172,8 @@ class Supervisor:
     def _enter(self, stage: Stage, t: float) -> None:
         self.stage = stage
         self._t_stage = t
+        if stage == "retract":  # bumpless: the retract resets the loop where the motor is
+            self._cmd = ForceCommand(0.0)
 
     def _retract(
         self, reason: FinalState, m: Measure, value: float = math.nan, limit: float = math.nan
@@ -277,9 +279,12 @@ class Supervisor:
             self._retract("estimation_failed", m, lc_m, L * MAX_CONTACT_FRACTION)
             return
         lc_nd = min(lc_m / L, 1.0)
-        pi = self.config.tables.gains(lc_nd, m.angles[k] if k == 1 else 0.0)
-        self._force_pi = DiscreteForcePI(pi, self.ts)
-        self.torque_reference_nm = self.settings.direction * self.settings.force_n * lc_m
+        theta_e = m.angles[k] if k == 1 else 0.0
+        self.torque_reference_nm = target = self.settings.direction * self.settings.force_n * lc_m
+        self._law = force_law(
+            self.config, self.settings, k, (lc_nd, theta_e), target, est.frequency_hz,
+            self._window_t,
+        )  # fmt: skip
         self.estimate_lever_m = lc_m
         self._hold_from = self._ref[k]
         self.force_start_s = m.t
@@ -288,11 +293,11 @@ class Supervisor:
     def _force(self, m: Measure, tau: float) -> None:
         """Stage 3: PI force control for ``force_s``; watch for a lost contact."""
         st = self.settings
-        pi = self._force_pi
-        if pi is None:  # pragma: no cover - _start_force sets it before entering stage 3
+        law = self._law
+        if law is None:  # pragma: no cover - _start_force sets it before entering stage 3
             raise RuntimeError("Supervisor: stage 3 without a force loop")
-        error = self.torque_reference_nm - m.torque_c
-        self._ref[self.k_axis] = self._hold_from + pi.update(error)
+        self._cmd = law.update(m.torque_c, tau, self.inner[self.k_axis].saturated)
+        self._ref[self.k_axis] = self._hold_from + self._cmd.offset_rad
         low = st.direction * m.torque_c < st.contact_lost_fraction * abs(self.torque_reference_nm)
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
@@ -304,28 +309,14 @@ class Supervisor:
             self._lost = 0
         self._recent.append(m.torque_c)
         self._recent_f.append(m.force_c)
-        full = len(self._recent_f) == self._recent_f.maxlen
-        frac = st.consistency_fraction if full and tau >= CONTACT_LOST_GRACE_S else None
-        if lever_arm_drifted(
-            self._recent,
-            self._recent_f,
-            st.direction,
-            self.estimate_lever_m,
-            frac,
-            self.robot.beam.length_m,
-        ):
-            lever = float(np.mean(self._recent)) / float(np.mean(self._recent_f))
-            self._retract("estimate_inconsistent", m, lever, self.estimate_lever_m)
+        verdict = stage3_verdict(
+            st, tau, self._recent, self._recent_f, self.torque_reference_nm,
+            self.estimate_lever_m, self.robot.beam.length_m,
+        )  # fmt: skip
+        if verdict is not None:
+            self._retract(verdict[0], m, verdict[1], verdict[2])
             return
         if tau >= st.force_s:
-            # Completed only if the torque and the measured force got to their targets.
-            missed = missed_target(
-                self._recent, self.torque_reference_nm, self._recent_f, st.force_n,
-                st.direction, TARGET_BAND, st.force_check_n,
-            )  # fmt: skip
-            if missed is not None:
-                self._retract("target_not_reached", m, *missed)
-                return
             self.final_state = "completed"
             self._enter("done", m.t)
 
@@ -421,10 +412,13 @@ class Supervisor:
         tq = coupling_torques_nm(m.ft)
         if self.trip is not None and self.trip.reaction != "retract":
             tq = (0.0, 0.0)  # the force sensor is not to be trusted: no feed-forward from it
-        volts = (
-            self.inner[0].update(self._ref[0], m.angles[0], tq[0]),
-            self.inner[1].update(self._ref[1], m.angles[1], tq[1]),
+        c, idle = self._cmd, ForceCommand(0.0)
+        cmds = (c, idle) if k == 0 else (idle, c)
+        az, el = (
+            loop.update(r, a - x.track_rad, t, x.feedforward_v, x.friction_direction, x.hold)
+            for loop, r, a, t, x in zip(self.inner, self._ref, m.angles, tq, cmds, strict=True)
         )
+        volts = (az, el)
         if self.trip is not None and self.trip.reaction == "power_off":
             volts = (0.0, 0.0)  # category 0: the drives off at once
         elif self._reflex:  # full reverse on the pushing axis, bypassing its loop

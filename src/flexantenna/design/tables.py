@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 from ..beam.exact import exact_frequencies, exact_w1_table
 from ..beam.grids import contact_grid
 from ..files import write_atomic
-from ..linear.transfer import TruncationKind, truncation_coefficients
+from ..linear.transfer import TruncationKind, static_gains_nm_per_rad, truncation_coefficients
 from ..linear.truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
 from ..params.robot import ControlParams, RobotParams
 from ..params.validate import ParameterError, build_dataclass, dataclass_to_dict
@@ -31,7 +32,7 @@ from .force_pi import ForcePI, double_root_gains
 __all__ = ["TABLES_FORMAT", "ContactCandidates", "DesignTables", "same_design"]
 
 FloatArray = NDArray[np.float64]
-TABLES_FORMAT = 2
+TABLES_FORMAT = 3
 EXACT_MARGIN = 0.01
 """With the exact table, a measured frequency up to 1 % beyond a branch's end (above the
 peak, below the tip's) is taken as that end: the FFT peak of a 0.7 s window spreads by
@@ -76,6 +77,10 @@ class DesignTables:
         The same of the exact Euler-Bernoulli beam, pinned at ``lc`` on a clamped base
         (Wittrick-Williams, :func:`~flexantenna.beam.exact.exact_frequencies`): what the
         contact estimator inverts unless told to do as the paper does.
+    static_bending_nm_per_rad, static_gravity_nm_per_rad : ndarray, shape (C,)
+        The full model's DC gain ``G(0) = bending + gravity sin(theta_e)`` (N m / rad),
+        all modes (:func:`~flexantenna.linear.transfer.static_gains_nm_per_rad`): what
+        the fast force controller's feed-forward divides by.
     """
 
     params: RobotParams
@@ -85,6 +90,8 @@ class DesignTables:
     ac_per_s: FloatArray
     w1_rad_s: FloatArray
     w1_exact_rad_s: FloatArray
+    static_bending_nm_per_rad: FloatArray
+    static_gravity_nm_per_rad: FloatArray
 
     @classmethod
     def compute(
@@ -121,7 +128,8 @@ class DesignTables:
             eps_s=params.control.inner_time_constant_s,
             pole_rad_s=params.control.outer_pole_rad_s,
         )
-        return cls(params.robot, lc, theta, kc, ac, alpha, exact_w1_rad_s(params, lc))
+        static = static_gains_nm_per_rad(params, lc)
+        return cls(params.robot, lc, theta, kc, ac, alpha, exact_w1_rad_s(params, lc), *static)
 
     @property
     def peak_index(self) -> int:
@@ -160,6 +168,21 @@ class DesignTables:
             interp(self.ac_per_s),
             self.params.control.inner_time_constant_s,
         )
+
+    def static_gain_nm_per_rad(self, contact_nd: float, theta_e_rad: float = 0.0) -> float:
+        """The full model's DC gain ``G(0)`` at ``(lc, theta_e)`` (N m / rad), interpolated.
+
+        Parameters
+        ----------
+        contact_nd : float
+            The contact point (fraction of L).
+        theta_e_rad : float
+            The surface angle (rad).
+        """
+        lc = float(np.clip(contact_nd, self.contact_nd[0], self.contact_nd[-1]))
+        bending = float(np.interp(lc, self.contact_nd, self.static_bending_nm_per_rad))
+        gravity = float(np.interp(lc, self.contact_nd, self.static_gravity_nm_per_rad))
+        return bending + gravity * math.sin(theta_e_rad)
 
     def contact_candidates(
         self, w1_rad_s: float, *, table: Literal["exact", "paper"] = "paper"
@@ -210,6 +233,8 @@ class DesignTables:
             "ac_per_s": self.ac_per_s,
             "w1_rad_s": self.w1_rad_s,
             "w1_exact_rad_s": self.w1_exact_rad_s,
+            "static_bending_nm_per_rad": self.static_bending_nm_per_rad,
+            "static_gravity_nm_per_rad": self.static_gravity_nm_per_rad,
             **(extra or {}),
         }
         buf = io.BytesIO()
@@ -268,6 +293,8 @@ class DesignTables:
                         "ac_per_s",
                         "w1_rad_s",
                         "w1_exact_rad_s",
+                        "static_bending_nm_per_rad",
+                        "static_gravity_nm_per_rad",
                     )
                 }
                 more = {k: np.array(data[k]) for k in extra}

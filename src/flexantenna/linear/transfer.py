@@ -44,6 +44,7 @@ __all__ = [
     "Truncation",
     "TruncationKind",
     "contact_transfer",
+    "static_gains_nm_per_rad",
     "truncation_coefficients",
 ]
 
@@ -278,3 +279,35 @@ def truncation_coefficients(
         t = _truncate(_modal(beam.contact(float(lc))), truncation)
         out[:, i] = (t.a_nd, t.b_nd, t.c_nd, t.d_nd)
     return out[0], out[1], out[2], out[3]
+
+
+def static_gains_nm_per_rad(
+    params: RobotParams, contact_nd: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The full model's DC gain ``G(0) = G_b(0) + G_g(0) sin(theta_e)`` at many contact points.
+
+    ``G_b(0) = c_m + c_q K^-1 k_m`` and the gravity part ``-c_q K^-1 k_g g_nd``, in SI
+    (N m / rad): all modes, not the first-mode truncation.  For a rigid contact the bending
+    part is the static stiffness of a beam clamped at the base and pinned at ``lc``,
+    ``3 EI / lc`` (a contact at the only mass has no mode and ``G = c_m``).  Returns
+    ``(bending, gravity)``, each shape (C,): ``G(0) = bending + gravity * sin(theta_e)``.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    contact_nd : ndarray, shape (C,)
+        Contact points.
+    """
+    beam = LumpedBeam(params.layout)
+    torque = params.beam.scales.factor("torque")
+    lcs = np.asarray(contact_nd, dtype=float)
+    bending, gravity = np.empty(lcs.size), np.empty(lcs.size)
+    for i, lc in enumerate(lcs):
+        m = beam.contact(float(lc))
+        if m.order == 0:
+            bending[i], gravity[i] = m.c_m, 0.0
+            continue
+        bending[i] = m.c_m + m.c_q @ np.linalg.solve(m.K, m.k_m)
+        gravity[i] = -(m.c_q @ np.linalg.solve(m.K, m.k_g)) * params.gravity_nd
+    return bending * torque, gravity * torque
