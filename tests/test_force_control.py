@@ -183,3 +183,114 @@ def test_the_fast_controller_settles_faster_than_the_paper(
     assert abs(float(fast["force_error_pct"])) < 2.0  # type: ignore[arg-type]
     assert float(fast["settling_time_s"]) < 0.5 * float(paper["settling_time_s"])  # type: ignore[arg-type]
     assert fast["contact_lost_pct"] == 0.0
+
+
+def test_a_kick_changes_the_angular_momentum_by_its_moment() -> None:
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    params = SystemParams()
+    twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.6)], seed=0)
+    twin.reset()
+    twin.planes  # noqa: B018 - the planes exist after reset
+    plane = twin._planes[0]
+    plane.stuck = False
+    before = twin.angular_momentum_nms()[0]
+    twin.kick("azimuth", 0.4, 1e-4)
+    # A transverse impulse P at s adds s P of angular momentum about the motor axis.
+    assert twin.angular_momentum_nms()[0] - before == pytest.approx(0.4 * 1e-4, rel=1e-9)
+    with pytest.raises(ValueError, match="position_m"):
+        twin.kick("azimuth", 2.0, 1e-4)
+
+
+@pytest.mark.parametrize("lc", [0.4, 0.9])
+def test_the_rods_own_pinned_mode_is_the_twins(lc: float) -> None:
+    from flexantenna.twin import DigitalTwin, place_cylinder, twin_frequencies_nd
+
+    params = SystemParams()
+    twin = DigitalTwin(params, [place_cylinder(params, "azimuth", lc)], seed=0)
+    twin.reset()
+    w, zeta = twin.pinned_damping_ratio("azimuth")
+    # The frequency is the twin's pinned frequency (computed by another route) ...
+    contact = twin._planes[0].s_c / params.beam.length_m
+    w1 = params.beam.scales.from_nd(
+        float(twin_frequencies_nd(params, contact, modes=1)[0]), "frequency"
+    )
+    assert w == pytest.approx(w1, rel=0.01)
+    # ... and its damping that of the rod's modal damping, give or take the contact's mix.
+    assert 0.5 * params.twin.rod.damping_ratio < zeta < 1.2 * params.twin.rod.damping_ratio
+
+
+@pytest.mark.parametrize("zeta", [0.01, 0.08])
+def test_the_ring_fit_finds_a_known_damping(zeta: float) -> None:
+    from flexantenna.experiments.kick import identified_damping_ratio
+
+    ts, w = 1e-3, 300.0
+    t = np.arange(0.0, 1.0, ts)
+    kick = 0.5
+    after = np.clip(t - kick, 0.0, None)
+    wd = w * math.sqrt(1 - zeta**2)
+    ring = np.where(t > kick, np.exp(-zeta * w * after) * np.sin(wd * after), 0.0)
+    noise = np.random.default_rng(1).standard_normal(t.size) * 0.01
+    stage = np.full(t.size, 3.0)
+    est = identified_damping_ratio(t, 0.2 + ring + noise, stage, kick, 0.9 * w)
+    assert est == pytest.approx(zeta, rel=0.1)
+
+
+def test_the_damper_is_the_tustin_image_of_its_filter() -> None:
+    from flexantenna.design.damping import damper_biquad
+
+    c, w, ts = 0.8, 500.0, 1e-3
+    b0, b1, b2, a1, a2 = damper_biquad(c, w, ts)
+    ref = ct.sample_system(ct.tf([-c, 0.0], [1 / w**2, 2 / w, 1.0]), ts, method="tustin")
+    num, den = np.asarray(ref.num[0][0]), np.asarray(ref.den[0][0])
+    assert np.allclose([b0, b1, b2], num / den[0], atol=1e-12)
+    assert np.allclose([1.0, a1, a2], den / den[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("beam", [BeamParams(), BeamParams(length_m=0.8, area_moment_m4=2e-12)])
+def test_the_ideal_bound_is_the_root_locus_of_integral_force_feedback(beam: BeamParams) -> None:
+    from flexantenna.design.damping import ideal_damping_bound
+
+    params = RobotParams(beam=beam)
+    for lc in (0.5, 0.9):
+        G = contact_transfer(params, lc).G()
+        alpha = float(np.min(np.abs(G.poles())))
+        best = 0.0
+        for g in np.geomspace(1e-2, 1e3, 400) / float(np.real(ct.evalfr(G, 1e9j))):
+            poles = ct.feedback(ct.tf([g], [1, 0]) * G, 1).poles()
+            near = poles[np.argmin(np.abs(np.abs(poles) - alpha) + 1e9 * (poles.imag <= 0))]
+            best = max(best, -near.real / abs(near))
+        bound = ideal_damping_bound(params, lc)
+        # The formula is the small-separation limit of the root locus's largest damping.
+        assert best == pytest.approx(bound, rel=0.25)
+
+
+def test_the_damper_table_keeps_its_noise_budget() -> None:
+    from flexantenna.design.damping import DamperTable
+
+    params = RobotParams()
+    table = DamperTable.compute(params, params.azimuth, np.array([0.5, 0.9]))
+    quiet, noisy = table.choose(0.5, 2e-4), table.choose(0.5, 2e-3)
+    assert quiet.voltage_rms_v <= 0.1 + 1e-12 and noisy.voltage_rms_v <= 0.1 + 1e-12
+    # A noisier sensor leaves less to damp with; no budget at all, the most.
+    assert noisy.added_damping <= quiet.added_damping <= quiet.added_damping_no_budget
+    assert quiet.added_damping > 0 and table.choose(0.9, 1e9).gain_v_s_per_nm == 0.0
+
+
+def test_the_kick_test_measures_the_rods_own_damping_and_the_dampers(params: SystemParams) -> None:
+    out = {}
+    for damp in (False, True):
+        out[damp] = run_scenario(
+            params,
+            Scenario(contact_nd=0.7, seed=0, kick_n_s=2e-5),
+            settings=ExperimentSettings(controller="fast", active_damping=damp),
+        ).summary
+    off, on = out[False], out[True]
+    # Without the damper the ring dies at the rod's own rate (the twin's truth) ...
+    assert float(off["pinned_mode_damping_ratio"]) == pytest.approx(  # type: ignore[arg-type]
+        float(off["rod_damping_ratio"]),
+        abs=0.003,  # type: ignore[arg-type]
+    )
+    # ... with it, faster.
+    assert float(on["pinned_mode_damping_ratio"]) > float(off["pinned_mode_damping_ratio"]) + 0.003  # type: ignore[arg-type]
+    assert 0 < float(on["damping_bound_actuator"]) and 0 < float(on["damping_bound_ideal"])  # type: ignore[arg-type]

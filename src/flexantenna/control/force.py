@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.config import ControllerConfig
+from ..design.damping import DamperTable, damper_biquad
 from ..design.fast_force import FastForceDesign, design_fast_force
 from ..design.force_pi import ForcePI
 from .estimator import lever_arm_drifted
@@ -149,6 +150,13 @@ class FastForce:
         n = max(1, round(2 * math.pi / (design.pinned_rad_s * sample_time_s)))
         self._errors: deque[float] = deque(maxlen=n)
         self._error_sum = 0.0
+        d = design.damper
+        self._biquad = (
+            damper_biquad(d.gain_v_s_per_nm, d.filter_rad_s, sample_time_s)
+            if d is not None and d.gain_v_s_per_nm > 0
+            else None
+        )
+        self._e1 = self._e2 = self._v1 = self._v2 = 0.0
 
     def update(self, torque_nm: float, time_s: float, saturated: bool = False) -> ForceCommand:
         """One sample.
@@ -181,6 +189,14 @@ class FastForce:
         # The voltage is held over the next sample: the motion's mean over it.
         _, v, a = d.move.at(time_s + self._ts / 2)
         volts = (d.inertia_kg_m2 * a + d.viscous_nm_s * v) / d.torque_per_volt_nm_v
+        if self._biquad is not None:  # the damper, on what the plan did not predict
+            b0, b1, b2, a1, a2 = self._biquad
+            e = torque_nm - (d.hold_torque_nm + d.static_gain_nm_per_rad * q)
+            damp = b0 * e + b1 * self._e1 + b2 * self._e2 - a1 * self._v1 - a2 * self._v2
+            self._e2, self._e1, self._v2, self._v1 = self._e1, e, self._v1, damp
+            # Inside the dead-zone compensation: it decides where the drive breaks away
+            # (outside, a damper's tenths of a volt never move a motor held by stiction).
+            volts += damp
         direction = math.copysign(1.0, d.move.distance) if moving else None
         return ForceCommand(self._u, q, volts, direction, resting and not moving)
 
@@ -193,6 +209,8 @@ def force_law(
     target_nm: float,
     frequency_hz: float,
     hold_torque_nm: Sequence[float],
+    dampers: DamperTable | None = None,
+    noise_nm: float = 0.0,
 ) -> PaperForce | FastForce:
     """Stage 3's law for the estimated contact, as ``settings.controller`` says.
 
@@ -213,6 +231,10 @@ def force_law(
     hold_torque_nm : sequence of float
         The torque measured over stage 2's window (N m); its last pinned period is the
         torque the transition starts from.
+    dampers : DamperTable, optional
+        The pushing drive's damper table (None: no active damping).
+    noise_nm : float
+        The torque noise the tare measured (N m): the damper's noise budget uses it.
     """
     lc_nd, theta_e = contact
     tables, ts = config.tables, config.robot.control.sample_time_s
@@ -231,6 +253,7 @@ def force_law(
         shaper=settings.shaper,
         sample_time_s=ts,
         max_speed_rad_s=settings.speed_limit_rad_s,
+        damper=dampers.choose(lc_nd, noise_nm) if dampers is not None else None,
     )
     return FastForce(design, ts)
 

@@ -181,6 +181,10 @@ class ExperimentSettings:
         The fast controller's input shaper at the measured pinned frequency: zero
         vibration (two impulses half a period apart), ZVD (three, a period; robust to a
         frequency error about twice as large), or none.
+    active_damping : bool
+        The fast controller also damps the pinned mode: a filtered derivative of the
+        torque's deviation from the plan, added to the motor voltage, tuned on the model
+        within the drive's noise budget (:mod:`flexantenna.design.damping`).
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
@@ -222,6 +226,7 @@ class ExperimentSettings:
     detector: Literal["cusum", "paper"] = "paper"
     controller: Literal["fast", "paper"] = "paper"
     shaper: Literal["none", "zv", "zvd"] = "zv"
+    active_damping: bool = True
     false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
 
@@ -249,6 +254,8 @@ class ExperimentSettings:
             raise SettingsError(
                 f"{owner}: controller={self.controller!r} must be 'fast' or 'paper'"
             )
+        if not isinstance(self.active_damping, bool):
+            raise SettingsError(f"{owner}: active_damping={self.active_damping!r} must be a bool")
         if self.shaper not in ("none", "zv", "zvd"):
             raise SettingsError(f"{owner}: shaper={self.shaper!r} must be 'none', 'zv' or 'zvd'")
         if not isinstance(self.interpolate_fft, bool):

@@ -22,7 +22,9 @@ from numpy.typing import NDArray
 
 from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
+from ..design.damping import damper_table
 from ..design.inner_loop import smooth_ramp
+from .cusum import noise_from_samples
 from .estimator import ContactEstimate, choose_estimate, estimate_window
 from .force import FastForce, ForceCommand, PaperForce, force_law, stage3_verdict
 from .impact import impact_detector
@@ -91,6 +93,9 @@ class Supervisor:
         self.ts = self.robot.control.sample_time_s
         self.inner = [DiscreteInnerLoop(d, self.ts) for d in config.inner]
         self.detector = impact_detector(self.robot, settings, self.k_axis)
+        fast = settings.controller == "fast" and settings.active_damping  # tabulated now
+        self._dampers = damper_table(self.robot, config.inner[self.k_axis].motor) if fast else None
+        self.torque_noise_nm = 0.0
         watched = AXIS_CHANNELS[self.k_axis]  # its shear and torque: checked for stuck values
         self.safety = SafetyMonitor(settings, config.sensor_range, self.ts, watched)
         self.trip: Trip | None = None
@@ -215,6 +220,7 @@ class Supervisor:
             return tau
         tare = np.asarray(self._tare)
         self.detector.learn_noise(tare[:, AXIS_CHANNELS[self.k_axis][1]])
+        self.torque_noise_nm = noise_from_samples(tare[:, AXIS_CHANNELS[self.k_axis][1]])
         mean = np.mean(tare, axis=0)
         expected = rod_weight_load(self.robot, m.angles[1])
         self._offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
@@ -283,7 +289,7 @@ class Supervisor:
         self.torque_reference_nm = target = self.settings.direction * self.settings.force_n * lc_m
         self._law = force_law(
             self.config, self.settings, k, (lc_nd, theta_e), target, est.frequency_hz,
-            self._window_t,
+            self._window_t, self._dampers, self.torque_noise_nm,
         )  # fmt: skip
         self.estimate_lever_m = lc_m
         self._hold_from = self._ref[k]

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from ..errors import UserError
 from ..params.robot import MotorParams
+from .damping import DamperDesign
 from .shaping import GRID_PER_SAMPLE, ShapedMove, ShaperKind, shaper_impulses
 
 __all__ = [
@@ -103,6 +104,8 @@ class FastForceDesign:
         Where the torque starts and where it goes (N m).
     inertia_kg_m2, viscous_nm_s, torque_per_volt_nm_v : float
         The drive's output-side ``J``, ``B`` and ``n Km``: the feed-forward voltage.
+    damper : DamperDesign or None
+        The active damper (None: none).
     """
 
     static_gain_nm_per_rad: float
@@ -114,6 +117,7 @@ class FastForceDesign:
     inertia_kg_m2: float
     viscous_nm_s: float
     torque_per_volt_nm_v: float
+    damper: DamperDesign | None = None
 
 
 def design_fast_force(
@@ -126,6 +130,7 @@ def design_fast_force(
     shaper: ShaperKind = "zv",
     sample_time_s: float = 1e-3,
     max_speed_rad_s: float = math.inf,
+    damper: DamperDesign | None = None,
 ) -> FastForceDesign:
     """The transition and the integral gain for one stage 3.
 
@@ -146,6 +151,8 @@ def design_fast_force(
     max_speed_rad_s : float
         The move's speed stays below this share :data:`ACCELERATION_MARGIN` of it (rad/s):
         the safety layer's speed limit.
+    damper : DamperDesign, optional
+        The active damper at this contact (:meth:`~.damping.DamperTable.choose`).
     """
     g0 = static_gain_nm_per_rad
     if not (math.isfinite(g0) and g0 > 0):
@@ -179,4 +186,5 @@ def design_fast_force(
         inertia_kg_m2=motor.inertia_output_kg_m2,
         viscous_nm_s=motor.viscous_friction_output_nm_s,
         torque_per_volt_nm_v=motor.torque_constant_output_nm_per_v,
+        damper=damper,
     )

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from ..backend import Sample
 from ..control.approach import closest_stoppable_contact_nd
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
@@ -28,6 +29,7 @@ from ..params import SystemParams
 from ..params.toml_io import read_toml
 from ..params.validate import build_dataclass
 from ..twin import DigitalTwin, GroundTruth, place_cylinder
+from .kick import KickTest
 from .scenario import RunResult, Scenario
 from .scoring import score_run
 
@@ -249,11 +251,18 @@ def run_scenario(
     with tqdm(
         total=None, desc="experiment", unit="sample", disable=not progress, mininterval=0.2
     ) as bar:
-        run_on_backend(twin, supervisor, max_time_s=max_time, on_tick=lambda _: bar.update())
+        kick = KickTest(twin, supervisor, scenario)
+
+        def tick(sample: Sample) -> None:
+            kick.on_tick(sample)
+            bar.update()
+
+        run_on_backend(twin, supervisor, max_time_s=max_time, on_tick=tick)
     truth = twin.ground_truth()
     series = collect_series(supervisor, truth, scenario.axis)
     metrics, force_mean = score_run(
         params, scenario, settings, supervisor, truth, series, calibrated_here=calibrated_here
     )
+    metrics = kick.metrics(params, metrics, series)
     logger.info("finished: %s", metrics.final_state)
     return RunResult(scenario, settings, params, series, truth, metrics, force_mean)

@@ -82,12 +82,22 @@ class Scenario:
         Rod angle at which it touches (rad), relative to the start.
     seed : int
         Seed of the twin's sensor noise.
+    kick_n_s : float
+        A disturbance test: a transverse impulse on the rod during stage 3 (N s, pushing
+        the rod further onto the object); 0: none.
+    kick_position_nd : float
+        Where it strikes (fraction of L).
+    kick_after_s : float
+        When, after stage 3 began (s).
     """
 
     axis: AxisName = "azimuth"
     contact_nd: float = 0.9
     theta_e_rad: float = 0.08
     seed: int = 0
+    kick_n_s: float = 0.0
+    kick_position_nd: float = 1.0
+    kick_after_s: float = 0.6
 
     def __post_init__(self) -> None:
         if self.axis not in ("azimuth", "elevation"):
@@ -99,6 +109,15 @@ class Scenario:
             )
         if not math.isfinite(self.theta_e_rad):
             raise ScenarioError(f"Scenario: theta_e_rad={self.theta_e_rad!r} must be finite")
+        if not (
+            math.isfinite(self.kick_n_s)
+            and 0 < self.kick_position_nd <= 1
+            and 0 <= self.kick_after_s < math.inf
+        ):
+            raise ScenarioError(
+                f"Scenario: kick_n_s={self.kick_n_s!r} must be finite, kick_position_nd="
+                f"{self.kick_position_nd!r} in (0, 1] and kick_after_s={self.kick_after_s!r} >= 0"
+            )
 
 
 @dataclass(frozen=True)
@@ -117,6 +136,9 @@ class MeasuredMetrics:
         5 % settling of the measured torque's period mean (s).
     settled : bool
         Whether it settled.
+    pinned_mode_damping_ratio : float
+        A kick test's ring identified from the measured coupling torque, as on the rig
+        (its ring at the base is small against the sensor's noise: a rough figure).
     """
 
     force_mean_n: float = math.nan
@@ -124,6 +146,7 @@ class MeasuredMetrics:
     force_error_pct: float = math.nan
     settling_time_s: float = math.nan
     settled: bool = False
+    pinned_mode_damping_ratio: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -195,6 +218,16 @@ class RunMetrics:
         of the measured frequency, both branches where the static ratio cannot choose).
     rod_identified : bool
         Whether the controller's ``[beam]`` came from ``flexantenna identify``.
+    pinned_mode_damping_ratio : float
+        A kick test's result: the damping ratio of the ring after the kick, identified
+        from the true contact force (1 ms averages; a damped-mode fit); NaN without a
+        kick.  ``measured`` has the same from the measured torque.
+    rod_damping_ratio : float
+        The twin rod's own damping of that mode in contact, the motor held (its truth).
+    damping_bound_ideal, damping_bound_actuator : float
+        What feedback of the coupling torque can add to it: through a perfect position
+        source (the collocated bound) and through this drive within its noise budget, on
+        the controller's model at the estimated contact (``docs/force-control.md``).
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -232,6 +265,10 @@ class RunMetrics:
     estimation_window_s: float = math.nan
     contact_uncertainty_mm: float = math.nan
     rod_identified: bool = False
+    pinned_mode_damping_ratio: float = math.nan
+    rod_damping_ratio: float = math.nan
+    damping_bound_ideal: float = math.nan
+    damping_bound_actuator: float = math.nan
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

@@ -344,6 +344,61 @@ class DigitalTwin(Backend):
             float(el.model.M[0] @ el.x[el.nq :]),
         )
 
+    def kick(self, axis: Axis, position_m: float, impulse_n_s: float) -> None:
+        """Strike the rod: a transverse impulse at ``position_m``, now (a disturbance test).
+
+        The velocities jump by ``M^-1 n impulse`` (``n`` the point's shape vector); a motor
+        held by its stiction stays where it is, only the rod's velocities jump.
+
+        Parameters
+        ----------
+        axis : {'azimuth', 'elevation'}
+            The plane of the impulse.
+        position_m : float
+            Where along the rod, in (0, L] (m).
+        impulse_n_s : float
+            The impulse (N s), signed like the plane's displacement.
+        """
+        plane = self._planes[AXIS_ORDER.index(axis)]
+        length = plane.model.beam.length_m
+        if not (0 < position_m <= length and math.isfinite(impulse_n_s)):
+            raise UserError(
+                f"DigitalTwin.kick: position_m={position_m!r} must lie in (0, {length}] "
+                f"and impulse_n_s={impulse_n_s!r} be finite"
+            )
+        m, nq = plane.model, plane.nq
+        load = m.contact_vector(position_m) * impulse_n_s
+        dv = np.zeros(nq)
+        if plane.stuck:
+            dv[1:] = np.linalg.solve(m.M[1:, 1:], load[1:])
+        else:
+            dv[:] = np.linalg.solve(m.M, load)
+        plane.x = plane.x.copy()
+        plane.x[nq:] += dv
+        plane.y = plane._evaluate(plane._mode(plane.ts))
+
+    def pinned_damping_ratio(self, axis: Axis) -> tuple[float, float]:
+        """The rod's own pinned mode in contact, the motor held: ``(frequency_rad_s, zeta)``.
+
+        The lowest mode of the plane's model with its contact spring and the motor still
+        (ground truth for a damping test; the controller never sees it).
+
+        Parameters
+        ----------
+        axis : {'azimuth', 'elevation'}
+            The plane.
+        """
+        plane = self._planes[AXIS_ORDER.index(axis)]
+        if plane.spring is None:
+            raise UserError(f"DigitalTwin.pinned_damping_ratio: no object in the {axis} plane")
+        A = plane.model._matrices(plane.spring, True)[0]
+        nq = plane.nq
+        keep = np.r_[1:nq, nq + 1 : 2 * nq]  # without the held motor's angle and speed
+        s = np.linalg.eigvals(A[np.ix_(keep, keep)])
+        s = s[s.imag > 1e-6]
+        low = s[np.argmin(np.abs(s))]
+        return float(abs(low)), float(-low.real / abs(low))
+
     def set_state(self, axis: Axis, x: FloatArray) -> None:
         """Overwrite one plane's state ``[q, q']`` (for validation experiments).
 

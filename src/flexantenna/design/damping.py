@@ -1,0 +1,433 @@
+"""Active damping of the pinned mode from the measured coupling torque (issue J).
+
+**The ideal bound.**  With the motor a perfect position source, the torque per motor
+angle is ``G(s)``: collocated, its poles ``+-j w_k`` (the pinned modes) and zeros
+``+-j z_k`` (the rod with a free base) alternate.  Integral force feedback
+``theta = -(g/s) Gamma`` moves the first pole from ``j alpha`` towards ``j z_1`` through the
+left half-plane; the largest damping it reaches is ``(alpha - z_1) / (2 z_1)`` (Preumont,
+*Vibration Control of Active Structures*, ch. 13): :func:`ideal_damping_bound`, on the full
+model (the first-mode truncation's ``beta`` over-states ``z_1`` near the peak).
+
+**The actuator.**  The motor is not a position source at the pinned frequency (90-700
+rad/s): its position loop closes at 60 rad/s, and it is a heavy inertia (reflected ``J``
+35 times the rod's) driven by a saturating voltage.  The damper is therefore a voltage
+added to the inner loop's output, ``V_d = -c s / (1 + s / w_f)^2 (Gamma - Gamma_plan)``:
+on an inertia ``theta ~ n Km V / (J s^2)``, a filtered derivative of the torque is the
+integral force feedback of the ideal case, with gain ``g = c n Km / J``.  Its voltage
+carries the sensor's torque noise, differentiated: ``c`` and ``w_f`` are chosen
+(:func:`tune_damper`) for the largest damping of the pinned mode of the whole sampled loop
+(the hub and rod, the inner loop with its coupling compensation, zero-order hold at
+``Ts``) whose noise voltage stays within :data:`DAMPER_VOLTAGE_RMS_V`.  That largest
+damping, over this family, is the **actuator-limited bound**; the same search without the
+noise budget (only the loop's bandwidth and sampling) is reported beside it.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from ..errors import UserError
+from ..linear.transfer import contact_transfer
+from ..params.robot import MotorParams, RobotParams
+from .inner_loop import design_inner_loop
+
+__all__ = [
+    "DAMPER_VOLTAGE_RMS_V",
+    "MODEL_ROD_DAMPING",
+    "DamperDesign",
+    "DamperTable",
+    "damper_biquad",
+    "damper_filter",
+    "damper_table",
+    "ideal_damping_bound",
+    "pinned_damping",
+    "tune_damper",
+]
+
+FloatArray = NDArray[np.float64]
+
+DAMPER_VOLTAGE_RMS_V = 0.1
+"""The damper's noise voltage may be this large (V rms): three of it fit in what the
+drive has left at the largest load (``v_sat - V_f - Gamma / (n Km)`` is 0.33 V at 0.3 N on
+the tip)."""
+
+MODEL_ROD_DAMPING = 0.02
+"""The rod's own damping ratio the design assumes (the twin's default); the damping added
+is nearly independent of it."""
+
+FILTER_RATIOS = (1.5, 2.0, 3.0, 4.0, 6.0)
+"""``w_f / alpha`` the search tries."""
+
+
+def ideal_damping_bound(params: RobotParams, contact_nd: float, theta_e_rad: float = 0.0) -> float:
+    """``(alpha - z_1) / (2 z_1)`` of the full model at a contact: what integral force
+    feedback through a perfect position source can give the pinned mode.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot.
+    contact_nd : float
+        The contact point (fraction of L).
+    theta_e_rad : float
+        The surface angle (rad).
+    """
+    G = contact_transfer(params, contact_nd, theta_e_rad=theta_e_rad).G()
+    alpha = float(np.min(np.abs(G.poles())))
+    zeros = np.abs(np.asarray(G.zeros()).imag)
+    below = zeros[zeros < alpha]
+    if below.size == 0:
+        return 0.0
+    z1 = float(np.max(below))
+    return (alpha - z1) / (2 * z1)
+
+
+def _plant(
+    params: RobotParams, motor: MotorParams, contact_nd: float, theta_e_rad: float, zeta: float
+) -> tuple[ct.StateSpace, float]:
+    """Hub and rod: input the drive's voltage, outputs ``[theta, Gamma]``; and ``alpha``."""
+    G = contact_transfer(params, contact_nd, theta_e_rad=theta_e_rad).G()
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (G.A, G.B, G.C, G.D))
+    n = A.shape[0] // 2
+    K = -A[n:, :n] @ A[:n, n:]
+    w2, V = np.linalg.eig(K)
+    A = A.copy()
+    A[n:, n:] = -np.real(V @ np.diag(2 * zeta * np.sqrt(w2.real)) @ np.linalg.inv(V))
+    J, Bv = motor.inertia_output_kg_m2, motor.viscous_friction_output_nm_s
+    gain = motor.torque_constant_output_nm_per_v
+    N = 2 + 2 * n
+    Ac, Bc, Cc = np.zeros((N, N)), np.zeros((N, 1)), np.zeros((2, N))
+    Ac[0, 1] = 1.0
+    Ac[1, 0], Ac[1, 1], Ac[1, 2:] = -D[0, 0] / J, -Bv / J, -C[0] / J
+    Bc[1, 0] = gain / J
+    Ac[2:, 2:], Ac[2:, 0] = A, B[:, 0]
+    Cc[0, 0], Cc[1, 0], Cc[1, 2:] = 1.0, D[0, 0], C[0]
+    alpha = float(np.sqrt(np.min(w2.real)))
+    return ct.ss(Ac, Bc, Cc, np.zeros((2, 1))), alpha
+
+
+def _inner(motor: MotorParams, params: RobotParams, ts: float) -> ct.StateSpace:
+    """The inner loop's feedback path ``-R(s)/(s (tau s + 1))``, sampled with Tustin."""
+    design = design_inner_loop(motor, params.control)
+    return ct.ss(ct.sample_system(-design.feedback_controller(), ts, method="tustin"))
+
+
+def damper_biquad(
+    gain_v_s_per_nm: float, filter_rad_s: float, ts: float
+) -> tuple[float, float, float, float, float]:
+    """``-c s / (1 + s / w_f)^2`` sampled with Tustin: ``(b0, b1, b2, a1, a2)`` of
+    ``V_k = b0 e_k + b1 e_{k-1} + b2 e_{k-2} - a1 V_{k-1} - a2 V_{k-2}`` (V per N m).
+
+    Parameters
+    ----------
+    gain_v_s_per_nm : float
+        ``c`` (V s / (N m)).
+    filter_rad_s : float
+        ``w_f`` (rad/s), > 0.
+    ts : float
+        ``Ts`` (s), > 0.
+    """
+    if not (filter_rad_s > 0 and ts > 0):
+        raise UserError(f"damper_biquad: need {filter_rad_s=} > 0 and {ts=} > 0")
+    k, w = 2.0 / ts, filter_rad_s
+    # H(s) = -c w^2 s / (s + w)^2 with s = k (z - 1) / (z + 1).
+    d0 = (k + w) ** 2
+    num = -gain_v_s_per_nm * w * w * k
+    return (
+        num / d0,
+        0.0,
+        -num / d0,
+        2.0 * (w * w - k * k) / d0,
+        (k - w) ** 2 / d0,
+    )
+
+
+def damper_filter(gain_v_s_per_nm: float, filter_rad_s: float, ts: float) -> ct.StateSpace:
+    """:func:`damper_biquad` as a sampled state space (V per N m).
+
+    Parameters
+    ----------
+    gain_v_s_per_nm : float
+        ``c`` (V s / (N m)).
+    filter_rad_s : float
+        ``w_f`` (rad/s).
+    ts : float
+        ``Ts`` (s).
+    """
+    b0, b1, b2, a1, a2 = damper_biquad(gain_v_s_per_nm, filter_rad_s, ts)
+    return ct.ss(ct.tf([b0, b1, b2], [1.0, a1, a2], ts))
+
+
+def _noise_gain(filter_rad_s: float, ts: float) -> float:
+    """``sqrt(sum h_k^2)`` of the unit-gain damper (``c = 1``): its noise voltage per unit
+    of white torque noise, by the discrete Lyapunov equation."""
+    d = damper_filter(1.0, filter_rad_s, ts)
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (d.A, d.B, d.C, d.D))
+    P = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+    return float(np.sqrt(D[0, 0] ** 2 + (C @ P @ C.T)[0, 0]))
+
+
+def _closed(
+    plant_d: ct.StateSpace, inner_d: ct.StateSpace, damper: ct.StateSpace | None, gain: float
+) -> FloatArray:
+    """The sampled loop's state matrix: plant, inner loop (with the measured torque fed
+    forward, ``Gamma / (n Km)``) and damper."""
+    P, R = plant_d, inner_d
+    nP, nR = P.A.shape[0], R.A.shape[0]
+    cy, cg = np.asarray(P.C)[0], np.asarray(P.C)[1]
+    if damper is None:
+        Ad = np.zeros((0, 0))
+        Bd = np.zeros((0, 1))
+        Cd = np.zeros((1, 0))
+        Dd = 0.0
+    else:
+        Ad, Bd, Cd = (np.asarray(x, dtype=float) for x in (damper.A, damper.B, damper.C))
+        Dd = float(np.asarray(damper.D)[0, 0])
+    nd = Ad.shape[0]
+    v_row = np.concatenate(
+        [float(np.asarray(R.D)[0, 0]) * cy + (1.0 / gain + Dd) * cg, np.asarray(R.C)[0], Cd[0]]
+    )
+    N = nP + nR + nd
+    M = np.zeros((N, N))
+    M[:nP] = np.outer(np.asarray(P.B)[:, 0], v_row)
+    M[:nP, :nP] += P.A
+    M[nP : nP + nR, :nP] = np.outer(np.asarray(R.B)[:, 0], cy)
+    M[nP : nP + nR, nP : nP + nR] = R.A
+    if nd:
+        M[nP + nR :, :nP] = np.outer(Bd[:, 0], cg)
+        M[nP + nR :, nP + nR :] = Ad
+    return M
+
+
+BAND = (0.6, 1.6)
+"""The pinned mode is the least damped closed-loop pole with ``|s|`` in this band of
+``alpha`` (after a merge of root loci, the pole nearest the open-loop one may not be the one
+that rings longest)."""
+
+
+def pinned_damping(M: FloatArray, ts: float, alpha_rad_s: float) -> float:
+    """The smallest damping ratio of the sampled loop's poles near the pinned frequency.
+
+    Parameters
+    ----------
+    M : ndarray
+        A sampled loop's state matrix.
+    ts : float
+        ``Ts`` (s).
+    alpha_rad_s : float
+        The pinned frequency (rad/s).
+    """
+    z = np.linalg.eigvals(M).astype(complex)
+    s = np.log(z) / ts
+    lo, hi = BAND[0] * alpha_rad_s, BAND[1] * alpha_rad_s
+    near = s[(np.abs(s) >= lo) & (np.abs(s) <= hi) & (s.imag > 0)]
+    if near.size == 0:
+        return math.nan
+    return float(np.min(-near.real / np.abs(near)))
+
+
+@dataclass(frozen=True)
+class DamperDesign:
+    """The damper at one contact and what it is worth.
+
+    Attributes
+    ----------
+    gain_v_s_per_nm : float
+        ``c`` (V s / (N m)); 0: no damper.
+    filter_rad_s : float
+        ``w_f`` (rad/s).
+    pinned_rad_s : float
+        The model's pinned frequency ``alpha`` (rad/s).
+    rod_damping : float
+        The pinned mode's damping in the sampled loop without the damper.
+    added_damping : float
+        What the damper adds to it (the actuator-limited bound).
+    added_damping_no_budget : float
+        The same without the noise budget: the loop's bandwidth and sampling only.
+    ideal_bound : float
+        :func:`ideal_damping_bound`.
+    voltage_rms_v : float
+        The damper's voltage from the sensor's noise (V rms).
+    """
+
+    gain_v_s_per_nm: float
+    filter_rad_s: float
+    pinned_rad_s: float
+    rod_damping: float
+    added_damping: float
+    added_damping_no_budget: float
+    ideal_bound: float
+    voltage_rms_v: float
+
+
+GAINS = np.geomspace(1e-3, 10.0, 40)
+"""The gains the search tries, relative to ``alpha J / (K_a n Km)`` (the ideal integral
+force feedback's gain in volts)."""
+
+
+@dataclass(frozen=True)
+class DamperTable:
+    """The damper's root loci over a contact grid, for one drive: what each gain adds.
+
+    The noise budget and the sensor's noise are chosen later (:meth:`choose`), at the start
+    of stage 3, from the noise the tare measured: the table does not depend on them.
+
+    Attributes
+    ----------
+    contact_nd : ndarray, shape (C,)
+        The grid.
+    pinned_rad_s, rod_damping, ideal_bound : ndarray, shape (C,)
+        ``alpha``, the loop's pinned damping without a damper, :func:`ideal_damping_bound`.
+    gain_v_s_per_nm : ndarray, shape (C, G)
+        The gains tried at each contact (V s / (N m)).
+    added : ndarray, shape (C, R, G)
+        The damping each (filter, gain) adds; NaN where the loop is unstable.
+    noise_gain : ndarray, shape (R,)
+        The unit-gain damper's noise voltage per unit torque noise, per filter ratio (it
+        depends on ``w_f Ts`` only, so per contact: see :meth:`choose`).
+    """
+
+    contact_nd: FloatArray
+    pinned_rad_s: FloatArray
+    rod_damping: FloatArray
+    ideal_bound: FloatArray
+    gain_v_s_per_nm: FloatArray
+    added: FloatArray
+    noise_gain: FloatArray
+
+    @classmethod
+    def compute(
+        cls, params: RobotParams, motor: MotorParams, contact_nd: FloatArray
+    ) -> DamperTable:
+        """Follow the root loci at each contact (about 20 ms a contact).
+
+        Parameters
+        ----------
+        params : RobotParams
+            The robot as the controller knows it.
+        motor : MotorParams
+            The pushing axis's drive.
+        contact_nd : ndarray, shape (C,)
+            Contact points, each in (0, 1].
+        """
+        ts = params.control.sample_time_s
+        inner_d = _inner(motor, params, ts)
+        gain = motor.torque_constant_output_nm_per_v
+        lcs = np.asarray(contact_nd, dtype=float)
+        n_c, n_r, n_g = lcs.size, len(FILTER_RATIOS), GAINS.size
+        alpha, zeta0, ideal = np.empty(n_c), np.empty(n_c), np.empty(n_c)
+        gains, added = np.empty((n_c, n_g)), np.full((n_c, n_r, n_g), np.nan)
+        noise = np.empty((n_c, n_r))
+        for i, lc in enumerate(lcs):
+            plant, alpha[i] = _plant(params, motor, float(lc), 0.0, MODEL_ROD_DAMPING)
+            plant_d = ct.sample_system(plant, ts, method="zoh")
+            zeta0[i] = pinned_damping(_closed(plant_d, inner_d, None, gain), ts, alpha[i])
+            ideal[i] = ideal_damping_bound(params, float(lc))
+            ka = abs(float(np.asarray(plant.C)[1, 0]))
+            gains[i] = GAINS * alpha[i] / max(ka, 1e-12) * motor.inertia_output_kg_m2 / gain
+            for r, ratio in enumerate(FILTER_RATIOS):
+                noise[i, r] = _noise_gain(ratio * alpha[i], ts)
+                for g, c in enumerate(gains[i]):
+                    M = _closed(plant_d, inner_d, damper_filter(c, ratio * alpha[i], ts), gain)
+                    if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0:
+                        break
+                    added[i, r, g] = pinned_damping(M, ts, alpha[i]) - zeta0[i]
+        return cls(lcs, alpha, zeta0, ideal, gains, added, noise)
+
+    def choose(
+        self, contact_nd: float, noise_nm: float, voltage_rms_v: float = DAMPER_VOLTAGE_RMS_V
+    ) -> DamperDesign:
+        """The damper at the grid's contact nearest ``contact_nd``, within the noise budget.
+
+        Parameters
+        ----------
+        contact_nd : float
+            The estimated contact point (fraction of L).
+        noise_nm : float
+            The torque noise (N m, standard deviation per sample), >= 0.
+        voltage_rms_v : float
+            The damper's noise voltage budget (V rms), > 0.
+        """
+        if not (noise_nm >= 0 and voltage_rms_v > 0):
+            raise UserError(f"DamperTable.choose: need {noise_nm=} >= 0 and {voltage_rms_v=} > 0")
+        i = int(np.argmin(np.abs(self.contact_nd - contact_nd)))
+        added = self.added[i]
+        volts = self.noise_gain[i][:, None] * self.gain_v_s_per_nm[i][None, :] * noise_nm
+        ok = np.where(volts <= voltage_rms_v, added, np.nan)
+        no_budget = float(np.nanmax(added)) if np.isfinite(added).any() else 0.0
+        if not np.isfinite(ok).any() or np.nanmax(ok) <= 0:
+            r, g, best = 0, 0, 0.0
+            gain_c = 0.0
+        else:
+            flat = np.unravel_index(int(np.nanargmax(ok)), ok.shape)
+            r, g = int(flat[0]), int(flat[1])
+            best, gain_c = float(ok[r, g]), float(self.gain_v_s_per_nm[i, g])
+        return DamperDesign(
+            gain_v_s_per_nm=gain_c,
+            filter_rad_s=FILTER_RATIOS[int(r)] * float(self.pinned_rad_s[i]),
+            pinned_rad_s=float(self.pinned_rad_s[i]),
+            rod_damping=float(self.rod_damping[i]),
+            added_damping=best,
+            added_damping_no_budget=max(no_budget, 0.0),
+            ideal_bound=float(self.ideal_bound[i]),
+            voltage_rms_v=float(volts[r, g]) if gain_c > 0 else 0.0,
+        )
+
+
+TABLE_STEP = 0.025
+"""Spacing of the contact grid of :func:`damper_table`."""
+
+
+@functools.lru_cache(maxsize=8)
+def damper_table(params: RobotParams, motor: MotorParams) -> DamperTable:
+    """The damper table of a robot's drive on ``lc = 0.05 ... 1`` (about 2 s, once per
+    process and drive; the supervisor asks for it before the run, never in its loop).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot as the controller knows it (hashable: it is the cache's key).
+    motor : MotorParams
+        The drive.
+    """
+    grid = np.round(np.arange(TABLE_STEP * 2, 1.0 + 1e-9, TABLE_STEP), 6)
+    return DamperTable.compute(params, motor, grid)
+
+
+def tune_damper(
+    params: RobotParams,
+    motor: MotorParams,
+    contact_nd: float,
+    *,
+    noise_nm: float,
+    voltage_rms_v: float = DAMPER_VOLTAGE_RMS_V,
+) -> DamperDesign:
+    """The gain and filter that damp the pinned mode most within the noise budget, at one
+    contact (:class:`DamperTable` of one point).
+
+    Each filter of :data:`FILTER_RATIOS` is followed along its root locus (the gain
+    growing over :data:`GAINS`) until the loop would go unstable; the best gain whose noise
+    voltage is within the budget is kept.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot as the controller knows it.
+    motor : MotorParams
+        The pushing axis's drive.
+    contact_nd : float
+        The contact point (fraction of L).
+    noise_nm : float
+        The torque sensor's noise (N m, standard deviation per sample).
+    voltage_rms_v : float
+        The damper's noise voltage budget (V rms).
+    """
+    table = DamperTable.compute(params, motor, np.array([contact_nd]))
+    return table.choose(contact_nd, noise_nm, voltage_rms_v)
