@@ -199,6 +199,8 @@ class Grid:
         The grid's complete parameters (canonical JSON).
     settings_json : str
         The grid's settings other than the force target (canonical JSON).
+    kick_n_s : float
+        The kick test's impulse on the rod in stage 3 (N s; 0: none).
     """
 
     name: str
@@ -210,6 +212,7 @@ class Grid:
     seed: int
     params_json: str
     settings_json: str
+    kick_n_s: float = 0.0
 
     @property
     def size(self) -> int:
@@ -245,6 +248,7 @@ class Grid:
                 contact_nd=lc,
                 theta_e_rad=angle,
                 seed=experiment_seed(self.seed, rep, axis, lc, force, angle),
+                kick_n_s=self.kick_n_s,
             )
             out.append(
                 Experiment(campaign, self.name, scenario, rep, self.params_json, settings[force])

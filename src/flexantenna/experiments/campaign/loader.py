@@ -17,6 +17,7 @@ Layout::
     touch_angle_rad = 0.08          # where the object stands (one value or a list)
     repetitions = 2
     seed = 0                        # each experiment's seed derives from it
+    kick_n_s = 2e-5                 # optional: the kick test's impulse in stage 3 (N s)
     params_file = "rod.toml"        # optional: this grid's robot, in place of the
                                     # campaign's (e.g. `flexantenna identify`'s output)
     [grid.params]                   # this grid's own overrides (on top of the above)
@@ -49,6 +50,7 @@ _GRID_KEYS = {
     "touch_angle_rad",
     "repetitions",
     "seed",
+    "kick_n_s",
     "params",
     "params_file",
     "settings",
@@ -203,6 +205,9 @@ def _grid(
     for key, v, low in (("repetitions", reps, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < low:
             raise CampaignError(f"{where}: {key}={v!r} must be an integer >= {low}")
+    kick = g.get("kick_n_s", 0.0)
+    if isinstance(kick, bool) or not isinstance(kick, int | float) or not math.isfinite(kick):
+        raise CampaignError(f"{where}: kick_n_s={kick!r} must be a number (N s)")
     try:
         params = params_from_dict(
             _merge(base_params, _table(g, "params", where)), source=f"{where} [params]"
@@ -235,6 +240,7 @@ def _grid(
         seed=seed,
         params_json=canonical_json(params_to_dict(params)),
         settings_json=canonical_json(settings),
+        kick_n_s=float(kick),
     )
 
 
