@@ -11,12 +11,14 @@ import pytest
 from scipy.signal import lsim
 
 from flexantenna.control import ExperimentSettings
-from flexantenna.control.force import INTEGRATOR_DEAD_BAND, FastForce, PaperForce
+from flexantenna.control.laws import INTEGRATOR_DEAD_BAND, FastForce, PaperForce
+from flexantenna.control.profile import ForceProfile
 from flexantenna.design.fast_force import (
     CROSSOVER_RAD_S,
     design_fast_force,
     drive_accelerations_rad_s2,
 )
+from flexantenna.design.force_pi import ForcePI
 from flexantenna.design.shaping import ShapedMove, residual_vibration, shaper_impulses
 from flexantenna.experiments import Scenario, calibrated_params, run_scenario
 from flexantenna.linear.transfer import contact_transfer, static_gains_nm_per_rad
@@ -131,7 +133,7 @@ def test_the_fast_law_waits_for_the_move_then_integrates_outside_its_dead_band()
         1.1, MotorParams(), pinned_rad_s=180.0, hold_torque_nm=0.02, target_torque_nm=0.035
     )
     assert design.ki_rad_per_nm_s == pytest.approx(CROSSOVER_RAD_S / 1.1)
-    law = FastForce(design, 1e-3)
+    law = FastForce(design, 1e-3, ForceProfile("step", 0.02, 0.035, 0.5))
     end = design.move.end_s
     # While the move runs the reference is not corrected, whatever the torque.
     cmd = law.update(0.0, 0.5 * end)
@@ -152,11 +154,7 @@ def test_the_fast_law_waits_for_the_move_then_integrates_outside_its_dead_band()
         t += 1e-3
     assert cmd.hold and cmd.offset_rad == pytest.approx(held, rel=0.05)
     # The paper's law is the PI on the step: its first output is b0 times the error.
-    paper = PaperForce(
-        __import__("flexantenna.design.force_pi", fromlist=["ForcePI"]).ForcePI(0.1, 50.0, 0.01),
-        1e-3,
-        0.035,
-    )
+    paper = PaperForce(ForcePI(0.1, 50.0, 0.01), 1e-3, ForceProfile("step", 0.02, 0.035, 0.5))
     assert paper.update(0.02, 0.0).offset_rad == pytest.approx(0.1 * (1 + 0.025) * 0.015)
 
 
@@ -294,3 +292,49 @@ def test_the_kick_test_measures_the_rods_own_damping_and_the_dampers(params: Sys
     # ... with it, faster.
     assert float(on["pinned_mode_damping_ratio"]) > float(off["pinned_mode_damping_ratio"]) + 0.003  # type: ignore[arg-type]
     assert 0 < float(on["damping_bound_actuator"]) and 0 < float(on["damping_bound_ideal"])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kind", ["ramp", "sine"])
+def test_a_profiles_derivatives_are_its_own(kind: str) -> None:
+    prof = ForceProfile(kind, 0.01, 0.03, 0.4, 0.004, 2 * math.pi * 2.0)
+    t = np.arange(0.0, 1.5, 1e-4)
+    ref, d1, d2 = (np.array(x) for x in zip(*(prof.at(float(s)) for s in t), strict=True))
+    assert np.allclose(np.gradient(ref, t), d1, atol=1e-3 * np.max(np.abs(d1)) + 1e-9)
+    # (The sine's acceleration steps where its amplitude starts and stops growing.)
+    smooth = np.ones(t.size, dtype=bool)
+    for corner in (0.0, 0.4, 0.9):
+        smooth &= np.abs(t - corner) > 2e-3
+    smooth[[0, -1]] = False
+    assert np.allclose(np.gradient(d1, t)[smooth], d2[smooth], atol=2e-2 * np.max(np.abs(d2)))
+    if kind == "ramp":
+        assert ref[0] == 0.01 and ref[-1] == pytest.approx(0.03)
+    else:  # the step, then a sine of the full amplitude once its first period is over
+        assert ref[0] == 0.03 and np.max(ref[t > 0.9]) == pytest.approx(0.034, rel=1e-3)
+    assert ForceProfile("step", 0.01, 0.03, 0.4).at(0.7) == (0.03, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(("kind", "hz"), [("sine", 2.0), ("ramp", 1.0)])
+def test_the_fast_controller_tracks_a_sine_and_a_ramp(
+    params: SystemParams, kind: str, hz: float
+) -> None:
+    settings = {
+        c: ExperimentSettings(
+            controller=c,  # type: ignore[arg-type]
+            force_profile=kind,  # type: ignore[arg-type]
+            profile_time_s=0.3,
+            profile_amplitude_n=0.05,
+            profile_frequency_hz=hz,
+        )
+        for c in ("paper", "fast")
+    }
+    runs = {
+        c: run_scenario(params, Scenario(contact_nd=0.5), settings=s).summary
+        for c, s in settings.items()
+    }
+    fast = runs["fast"]
+    assert fast["final_state"] == "completed"
+    assert float(fast["tracking_error_pct"]) < 3.0  # type: ignore[arg-type]
+    # The paper's PI, designed for a step, lags: several times the fast controller's error.
+    assert float(runs["paper"]["tracking_error_pct"]) > 3 * float(fast["tracking_error_pct"])  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="profile_amplitude_n"):
+        ExperimentSettings(force_profile="sine", profile_amplitude_n=0.1)

@@ -9,12 +9,15 @@ state is not advanced while the output saturates).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import control as ct
 import numpy as np
 
 from ..design.inner_loop import InnerLoopDesign
+from .force import ForceCommand
 
-__all__ = ["DiscreteInnerLoop"]
+__all__ = ["DiscreteInnerLoop", "drive"]
 
 
 class DiscreteInnerLoop:
@@ -148,3 +151,44 @@ class DiscreteInnerLoop:
                 for i in range(self._n)
             ]
         return float(out)
+
+
+def drive(
+    loops: Sequence[DiscreteInnerLoop],
+    references_rad: Sequence[float],
+    angles_rad: Sequence[float],
+    coupling_nm: Sequence[float],
+    command: ForceCommand,
+    axis: int,
+) -> tuple[float, float]:
+    """One sample of both inner loops: the pushing axis with stage 3's command, the other
+    holding its reference.  Returns the two voltages (V).
+
+    Parameters
+    ----------
+    loops : sequence of DiscreteInnerLoop, shape (2,)
+        The azimuth and elevation loops.
+    references_rad, angles_rad : sequence of float, shape (2,)
+        The motor references and the measured angles (rad).
+    coupling_nm : sequence of float, shape (2,)
+        The coupling torques fed forward (N m).
+    command : ForceCommand
+        The force law's command for the pushing axis (its planned motion and voltage).
+    axis : {0, 1}
+        The pushing axis.
+    """
+    idle = ForceCommand(0.0)
+    out = []
+    for i in range(2):
+        c = command if i == axis else idle
+        out.append(
+            loops[i].update(
+                references_rad[i],
+                angles_rad[i] - c.track_rad,
+                coupling_nm[i],
+                c.feedforward_v,
+                c.friction_direction,
+                c.hold,
+            )
+        )
+    return out[0], out[1]

@@ -185,6 +185,14 @@ class ExperimentSettings:
         The fast controller also damps the pinned mode: a filtered derivative of the
         torque's deviation from the plan, added to the motor voltage, tuned on the model
         within the drive's noise budget (:mod:`flexantenna.design.damping`).
+    force_profile : {"step", "ramp", "sine"}
+        Stage 3's force reference (:class:`~.profile.ForceProfile`): a step to ``force_n``
+        (the paper's); a ramp from the hold force to it over ``profile_time_s`` (its ends
+        smoothed); or the step, then from ``profile_time_s`` on a sine of
+        ``profile_amplitude_n`` (below ``force_n / 2``) at ``profile_frequency_hz`` (up
+        to 2 Hz) about it.  The run reports how well the force tracked it.
+    profile_time_s, profile_amplitude_n, profile_frequency_hz : float
+        The profile's parameters (s, N, Hz).
     false_alarm_rate_per_s : float
         The CUSUM detector's design rate of false impacts in free motion (1/s).
     consistency_fraction : float or None
@@ -227,6 +235,10 @@ class ExperimentSettings:
     controller: Literal["fast", "paper"] = "paper"
     shaper: Literal["none", "zv", "zvd"] = "zv"
     active_damping: bool = True
+    force_profile: Literal["step", "ramp", "sine"] = "step"
+    profile_time_s: float = 0.5
+    profile_amplitude_n: float = 0.02
+    profile_frequency_hz: float = 1.0
     false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
 
@@ -258,6 +270,20 @@ class ExperimentSettings:
             raise SettingsError(f"{owner}: active_damping={self.active_damping!r} must be a bool")
         if self.shaper not in ("none", "zv", "zvd"):
             raise SettingsError(f"{owner}: shaper={self.shaper!r} must be 'none', 'zv' or 'zvd'")
+        if self.force_profile not in ("step", "ramp", "sine"):
+            raise SettingsError(
+                f"{owner}: force_profile={self.force_profile!r} must be 'step', 'ramp' or 'sine'"
+            )
+        if self.force_profile == "sine" and not self.profile_amplitude_n < self.force_n / 2:
+            raise SettingsError(
+                f"{owner}: profile_amplitude_n={self.profile_amplitude_n!r} must be below "
+                f"force_n / 2 = {self.force_n / 2!r} (the rod would leave the object)"
+            )
+        if self.force_profile != "step" and not self.profile_time_s < self.force_s:
+            raise SettingsError(
+                f"{owner}: profile_time_s={self.profile_time_s!r} must be below "
+                f"force_s={self.force_s!r}"
+            )
         if not isinstance(self.interpolate_fft, bool):
             raise SettingsError(f"{owner}: interpolate_fft={self.interpolate_fft!r} must be bool")
         check = self.force_check_n
@@ -285,6 +311,9 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "push_time_s": (0.0, 10.0, "float"),
     "tare_s": (0.0, 60.0, "float"),
     "force_s": (0.0, 600.0, "float"),
+    "profile_time_s": (0.0, 600.0, "float"),
+    "profile_amplitude_n": (0.0, 10.0, "float"),
+    "profile_frequency_hz": (0.0, 2.0, "float"),
     "sweep_timeout_s": (0.0, 600.0, "float"),
     "torque_limit_nm": (0.0, 10.0, "float"),
     "force_limit_n": (0.0, 100.0, "float"),

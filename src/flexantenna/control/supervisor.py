@@ -26,9 +26,10 @@ from ..design.damping import damper_table
 from ..design.inner_loop import smooth_ramp
 from .cusum import noise_from_samples
 from .estimator import ContactEstimate, choose_estimate, estimate_window
-from .force import FastForce, ForceCommand, PaperForce, force_law, stage3_verdict
+from .force import ForceCommand, stage3_verdict
 from .impact import impact_detector
-from .inner import DiscreteInnerLoop
+from .inner import DiscreteInnerLoop, drive
+from .laws import FastForce, PaperForce, force_law
 from .log import RunLog
 from .measure import Measure, measure, rod_weight_load
 from .procedure import (
@@ -304,6 +305,7 @@ class Supervisor:
             raise RuntimeError("Supervisor: stage 3 without a force loop")
         self._cmd = law.update(m.torque_c, tau, self.inner[self.k_axis].saturated)
         self._ref[self.k_axis] = self._hold_from + self._cmd.offset_rad
+        self.torque_reference_nm = law.reference_nm
         low = st.direction * m.torque_c < st.contact_lost_fraction * abs(self.torque_reference_nm)
         if low and tau > CONTACT_LOST_GRACE_S:
             self._lost += 1
@@ -316,8 +318,9 @@ class Supervisor:
         self._recent.append(m.torque_c)
         self._recent_f.append(m.force_c)
         verdict = stage3_verdict(
-            st, tau, self._recent, self._recent_f, self.torque_reference_nm,
+            st, tau, self._recent, self._recent_f, law.mean_reference_nm,
             self.estimate_lever_m, self.robot.beam.length_m,
+            law.mean_reference_force_n(self.estimate_lever_m),
         )  # fmt: skip
         if verdict is not None:
             self._retract(verdict[0], m, verdict[1], verdict[2])
@@ -418,13 +421,7 @@ class Supervisor:
         tq = coupling_torques_nm(m.ft)
         if self.trip is not None and self.trip.reaction != "retract":
             tq = (0.0, 0.0)  # the force sensor is not to be trusted: no feed-forward from it
-        c, idle = self._cmd, ForceCommand(0.0)
-        cmds = (c, idle) if k == 0 else (idle, c)
-        az, el = (
-            loop.update(r, a - x.track_rad, t, x.feedforward_v, x.friction_direction, x.hold)
-            for loop, r, a, t, x in zip(self.inner, self._ref, m.angles, tq, cmds, strict=True)
-        )
-        volts = (az, el)
+        volts = drive(self.inner, self._ref, m.angles, tq, self._cmd, k)
         if self.trip is not None and self.trip.reaction == "power_off":
             volts = (0.0, 0.0)  # category 0: the drives off at once
         elif self._reflex:  # full reverse on the pushing axis, bypassing its loop

@@ -177,6 +177,7 @@ class ShapedMove:
         # and m the phase's normalised second moments, both 1/2 mean by symmetry of w.
         ratio = accel / decel
         t1 = math.sqrt(abs(distance) / (0.5 * mean * accel * (1.0 + ratio)))
+        t1 = max(t1, min_duration_s / (1.0 + ratio))  # (a move of nothing stays put)
         cruise = 0.0
         if accel * t1 * mean > max_speed:  # too fast: accelerate to max_speed, cruise, brake
             t1 = max_speed / (accel * mean)

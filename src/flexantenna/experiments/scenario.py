@@ -218,6 +218,10 @@ class RunMetrics:
         of the measured frequency, both branches where the static ratio cannot choose).
     rod_identified : bool
         Whether the controller's ``[beam]`` came from ``flexantenna identify``.
+    tracking_error_pct, tracking_error_max_pct : float
+        With a ramp or a sine for reference (``force_profile``): the rms and the largest
+        deviation of the true force from it, relative to ``F*`` (%), over what stage 3 ran
+        (a run that did not complete included); NaN for a step.
     pinned_mode_damping_ratio : float
         A kick test's result: the damping ratio of the ring after the kick, identified
         from the true contact force (1 ms averages; a damped-mode fit); NaN without a
@@ -265,6 +269,8 @@ class RunMetrics:
     estimation_window_s: float = math.nan
     contact_uncertainty_mm: float = math.nan
     rod_identified: bool = False
+    tracking_error_pct: float = math.nan
+    tracking_error_max_pct: float = math.nan
     pinned_mode_damping_ratio: float = math.nan
     rod_damping_ratio: float = math.nan
     damping_bound_ideal: float = math.nan

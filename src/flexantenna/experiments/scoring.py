@@ -40,6 +40,7 @@ __all__ = [
     "score_run",
     "scored_estimate",
     "settling_time",
+    "tracking_errors",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -223,7 +224,13 @@ def score_run(
         ended_out_of_contact=not bool(truth.in_contact[-1].any()),
         ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
     )
-    if sup.force_start_s is None or sup.final_state != "completed":
+    if sup.force_start_s is None:
+        return base, (t_avg, f_avg)
+    tracking = tracking_errors(settings, series, sup.force_start_s, contact_est)
+    base = dataclasses.replace(
+        base, tracking_error_pct=tracking[0], tracking_error_max_pct=tracking[1]
+    )
+    if sup.final_state != "completed":
         return base, (t_avg, f_avg)
     last = t > t[-1] - FINAL_WINDOW_S
     f_mean = float(np.mean(force[last]))
@@ -255,6 +262,45 @@ def score_run(
         measured=measured,
     )
     return metrics, (t_avg, f_avg)
+
+
+def tracking_errors(
+    settings: ExperimentSettings,
+    series: dict[str, FloatArray],
+    start_s: float,
+    lever_m: float,
+) -> tuple[float, float]:
+    """How far the true force strayed from a ramp's or a sine's reference, relative to
+    ``F*`` (%): ``(rms, largest)``; NaN for a step.
+
+    The reference force is the torque reference over the estimated lever arm (what the
+    controller meant); the ramp is scored from the start of stage 3, the sine once its
+    amplitude has grown (one period after it began).
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        The profile.
+    series : dict of str to ndarray
+        The run's ``time_s``, ``true_contact_force_1ms_n`` and ``torque_reference_nm``.
+    start_s : float
+        When stage 3 began (s).
+    lever_m : float
+        The estimated contact point (m).
+    """
+    st = settings
+    if st.force_profile == "step":
+        return math.nan, math.nan
+    t = series["time_s"]
+    begin = start_s if st.force_profile == "ramp" else (
+        start_s + st.profile_time_s + 1.0 / st.profile_frequency_hz
+    )  # fmt: skip
+    window = (t > begin) & (t < start_s + st.force_s)  # (the first sample is stage 2's)
+    ref = np.abs(series["torque_reference_nm"][window]) / lever_m
+    err = (series["true_contact_force_1ms_n"][window] - ref) / st.force_n * 100.0
+    if err.size == 0:
+        return math.nan, math.nan
+    return float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err)))
 
 
 def over_limit_after_trip_ms(
