@@ -338,3 +338,40 @@ def test_the_fast_controller_tracks_a_sine_and_a_ramp(
     assert float(runs["paper"]["tracking_error_pct"]) > 3 * float(fast["tracking_error_pct"])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="profile_amplitude_n"):
         ExperimentSettings(force_profile="sine", profile_amplitude_n=0.1)
+
+
+def test_the_fast_loop_is_stable_on_the_twins_model_for_every_sampled_plant() -> None:
+    """Item 4's sampled proof, a corner of it here (the whole sweep: docs/force-control.md):
+    contact-point errors of +-20 %, a sponge (100 N/m) and a rigid contact, the rod damped
+    to 0.005, both axes, the damper in and out."""
+    from flexantenna.experiments.force_robustness import RIGID_N_M, sampled_robustness
+
+    cases = sampled_robustness(
+        SystemParams(),
+        contacts=(0.3, 0.9),
+        errors=(-0.2, 0.2),
+        stiffnesses_n_m=(100.0, RIGID_N_M),
+        rod_dampings=(0.005,),
+    )
+    assert len(cases) == 2 * 2 * 2 * 2 * 2
+    assert all(c.stable for c in cases), [c for c in cases if not c.stable]
+    # Not vacuous: a damper tuned on the lumped model alone (filters out to 6 alpha, no
+    # robust models) destabilises the twin's second mode near the tip.
+    import flexantenna.design.damping as damping
+
+    damping.damper_table.cache_clear()
+    saved = damping.FILTER_RATIOS, damping.ROBUST_MODELS
+    try:
+        damping.FILTER_RATIOS, damping.ROBUST_MODELS = (3.0, 6.0), ()
+        naive = sampled_robustness(
+            SystemParams(),
+            axes=("elevation",),
+            contacts=(1.0,),
+            errors=(0.0,),
+            stiffnesses_n_m=(1e6,),
+            rod_dampings=(0.005,),
+        )
+        assert not all(c.stable for c in naive if c.damper)
+    finally:
+        damping.FILTER_RATIOS, damping.ROBUST_MODELS = saved
+        damping.damper_table.cache_clear()

@@ -62,8 +62,17 @@ MODEL_ROD_DAMPING = 0.02
 """The rod's own damping ratio the design assumes (the twin's default); the damping added
 is nearly independent of it."""
 
-FILTER_RATIOS = (1.5, 2.0, 3.0, 4.0, 6.0)
-"""``w_f / alpha`` the search tries."""
+FILTER_RATIOS = (1.0, 1.5, 2.0)
+"""``w_f / alpha`` the search tries (a filter further out reaches the higher modes)."""
+
+ROBUST_MODELS = ((1.0, 0.005), (1.25, 0.005), (1.5, 0.005))
+"""The models a damper must also be safe on: ``(higher_scale, rod damping)``.  The lumped
+model's second mode lies 20-50 % below the finite-element beam's, and a damper tuned on it
+alone destabilised that mode on the twin; a rod damped to 0.005 is the goal's worst."""
+
+HIGHER_MODE_KEEP = 0.5
+"""On every robust model, no pole above the pinned band may keep less than this share of
+the damping it has without the damper."""
 
 
 def ideal_damping_bound(params: RobotParams, contact_nd: float, theta_e_rad: float = 0.0) -> float:
@@ -90,16 +99,30 @@ def ideal_damping_bound(params: RobotParams, contact_nd: float, theta_e_rad: flo
 
 
 def _plant(
-    params: RobotParams, motor: MotorParams, contact_nd: float, theta_e_rad: float, zeta: float
+    params: RobotParams,
+    motor: MotorParams,
+    contact_nd: float,
+    theta_e_rad: float,
+    zeta: float,
+    higher_scale: float = 1.0,
 ) -> tuple[ct.StateSpace, float]:
-    """Hub and rod: input the drive's voltage, outputs ``[theta, Gamma]``; and ``alpha``."""
+    """Hub and rod: input the drive's voltage, outputs ``[theta, Gamma]``; and ``alpha``.
+
+    ``higher_scale`` multiplies the frequencies of every mode but the pinned one (their
+    shapes kept): the lumped model places them 20-50 % below the beam's (docs/force-control.md).
+    """
     G = contact_transfer(params, contact_nd, theta_e_rad=theta_e_rad).G()
     A, B, C, D = (np.asarray(x, dtype=float) for x in (G.A, G.B, G.C, G.D))
     n = A.shape[0] // 2
     K = -A[n:, :n] @ A[:n, n:]
     w2, V = np.linalg.eig(K)
+    w2 = w2.real.copy()
+    first = int(np.argmin(w2))
+    w2[np.arange(w2.size) != first] *= higher_scale**2
+    Vinv = np.linalg.inv(V)
     A = A.copy()
-    A[n:, n:] = -np.real(V @ np.diag(2 * zeta * np.sqrt(w2.real)) @ np.linalg.inv(V))
+    A[n:, :n] = -np.real(V @ np.diag(w2) @ Vinv) @ np.linalg.inv(A[:n, n:])
+    A[n:, n:] = -np.real(V @ np.diag(2 * zeta * np.sqrt(w2)) @ Vinv)
     J, Bv = motor.inertia_output_kg_m2, motor.viscous_friction_output_nm_s
     gain = motor.torque_constant_output_nm_per_v
     N = 2 + 2 * n
@@ -109,7 +132,7 @@ def _plant(
     Bc[1, 0] = gain / J
     Ac[2:, 2:], Ac[2:, 0] = A, B[:, 0]
     Cc[0, 0], Cc[1, 0], Cc[1, 2:] = 1.0, D[0, 0], C[0]
-    alpha = float(np.sqrt(np.min(w2.real)))
+    alpha = float(np.sqrt(w2[first]))
     return ct.ss(Ac, Bc, Cc, np.zeros((2, 1))), alpha
 
 
@@ -233,6 +256,17 @@ def pinned_damping(M: FloatArray, ts: float, alpha_rad_s: float) -> float:
     return float(np.min(-near.real / np.abs(near)))
 
 
+def _higher_damping(M: FloatArray, ts: float, alpha_rad_s: float) -> float:
+    """The least damping ratio of the oscillatory poles above the pinned band (-inf if one
+    is unstable)."""
+    z = np.linalg.eigvals(M).astype(complex)
+    if np.max(np.abs(z)) >= 1.0:
+        return -math.inf
+    s = np.log(z) / ts
+    high = s[(s.imag > 0) & (np.abs(s) > BAND[1] * alpha_rad_s)]
+    return float(np.min(-high.real / np.abs(high))) if high.size else math.inf
+
+
 @dataclass(frozen=True)
 class DamperDesign:
     """The damper at one contact and what it is worth.
@@ -267,7 +301,7 @@ class DamperDesign:
     voltage_rms_v: float
 
 
-GAINS = np.geomspace(1e-3, 10.0, 40)
+GAINS = np.geomspace(1e-3, 10.0, 28)
 """The gains the search tries, relative to ``alpha J / (K_a n Km)`` (the ideal integral
 force feedback's gain in volts)."""
 
@@ -329,14 +363,28 @@ class DamperTable:
             plant, alpha[i] = _plant(params, motor, float(lc), 0.0, MODEL_ROD_DAMPING)
             plant_d = ct.sample_system(plant, ts, method="zoh")
             zeta0[i] = pinned_damping(_closed(plant_d, inner_d, None, gain), ts, alpha[i])
+            robust = []
+            for scale, zeta in ROBUST_MODELS:
+                pd = ct.sample_system(
+                    _plant(params, motor, float(lc), 0.0, zeta, scale)[0], ts, method="zoh"
+                )
+                base = _higher_damping(_closed(pd, inner_d, None, gain), ts, alpha[i])
+                robust.append((pd, base))
             ideal[i] = ideal_damping_bound(params, float(lc))
             ka = abs(float(np.asarray(plant.C)[1, 0]))
             gains[i] = GAINS * alpha[i] / max(ka, 1e-12) * motor.inertia_output_kg_m2 / gain
             for r, ratio in enumerate(FILTER_RATIOS):
                 noise[i, r] = _noise_gain(ratio * alpha[i], ts)
                 for g, c in enumerate(gains[i]):
-                    M = _closed(plant_d, inner_d, damper_filter(c, ratio * alpha[i], ts), gain)
+                    filt = damper_filter(c, ratio * alpha[i], ts)
+                    M = _closed(plant_d, inner_d, filt, gain)
                     if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0:
+                        break
+                    if any(
+                        _higher_damping(_closed(pd, inner_d, filt, gain), ts, alpha[i])
+                        < HIGHER_MODE_KEEP * base
+                        for pd, base in robust
+                    ):
                         break
                     added[i, r, g] = pinned_damping(M, ts, alpha[i]) - zeta0[i]
         return cls(lcs, alpha, zeta0, ideal, gains, added, noise)
@@ -381,7 +429,7 @@ class DamperTable:
         )
 
 
-TABLE_STEP = 0.025
+TABLE_STEP = 0.05
 """Spacing of the contact grid of :func:`damper_table`."""
 
 
