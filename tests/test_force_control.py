@@ -264,7 +264,7 @@ def test_the_ideal_bound_is_the_root_locus_of_integral_force_feedback(beam: Beam
 
 
 def test_the_damper_table_keeps_its_noise_budget() -> None:
-    from flexantenna.design.damping import DamperTable
+    from flexantenna.design.damper_table import DamperTable
 
     params = RobotParams()
     table = DamperTable.compute(params, params.azimuth, np.array([0.5, 0.9]))
@@ -280,8 +280,8 @@ def test_the_kick_test_measures_the_rods_own_damping_and_the_dampers(params: Sys
     for damp in (False, True):
         out[damp] = run_scenario(
             params,
-            Scenario(contact_nd=0.7, seed=0, kick_n_s=2e-5),
-            settings=ExperimentSettings(controller="fast", active_damping=damp),
+            Scenario(axis="elevation", contact_nd=0.5, seed=0, kick_n_s=6e-5),
+            settings=ExperimentSettings(force_n=0.3, controller="fast", active_damping=damp),
         ).summary
     off, on = out[False], out[True]
     # Without the damper the ring dies at the rod's own rate (the twin's truth) ...
@@ -357,7 +357,7 @@ def test_the_fast_loop_is_stable_on_the_twins_model_for_every_sampled_plant() ->
     assert all(c.stable for c in cases), [c for c in cases if not c.stable]
     # Not vacuous: a damper tuned on the lumped model alone (filters out to 6 alpha, no
     # robust models) destabilises the twin's second mode near the tip.
-    import flexantenna.design.damping as damping
+    import flexantenna.design.damper_table as damping
 
     damping.damper_table.cache_clear()
     saved = damping.FILTER_RATIOS, damping.ROBUST_MODELS

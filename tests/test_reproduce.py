@@ -27,6 +27,7 @@ FIGURES = {
     "fig16_force_error.png",
     "figA1_frequencies.png",
     "figA2_truncation_coefficients.png",
+    "fig15_controllers.png",
 }
 
 
@@ -166,20 +167,24 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
         }
         assert len(widths) == 1, widths
     summary = json.loads((out / "summary.json").read_text())
-    # The paper's grid twice: its procedure and this project's, on the same runs.
-    assert summary["campaign"]["total"] == 84 and summary["campaign"]["failed"] == {}
+    # The paper's grid three times: its procedure, this project's, and this project's with
+    # the fast force controller, on the same runs.
+    assert summary["campaign"]["total"] == 126 and summary["campaign"]["failed"] == {}
     assert set(summary["headline_project"]) == {"azimuth", "elevation"}
+    assert set(summary["headline_fast"]) == {"azimuth", "elevation"}
     assert (out / "tables" / "table5_procedures.md").read_text().startswith("**Table 5, both")
+    assert (out / "tables" / "table6_controllers.md").read_text().startswith("**Table 6, both")
 
 
 def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     """Recompute cells of Tables 4-6 straight from results.csv, a second route."""
     with open(reproduced / "campaign" / "results.csv", newline="") as f:
         every = list(csv.DictReader(f))
-    assert len(every) == 84 and {r["grid"] for r in every} == {"paper", "project"}
+    assert len(every) == 126 and {r["grid"] for r in every} == {"paper", "project", "fast"}
     raw = [r for r in every if r["grid"] == "paper"]
     project = [r for r in every if r["grid"] == "project"]
-    assert len(raw) == len(project) == 42
+    fast = [r for r in every if r["grid"] == "fast"]
+    assert len(raw) == len(project) == len(fast) == 42
     # The same scenarios and noise seeds.
     key = ("axis", "contact_nd", "force_n", "seed")
     assert sorted(tuple(r[k] for k in key) for r in raw) == sorted(
@@ -199,6 +204,17 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
 
     t4, t5, t6 = table("table4"), table("table5"), table("table6")
     both = table("table5_procedures")
+    # Table 6 of both controllers, from the raw rows: the fast grid's mean settling per cell.
+    controllers = table("table6_controllers")
+    for lc in (0.4, 0.9):
+        row = next(r for r in controllers if r["lambda_c"] == str(lc))
+        sel = [
+            float(r["settling_time_s"])
+            for r in fast
+            if r["axis"] == "azimuth" and float(r["contact_nd"]) == lc and r["settled"] == "true"
+        ]
+        assert float(row["az_fast_s"]) == pytest.approx(np.mean(sel))
+        assert float(row["az_fast_s"]) < float(row["az_paper_s"])
     for lc in (0.3, 0.8):
         row5 = next(r for r in t5 if r["lambda_c"] == str(lc))
         row = next(r for r in both if r["lambda_c"] == str(lc))
@@ -257,15 +273,17 @@ def test_reproduce_again_reuses_every_experiment(
     before = (reproduced / "tables" / "table4.csv").read_text()
     assert main(["reproduce", "--out", str(reproduced), "--workers", "2", "--json"]) == 0
     camp = json.loads(capsys.readouterr().out)["campaign"]
-    assert (camp["done_before"], camp["ran"]) == (84, 0)
+    assert (camp["done_before"], camp["ran"]) == (126, 0)
     assert (reproduced / "tables" / "table4.csv").read_text() == before
 
 
 def test_paper_campaign_is_the_papers_grid() -> None:
     c = paper_campaign(3)
     exps = c.experiments()
-    assert [g.name for g in c.grids] == ["paper", "project"]
-    assert len(exps) == 2 * 7 * 3 * 2 * 3
+    assert [g.name for g in c.grids] == ["paper", "project", "fast"]
+    assert len(exps) == 3 * 7 * 3 * 2 * 3
+    assert {e.settings().controller for e in exps if e.grid == "fast"} == {"fast"}
+    assert {e.settings().controller for e in exps if e.grid != "fast"} == {"paper"}
     assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)
     assert {e.settings().force_n for e in exps} == set(paper_data.FORCES_N)
 

@@ -229,6 +229,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         for title, key in (
             ("the paper's procedure", "headline"),
             ("this project's", "headline_project"),
+            ("this project's, with the fast force controller", "headline_fast"),
         ):
             if not summary.get(key):
                 continue

@@ -17,7 +17,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..design.config import ControllerConfig
-from ..design.damping import DamperTable, damper_biquad
+from ..design.damper_table import DamperTable
+from ..design.damping import damper_biquad
 from ..design.fast_force import FastForceDesign, design_fast_force
 from ..design.force_pi import ForcePI
 from .force import DiscreteForcePI, ForceCommand
@@ -26,6 +27,7 @@ from .profile import ForceProfile
 from .settings import ExperimentSettings
 
 __all__ = [
+    "DAMPER_GATE",
     "INTEGRATOR_DEAD_BAND",
     "PROFILE_SPEED_RAD_S",
     "FastForce",
@@ -37,6 +39,10 @@ INTEGRATOR_DEAD_BAND = 0.02
 """The fast controller's integrator rests while the torque error, averaged over one pinned
 period, is within this share of the target (the 5 % settling band's 40 %)."""
 
+
+DAMPER_GATE = 2.0
+"""The damper acts while its output's rms over one pinned period exceeds this many times
+the rms the sensor's noise alone would give it (a ring stands out of the noise)."""
 
 PROFILE_SPEED_RAD_S = 1e-3
 """Below this asked speed of a profile's motion the dead zone is compensated as at rest."""
@@ -147,6 +153,9 @@ class FastForce(_Tracking):
             else None
         )
         self._e1 = self._e2 = self._v1 = self._v2 = 0.0
+        self._gate = DAMPER_GATE * d.voltage_rms_v if d is not None else math.inf
+        self._damp_sq: deque[float] = deque(maxlen=n)
+        self._damp_sum = 0.0
 
     def _motion(self, time_s: float) -> tuple[float, float, float]:
         """The planned motor motion: the transition plus the profile's own (rad, /s, /s^2)."""
@@ -199,9 +208,17 @@ class FastForce(_Tracking):
             e = torque_nm - (d.hold_torque_nm + d.static_gain_nm_per_rad * q)
             damp = b0 * e + b1 * self._e1 + b2 * self._e2 - a1 * self._v1 - a2 * self._v2
             self._e2, self._e1, self._v2, self._v1 = self._e1, e, self._v1, damp
-            # Inside the dead-zone compensation: it decides where the drive breaks away
-            # (outside, a damper's tenths of a volt never move a motor held by stiction).
-            volts += damp
+            if len(self._damp_sq) == self._damp_sq.maxlen:
+                self._damp_sum -= self._damp_sq[0]
+            self._damp_sq.append(damp * damp)
+            self._damp_sum += damp * damp
+            # Only while a ring stands out of the noise (its rms over one pinned period
+            # above DAMPER_GATE times the noise's): on the noise alone, the dead-zone
+            # compensation would chatter and shake the force.  Inside that compensation:
+            # it decides where the drive breaks away (outside, a damper's tenths of a volt
+            # never move a motor held by stiction).
+            if self._damp_sum / len(self._damp_sq) > self._gate**2:
+                volts += damp
         # The dead zone is compensated where the motor is asked to go: the transition's
         # direction while it runs; with a profile that moves, the direction of its speed
         # plus the integral loop's correction (the profile's alone would hold the

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
-from ..design.damping import damper_table
+from ..design.damper_table import damper_table
 from ..design.inner_loop import smooth_ramp
 from .cusum import noise_from_samples
 from .estimator import ContactEstimate, choose_estimate, estimate_window

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from ..control.inner import DiscreteInnerLoop
 from ..design.config import ControllerConfig
-from ..design.damping import damper_filter, damper_table
+from ..design.damper_table import damper_table
+from ..design.damping import damper_filter
 from ..design.fast_force import CROSSOVER_RAD_S
 from ..params import SystemParams
 from ..twin.plane import ContactSpring, PlaneModel

@@ -23,7 +23,7 @@ from ..backend import Sample
 from ..control.modal import fit_damped_modes
 from ..control.settings import axis_index
 from ..control.supervisor import Supervisor
-from ..design.damping import damper_table
+from ..design.damper_table import damper_table
 from ..params import SystemParams
 from ..twin import DigitalTwin
 from .scenario import RunMetrics, Scenario

@@ -25,6 +25,7 @@ import tomli_w
 
 from ..beam.curves import PAPER_N2_LAYOUTS, frequency_curves
 from ..experiments.campaign import Campaign, CampaignReport, ResultStore, run_campaign
+from ..experiments.force_tables import controllers_table, fast_rows
 from ..experiments.paper_tables import (
     ResultTable,
     headline,
@@ -40,6 +41,7 @@ from ..linear.curves import truncation_curves
 from ..params import LumpedLayout, SystemParams, params_to_dict
 from ..plots.campaign import plot_fig4_measured, plot_fig11, plot_fig13, plot_fig15, plot_fig16
 from ..plots.design import plot_fig5, plot_fig_a2
+from ..plots.force import plot_fig15_controllers
 from ..plots.model import plot_fig_a1
 from ..twin.modes import twin_frequencies_nd
 from .files import save_figures
@@ -51,7 +53,11 @@ Row = Mapping[str, Any]
 
 
 def _figures(
-    out: Path, params: SystemParams, rows: Sequence[Row], project: Sequence[Row]
+    out: Path,
+    params: SystemParams,
+    rows: Sequence[Row],
+    project: Sequence[Row],
+    fast: Sequence[Row] = (),
 ) -> dict[str, str]:
     """Write the eight figures; return file name -> caption."""
     L = params.beam.length_m
@@ -103,6 +109,12 @@ def _figures(
             "Fig. A2: the first-mode truncation coefficients a, b, c, d along λc.",
         ),
     }
+    if fast:
+        makers["fig15_controllers.png"] = (
+            lambda: plot_fig15_controllers(rows, fast),
+            "Fig. 15 of both controllers on the same runs: the paper's PI and the fast "
+            "controller (docs/force-control.md).",
+        )
     save_figures({name: make() for name, (make, _) in makers.items()}, out)
     return {name: caption for name, (_, caption) in makers.items()}
 
@@ -259,6 +271,7 @@ def reproduce(
     store.write_csv(out / "campaign" / "results.csv", keys)
     all_rows = store.table(keys).to_pylist()
     paper_rows, project = split_procedures(all_rows)
+    fast = fast_rows(all_rows)
     # A campaign of other grids than the paper's two: every row is "the paper's".
     rows = paper_rows if paper_rows else all_rows
     run_params = campaign.experiments()[0].params()
@@ -266,13 +279,16 @@ def reproduce(
     tables = [table4(rows), table5(rows, L), table6(rows)]
     if project:
         tables.append(procedures_table(rows, project, L))
+    if fast:
+        tables.append(controllers_table(rows, fast))
     (out / "tables").mkdir(exist_ok=True)
     for t in tables:
         write_text(out / "tables" / f"{t.name}.csv", t.to_csv())
         write_text(out / "tables" / f"{t.name}.md", t.to_markdown() + "\n")
-    captions = _figures(out / "figures", run_params, rows, project)
+    captions = _figures(out / "figures", run_params, rows, project, fast)
     head = headline(rows, tables[0], tables[1])
     head_project = headline(project, table4(project), table5(project, L)) if project else None
+    head_fast = headline(fast, table4(fast), table5(fast, L)) if fast else None
     vers = versions()
     write_text(out / "params.toml", tomli_w.dumps(params_to_dict(run_params)))
     md = _report_md(report, run_params, tables, captions, head, vers, command, head_project)
@@ -282,6 +298,7 @@ def reproduce(
         "campaign": report.as_dict(),
         "headline": head,
         "headline_project": head_project,
+        "headline_fast": head_fast,
         "versions": vers,
         "tables": [f"tables/{t.name}.{ext}" for t in tables for ext in ("csv", "md")],
         "figures": [f"figures/{n}" for n in captions],
