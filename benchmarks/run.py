@@ -38,6 +38,14 @@ GOALS = {
     "detect_cusum_x2_delay_mean_ms": ("<=", 1.0),
     "detect_cusum_x2_delay_max_ms": ("<=", 2.0),
     "detect_cusum_x2_false_in_free": ("<=", 0.0),
+    "force_fast_settling_mean_s": ("<=", 0.12),
+    "force_fast_settling_max_s": ("<=", 0.15),
+    "force_fast_instant_max_s": ("<=", 0.3),
+    "force_fast_force_error_max_pct": ("<=", 2.0),
+    "force_fast_rod_0.005_contact_lost_runs": ("<=", 0.0),
+    "force_fast_rod_0.005_settling_max_s": ("<=", 0.2),
+    "force_kick_below_half_bound_runs": ("<=", 0.0),
+    "force_robustness_unstable": ("<=", 0.0),
 }
 
 
@@ -259,7 +267,59 @@ def bench_detection(free_runs: int = 1000) -> dict[str, float]:
     return out
 
 
+def bench_force() -> dict[str, float]:
+    """Issue J's acceptance: the goal's grid (``campaigns/force.toml``, both controllers,
+    a rod damped to 0.005, soft contacts, the kick test), and the fast loop's sampled
+    robustness on the twin's model (864 plants)."""
+    import importlib.resources
+    import tempfile
+
+    from flexantenna.experiments.campaign import ResultStore, load_campaign
+    from flexantenna.experiments.force_robustness import sampled_robustness
+    from flexantenna.experiments.force_tables import force_control_by_grid
+
+    ref = importlib.resources.files("flexantenna") / "campaigns" / "force.toml"
+    with importlib.resources.as_file(ref) as path, tempfile.TemporaryDirectory() as tmp:
+        campaign = load_campaign(path)
+        run_campaign(campaign, Path(tmp), workers=2)
+        rows = ResultStore(Path(tmp)).table().to_pylist()
+    grids = force_control_by_grid(rows)
+    out: dict[str, float] = {}
+
+    def worst(grid: str, key: str, absolute: bool = False) -> float:
+        vals = [
+            abs(float(r[key])) if absolute else float(r[key])
+            for r in rows
+            if r["grid"] == grid and r["final_state"] == "completed" and r[key] is not None
+        ]
+        return max(vals) if vals else math.nan
+
+    for name in ("paper", "fast"):
+        g = grids[name]
+        out[f"force_{name}_completed_runs"] = g["completed"]
+        out[f"force_{name}_settling_mean_s"] = g["settling_mean_s"]
+        out[f"force_{name}_settling_max_s"] = g["settling_max_s"]
+        out[f"force_{name}_within_0.15_s_runs"] = g["within_settling_goal"]
+        out[f"force_{name}_instant_max_s"] = worst(name, "settling_time_instant_s")
+        out[f"force_{name}_within_instant_goal_runs"] = g["within_instant_goal"]
+        out[f"force_{name}_force_error_max_pct"] = worst(name, "force_error_pct", True)
+        low = grids[f"{name}_rod_damping_0.005"]
+        out[f"force_{name}_rod_0.005_contact_lost_runs"] = low["contact_lost_runs"]
+        out[f"force_{name}_rod_0.005_settling_max_s"] = worst(
+            f"{name}_rod_damping_0.005", "settling_time_s"
+        )
+    kicks = grids["kick_fast"]["kick"]
+    out["force_kick_below_half_bound_runs"] = sum(
+        k["gain"] < k["half_actuator_bound"] for k in kicks
+    )
+    cases = sampled_robustness(SystemParams())
+    out["force_robustness_plants"] = len(cases)
+    out["force_robustness_unstable"] = sum(not c.stable for c in cases)
+    return out
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "force": bench_force,
     "detection": bench_detection,
     "loop": bench_loop,
     "hil": bench_hil,

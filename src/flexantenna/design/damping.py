@@ -4,9 +4,9 @@
 angle is ``G(s)``: collocated, its poles ``+-j w_k`` (the pinned modes) and zeros
 ``+-j z_k`` (the rod with a free base) alternate.  Integral force feedback
 ``theta = -(g/s) Gamma`` moves the first pole from ``j alpha`` towards ``j z_1`` through the
-left half-plane; the largest damping it reaches is ``(alpha - z_1) / (2 z_1)`` (Preumont,
-*Vibration Control of Active Structures*, ch. 13): :func:`ideal_damping_bound`, on the full
-model (the first-mode truncation's ``beta`` over-states ``z_1`` near the peak).
+left half-plane; the largest damping it reaches is about ``(alpha - z_1) / (2 z_1)``
+(Preumont, *Vibration Control of Active Structures*, ch. 13): :func:`ideal_damping_bound`,
+on the full model (the first-mode truncation's ``beta`` over-states ``z_1`` near the peak).
 
 **The actuator.**  The motor is not a position source at the pinned frequency (90-700
 rad/s): its position loop closes at 60 rad/s, and it is a heavy inertia (reflected ``J``
@@ -14,12 +14,12 @@ rad/s): its position loop closes at 60 rad/s, and it is a heavy inertia (reflect
 added to the inner loop's output, ``V_d = -c s / (1 + s / w_f)^2 (Gamma - Gamma_plan)``:
 on an inertia ``theta ~ n Km V / (J s^2)``, a filtered derivative of the torque is the
 integral force feedback of the ideal case, with gain ``g = c n Km / J``.  Its voltage
-carries the sensor's torque noise, differentiated: ``c`` and ``w_f`` are chosen
-(:func:`~.damper_table.tune_damper`, tabulated by :class:`~.damper_table.DamperTable`) for the largest damping of the pinned mode of the whole sampled loop
-(the hub and rod, the inner loop with its coupling compensation, zero-order hold at
-``Ts``) whose noise voltage stays within :data:`DAMPER_VOLTAGE_RMS_V`.  That largest
-damping, over this family, is the **actuator-limited bound**; the same search without the
-noise budget (only the loop's bandwidth and sampling) is reported beside it.
+carries the sensor's torque noise, differentiated.  This module holds the model of the
+whole sampled loop (:func:`plant`: the hub and rod; :func:`closed_loop_matrix`: with the
+inner loop, its coupling compensation, zero-order hold at ``Ts``); the search over ``c``
+and ``w_f`` is :mod:`.damper_table`'s.  The largest damping of the pinned mode it finds
+whose noise voltage stays within :data:`DAMPER_VOLTAGE_RMS_V`, and which is safe on the
+robust models, is the **actuator-limited bound**.
 """
 
 from __future__ import annotations
