@@ -39,7 +39,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ..reports.run import write_run
 
     headless()
-    scenario = Scenario(axis=args.axis, contact_nd=args.contact, seed=args.seed)
+    scenario = Scenario(axis=args.axis, contact_nd=args.contact, seed=args.seed, kick_n_s=args.kick)
     settings = load_settings(args.settings) if args.settings else ExperimentSettings()
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
@@ -89,7 +89,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"force             {s['force_mean_n']:.4f} N, target {s['force_target_n']:g} N "
             f"(error {s['force_error_pct']:+.2f} %)"
         )
-        print(f"settling time     {s['settling_time_s']:.3f} s (5 % band, from stage 3)")
+        print(
+            f"settling time     {s['settling_time_s']:.3f} s (5 % band, from stage 3; "
+            f"instantaneous {s['settling_time_instant_s']:.3f} s)"
+        )
+    if math.isfinite(s.get("tracking_error_pct", math.nan)):
+        print(
+            f"tracking          {s['tracking_error_pct']:.2f} % of F* rms "
+            f"(largest {s['tracking_error_max_pct']:.2f} %)"
+        )
+    if math.isfinite(s.get("pinned_mode_damping_ratio", math.nan)):
+        print(
+            f"ring after kick   damping {s['pinned_mode_damping_ratio']:.4f} (the rod's own "
+            f"{s['rod_damping_ratio']:.4f}; bounds: ideal +{s['damping_bound_ideal']:.4f}, "
+            f"this drive +{s['damping_bound_actuator']:.4f})"
+        )
     print("(scored on the twin's ground truth; summary.json also has the measured-signal metrics)")
     if status != EXIT_OK:
         print(f"flexantenna: the experiment ended in {s['final_state']!r}", file=sys.stderr)
@@ -330,6 +344,14 @@ def add_commands(
         help="TOML file of ExperimentSettings (the procedure: speeds, windows, limits)",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of the sensor noise")
+    p.add_argument(
+        "--kick",
+        type=number,
+        default=0.0,
+        metavar="N_S",
+        help="the kick test: strike the rod's tip with this impulse (N s) 0.6 s into stage 3 "
+        "and report the ring's damping (default: no kick)",
+    )
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
