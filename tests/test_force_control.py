@@ -375,3 +375,31 @@ def test_the_fast_loop_is_stable_on_the_twins_model_for_every_sampled_plant() ->
     finally:
         damping.FILTER_RATIOS, damping.ROBUST_MODELS = saved
         damping.damper_table.cache_clear()
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "F/T NaN 1 sample, stage 3",
+        "F/T dropout 5 samples, stage 3",
+        "object removed, stage 3",
+        "contact estimate +20 %",
+        "rod EI -30 %",
+    ],
+)
+def test_the_fast_controller_survives_the_faults_of_stage_3(
+    params: SystemParams, name: str
+) -> None:
+    """Faults injected while the fast controller moves the motor by feed-forward: every run
+    ends safely (completed within issue D's acceptance, or stopped out of contact and at
+    rest, never over the force limit after a trip), as with the paper's PI."""
+    from flexantenna.experiments.faults import fault_cases, run_fault_case
+    from flexantenna.experiments.run import controller_config
+
+    case = next(c for c in fault_cases() if c.name == name and c.axis == "azimuth")
+    config = controller_config(params)
+    settings = ExperimentSettings(controller="fast")
+    outcome = run_fault_case(params, config, case, settings=settings)
+    assert outcome.safe, (name, outcome.metrics.final_state)
+    if outcome.metrics.final_state != "completed":
+        assert outcome.metrics.ended_out_of_contact and outcome.metrics.ended_at_rest
