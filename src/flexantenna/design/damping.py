@@ -100,6 +100,21 @@ def plant(
 
     ``higher_scale`` multiplies the frequencies of every mode but the pinned one (their
     shapes kept): the lumped model places them 20-50 % below the beam's (docs/force-control.md).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot as the controller knows it.
+    motor : MotorParams
+        The drive (its output-side inertia, friction and torque per volt).
+    contact_nd : float
+        The contact point (fraction of L).
+    theta_e_rad : float
+        The surface angle (rad).
+    zeta : float
+        The rod's modal damping ratio.
+    higher_scale : float
+        The factor on the higher modes' frequencies.
     """
     G = contact_transfer(params, contact_nd, theta_e_rad=theta_e_rad).G()
     A, B, C, D = (np.asarray(x, dtype=float) for x in (G.A, G.B, G.C, G.D))
@@ -127,7 +142,17 @@ def plant(
 
 
 def inner_feedback(motor: MotorParams, params: RobotParams, ts: float) -> ct.StateSpace:
-    """The inner loop's feedback path ``-R(s)/(s (tau s + 1))``, sampled with Tustin."""
+    """The inner loop's feedback path ``-R(s)/(s (tau s + 1))``, sampled with Tustin.
+
+    Parameters
+    ----------
+    motor : MotorParams
+        The drive.
+    params : RobotParams
+        The robot (its inner-loop pole).
+    ts : float
+        ``Ts`` (s).
+    """
     design = design_inner_loop(motor, params.control)
     return ct.ss(ct.sample_system(-design.feedback_controller(), ts, method="tustin"))
 
@@ -180,7 +205,15 @@ def damper_filter(gain_v_s_per_nm: float, filter_rad_s: float, ts: float) -> ct.
 
 def noise_gain(filter_rad_s: float, ts: float) -> float:
     """``sqrt(sum h_k^2)`` of the unit-gain damper (``c = 1``): its noise voltage per unit
-    of white torque noise, by the discrete Lyapunov equation."""
+    of white torque noise, by the discrete Lyapunov equation.
+
+    Parameters
+    ----------
+    filter_rad_s : float
+        ``w_f`` (rad/s).
+    ts : float
+        ``Ts`` (s).
+    """
     d = damper_filter(1.0, filter_rad_s, ts)
     A, B, C, D = (np.asarray(x, dtype=float) for x in (d.A, d.B, d.C, d.D))
     P = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
@@ -191,7 +224,19 @@ def closed_loop_matrix(
     plant_d: ct.StateSpace, inner_d: ct.StateSpace, damper: ct.StateSpace | None, gain: float
 ) -> FloatArray:
     """The sampled loop's state matrix: plant, inner loop (with the measured torque fed
-    forward, ``Gamma / (n Km)``) and damper."""
+    forward, ``Gamma / (n Km)``) and damper.
+
+    Parameters
+    ----------
+    plant_d : control.StateSpace
+        :func:`plant`, sampled with a zero-order hold.
+    inner_d : control.StateSpace
+        :func:`inner_feedback`.
+    damper : control.StateSpace or None
+        :func:`damper_filter` (None: no damper).
+    gain : float
+        The drive's ``n Km`` (N m / V).
+    """
     P, R = plant_d, inner_d
     nP, nR = P.A.shape[0], R.A.shape[0]
     cy, cg = np.asarray(P.C)[0], np.asarray(P.C)[1]
@@ -248,7 +293,17 @@ def pinned_damping(M: FloatArray, ts: float, alpha_rad_s: float) -> float:
 
 def higher_damping(M: FloatArray, ts: float, alpha_rad_s: float) -> float:
     """The least damping ratio of the oscillatory poles above the pinned band (-inf if one
-    is unstable)."""
+    is unstable).
+
+    Parameters
+    ----------
+    M : ndarray
+        A sampled loop's state matrix.
+    ts : float
+        ``Ts`` (s).
+    alpha_rad_s : float
+        The pinned frequency (rad/s).
+    """
     z = np.linalg.eigvals(M).astype(complex)
     if np.max(np.abs(z)) >= 1.0:
         return -math.inf

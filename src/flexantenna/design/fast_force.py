@@ -35,6 +35,7 @@ __all__ = [
     "ACCELERATION_MARGIN",
     "CROSSOVER_RAD_S",
     "MIN_TRANSITION_S",
+    "SPEED_MARGIN",
     "FastForceDesign",
     "design_fast_force",
     "drive_accelerations_rad_s2",
@@ -45,9 +46,12 @@ CROSSOVER_RAD_S = 30.0
 phase margin is 44 deg at every contact; the pinned mode's closed-loop damping stays within
 20 % of the rod's own (0.02 nominal) down to a rod damping of 0.005 (docs/force-control.md)."""
 
-ACCELERATION_MARGIN = 0.85
+ACCELERATION_MARGIN = 0.95
 """The transition uses this share of the drive's free acceleration; the rest is left to the
 integral loop, the ring and the model's errors."""
+
+SPEED_MARGIN = 0.8
+"""The move cruises at this share of the safety layer's speed limit at most."""
 
 MIN_TRANSITION_S = 0.03
 """The shortest unshaped transition (s): its spectrum is then small at the second mode
@@ -149,8 +153,8 @@ def design_fast_force(
     sample_time_s : float
         ``Ts`` (s): the move is tabulated at ``Ts / GRID_PER_SAMPLE``.
     max_speed_rad_s : float
-        The move's speed stays below this share :data:`ACCELERATION_MARGIN` of it (rad/s):
-        the safety layer's speed limit.
+        The safety layer's speed limit (rad/s); the move stays below
+        :data:`SPEED_MARGIN` of it.
     damper : DamperDesign, optional
         The active damper at this contact (:meth:`~.damping.DamperTable.choose`).
     """
@@ -174,7 +178,7 @@ def design_fast_force(
         min_duration_s=MIN_TRANSITION_S,
         impulses=shaper_impulses(shaper, pinned_rad_s),
         step_s=sample_time_s / GRID_PER_SAMPLE,
-        max_speed=ACCELERATION_MARGIN * max_speed_rad_s,
+        max_speed=SPEED_MARGIN * max_speed_rad_s,
     )
     return FastForceDesign(
         static_gain_nm_per_rad=g0,

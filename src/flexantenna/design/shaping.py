@@ -87,7 +87,7 @@ def residual_vibration(
     return math.hypot(c, s)
 
 
-EDGE_FRACTION = 0.2
+EDGE_FRACTION = 0.1
 """The share of each acceleration phase spent ramping the acceleration up or down (a
 raised-cosine edge): 0 is bang-bang (the fastest, but its jumps of acceleration excite every
 mode), 0.5 a pure sine lobe."""
