@@ -74,13 +74,15 @@ def test_the_move_is_rest_to_rest_within_its_limits(
         impulses=shaper_impulses("zv", 200.0),
         step_s=5e-5,
     )
-    t = np.arange(0.0, move.end_s + 0.01, 1e-4)
+    t = np.arange(0.0, move.end_s + 0.01, move.step_s / 2)
     q, v, a = (np.array(x) for x in zip(*(move.at(float(s)) for s in t), strict=True))
     assert q[0] == 0.0 and q[-1] == pytest.approx(distance, abs=1e-12)
     assert v[-1] == 0.0 and a[-1] == 0.0
-    # The derivatives are those of the position (finite differences: a second route).
-    assert np.allclose(np.gradient(q, t), v, atol=2e-3 * np.max(np.abs(v)))
-    assert np.allclose(np.gradient(v, t), a, atol=2e-2 * np.max(np.abs(a)))
+    # The derivatives are those of the position (central differences at half the table's
+    # step, away from the ends: a second route).
+    inner = slice(2, -2)
+    assert np.allclose(np.gradient(q, t)[inner], v[inner], atol=2e-3 * np.max(np.abs(v)))
+    assert np.allclose(np.gradient(v, t)[inner], a[inner], atol=2e-2 * np.max(np.abs(a)))
     sign = math.copysign(1.0, distance)
     assert np.max(sign * a) <= accel * 1.001 and np.max(-sign * a) <= decel * 1.001
     # Fastest: the move uses its acceleration limits, so it is no longer than needed.
