@@ -146,7 +146,9 @@ def test_the_fast_law_waits_for_the_move_then_integrates_outside_its_dead_band()
     for _ in range(200):
         cmd = law.update(0.030, t)
         t += 1e-3
-    assert cmd.offset_rad > 0 and not cmd.hold
+    # (the inner loop's integrator is held once the transition is over: the force loop
+    # integrates)
+    assert cmd.offset_rad > 0 and cmd.hold
     assert cmd.track_rad == pytest.approx(design.move.distance)
     assert cmd.feedforward_v == 0.0 and cmd.friction_direction is None
     # ... and a torque within the dead band (over a period) holds the integrator.
@@ -405,3 +407,23 @@ def test_the_fast_controller_survives_the_faults_of_stage_3(
     assert outcome.safe, (name, outcome.metrics.final_state)
     if outcome.metrics.final_state != "completed":
         assert outcome.metrics.ended_out_of_contact and outcome.metrics.ended_at_rest
+
+
+def test_a_frozen_inner_loop_holds_its_integrator_and_runs_its_filter() -> None:
+    from flexantenna.control import DiscreteInnerLoop
+    from flexantenna.design import design_inner_loop
+    from flexantenna.params import ControlParams
+
+    loop = DiscreteInnerLoop(design_inner_loop(MotorParams(), ControlParams()), 1e-3)
+    P = loop.integrator_projection
+    assert np.allclose(P @ P, P)  # a projection, onto the integrator's mode
+    loop.hold(0.1)
+    held = P @ np.array(loop.x)
+    before = np.array(loop.x)
+    for _ in range(50):  # a position error the integrator would wind on
+        loop.update(0.1, 0.099, frozen=True)
+    assert np.allclose(P @ np.array(loop.x), held, atol=1e-12)
+    assert not np.allclose(np.array(loop.x), before)  # the filter moved
+    for _ in range(50):
+        loop.update(0.1, 0.099)
+    assert not np.allclose(P @ np.array(loop.x), held)  # unfrozen, it integrates

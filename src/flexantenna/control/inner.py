@@ -71,6 +71,12 @@ class DiscreteInnerLoop:
         M = np.vstack([np.eye(self._n) - A_, C_[None, :]])
         rhs = np.concatenate([B_[:, 0] + B_[:, 1], [-(D_[0] + D_[1])]])
         self._x_rest = np.linalg.lstsq(M, rhs, rcond=None)[0].tolist()
+        # The integrator's mode of the sampled controller (its eigenvalue 1): ``frozen``
+        # holds that component of the state and lets the derivative filter's run on.
+        lam, V = np.linalg.eig(A_)
+        k = int(np.argmin(np.abs(lam - 1.0)))
+        self.integrator_projection = np.real(np.outer(V[:, k], np.linalg.inv(V)[k]))
+        self._p_int = self.integrator_projection.tolist()
         self.reset()
 
     def reset(self, reference_rad: float = 0.0, measured_rad: float = 0.0) -> None:
@@ -125,9 +131,9 @@ class DiscreteInnerLoop:
             compensated in that direction instead of the controller output's (which, near
             the end of a move, turns to brake while the motor still moves).
         frozen : bool
-            Hold the controller's state (its integrator) as it is, as while saturated: a
-            motor held by its stiction where the force is right is left there, instead of
-            creeping as the integrator winds through the dead zone.
+            Hold the controller's integrator as it is (the derivative filter runs on): the
+            force loop then does the integrating, and a motor held by its stiction is not
+            wound up against it until it jumps.
         """
         x, C, D = self.x, self._C, self._D
         v = D[0] * reference_rad + D[1] * measured_rad + feedforward_v
@@ -142,14 +148,21 @@ class DiscreteInnerLoop:
         v += coupling_torque_nm / self.gain_nm_per_v
         out = max(-self.v_sat, min(self.v_sat, v))
         self.saturated = out != v
-        if not (self.saturated or frozen):  # anti-windup: hold the state while saturated
+        if not self.saturated:  # anti-windup: hold the state while saturated
             A, B = self._A, self._B
-            self.x = [
+            new = [
                 sum(A[i][j] * x[j] for j in range(self._n))
                 + B[i][0] * reference_rad
                 + B[i][1] * measured_rad
                 for i in range(self._n)
             ]
+            if frozen:  # take the integrator's part of the step back out
+                P = self._p_int
+                step = [n - o for n, o in zip(new, x, strict=True)]
+                new = [
+                    new[i] - sum(P[i][j] * step[j] for j in range(self._n)) for i in range(self._n)
+                ]
+            self.x = new
         return float(out)
 
 

@@ -231,7 +231,10 @@ class FastForce(_Tracking):
         else:
             direction = None
         still = not (moving or self.profile.moves_after_transition)
-        return ForceCommand(self._u, q, volts, direction, resting and still)
+        # Once the transition is over, the force loop integrates and the inner loop's
+        # integrator is held: wound up against the motor's stiction, it made the motor jump
+        # and hunt near the clamp (lc 0.2-0.4: settling up to 1.5 s).
+        return ForceCommand(self._u, q, volts, direction, still)
 
 
 def force_law(

@@ -8,7 +8,8 @@ a zero-order hold at ``Ts``.  For each true contact, contact-point error (the co
 gains and damper designed at ``lc (1 + error)``), contact stiffness and rod damping, the
 sampled closed loop is built (:func:`closed_loop`) and its spectral radius checked: the loop
 is stable when it is below 1.  The motor's friction is left out (its linearisation is the
-compensated drive); the integrator is taken as running (the dead band only stops it).
+compensated drive); the force loop's integrator is taken as running (the dead band only
+stops it), the inner loop's as held (as it is once the transition is over).
 """
 
 from __future__ import annotations
@@ -124,6 +125,14 @@ def closed_loop(
     # The controller at the estimate.
     loop = DiscreteInnerLoop(config.inner[axis], ts)
     Ai, Bi, Ci, Di = (np.asarray(x, dtype=float) for x in (loop._A, loop._B, loop._C, loop._D))
+    # Once the transition is over the inner loop's integrator is held (the force loop
+    # integrates): in the controller's modal coordinates its mode is a constant, left out
+    # of the deviations; the derivative filter's mode runs on.
+    lam, V = np.linalg.eig(Ai)
+    Vinv = np.linalg.inv(V)
+    f = [i for i in range(lam.size) if abs(lam[i] - 1.0) > 1e-9]
+    Ai = np.real(np.diag(lam[f]))
+    Bi, Ci = np.real((Vinv @ Bi)[f]), np.real((Ci[None, :] @ V)[0, f])
     g0 = config.tables.static_gain_nm_per_rad(estimate_nd)
     ki = CROSSOVER_RAD_S / g0
     gain = motor.torque_constant_output_nm_per_v
