@@ -2,8 +2,9 @@
 
 Stages: ``tare`` (at rest: zero the F/T offsets), ``sweep`` (stage 1: programmed motion
 until the impact detector fires), ``hold`` (stage 2: push on a little, hold for the
-window, confirm the contact, estimate the contact point), ``force`` (stage 3: PI force
-control with ``Gamma* = F* l_c``), then ``done``.  Every sample of stages 1-3 goes through
+window, confirm the contact, estimate the contact point), ``force`` (stage 3: the force law
+of :mod:`.laws`, the paper's PI or the fast controller, towards ``Gamma* = F* l_c``), then
+``done``.  Every sample of stages 1-3 goes through
 the safety layer (:mod:`.safety`); a stop is a force-limit reflex, a ``retract``
 (:mod:`.retract`) or the drives switched off, by stop category (``docs/safety.md``); the
 loop that runs it is :mod:`.loop`.  Built from a ``ControllerConfig``, it sees only
@@ -298,7 +299,8 @@ class Supervisor:
         self._enter("force", m.t)
 
     def _force(self, m: Measure, tau: float) -> None:
-        """Stage 3: PI force control for ``force_s``; watch for a lost contact."""
+        """Stage 3: the force law (``settings.controller``) for ``force_s``; watch for a lost
+        contact, a drifted lever arm and, at the end, the target."""
         st = self.settings
         law = self._law
         if law is None:  # pragma: no cover - _start_force sets it before entering stage 3
