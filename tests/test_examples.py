@@ -14,6 +14,7 @@ WRITES = {
     "model_and_fit.py": "fig4.png",
     "design.py": "controller.npz",
     "one_experiment.py": "experiment.png",
+    "fast_force.py": "fast_force.png",
 }
 
 
