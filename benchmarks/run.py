@@ -270,7 +270,7 @@ def bench_detection(free_runs: int = 1000) -> dict[str, float]:
 def bench_force() -> dict[str, float]:
     """Issue J's acceptance: the goal's grid (``campaigns/force.toml``, both controllers,
     a rod damped to 0.005, soft contacts, the kick test), and the fast loop's sampled
-    robustness on the twin's model (864 plants)."""
+    robustness on the twin's model (1728 plants)."""
     import importlib.resources
     import tempfile
 

@@ -356,8 +356,10 @@ def test_the_fast_loop_is_stable_on_the_twins_model_for_every_sampled_plant() ->
         errors=(-0.2, 0.2),
         stiffnesses_n_m=(100.0, RIGID_N_M),
         rod_dampings=(0.005,),
+        surface_angles_rad=(0.0, 1.0),
     )
-    assert len(cases) == 2 * 2 * 2 * 2 * 2
+    # The azimuth at one angle, the elevation at both (its gain carries the rod's weight).
+    assert len(cases) == 2 * 2 * 2 * 2 * (1 + 2)
     assert all(c.stable for c in cases), [c for c in cases if not c.stable]
     # Not vacuous: a damper tuned on the lumped model alone (filters out to 6 alpha, no
     # robust models) destabilises the twin's second mode near the tip.

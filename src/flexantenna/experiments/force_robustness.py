@@ -60,7 +60,9 @@ class RobustnessCase:
     spectral_radius : float
         The sampled loop's largest ``|z|``: stable below 1.
     pinned_damping : float
-        The least damping ratio of its poles near the pinned frequency.
+        The least damping ratio of its oscillatory poles.
+    theta_e_rad : float
+        The surface angle the gain was scheduled on (rad).
     """
 
     axis: str
@@ -71,6 +73,7 @@ class RobustnessCase:
     damper: bool
     spectral_radius: float
     pinned_damping: float
+    theta_e_rad: float = 0.0
 
     @property
     def stable(self) -> bool:
@@ -88,6 +91,7 @@ def closed_loop(
     stiffness_n_m: float,
     damper: bool,
     noise_nm: float,
+    theta_e_rad: float = 0.0,
 ) -> FloatArray:
     """The sampled fast force loop's state matrix.
 
@@ -109,6 +113,9 @@ def closed_loop(
         Whether the active damper is in the loop.
     noise_nm : float
         The torque noise the damper's budget is computed for (N m).
+    theta_e_rad : float
+        The surface angle the controller's gain is scheduled on (rad): ``G(0)`` carries the
+        rod's weight there (the twin's plant takes gravity as a load, not a stiffness).
     """
     ts = params.control.sample_time_s
     motor = params.azimuth if axis == 0 else params.elevation
@@ -133,7 +140,7 @@ def closed_loop(
     f = [i for i in range(lam.size) if abs(lam[i] - 1.0) > 1e-9]
     Ai = np.real(np.diag(lam[f]))
     Bi, Ci = np.real((Vinv @ Bi)[f]), np.real((Ci[None, :] @ V)[0, f])
-    g0 = config.tables.static_gain_nm_per_rad(estimate_nd)
+    g0 = config.tables.static_gain_nm_per_rad(estimate_nd, theta_e_rad)
     ki = CROSSOVER_RAD_S / g0
     gain = motor.torque_constant_output_nm_per_v
     if damper:
@@ -178,6 +185,7 @@ def sampled_robustness(
     stiffnesses_n_m: Sequence[float] = (100.0, 1e3, 1e4, 1e5, 1e6, RIGID_N_M),
     rod_dampings: Sequence[float] = (0.005, 0.02),
     noise_nm: float = 5e-4,
+    surface_angles_rad: Sequence[float] = (-1.0, 0.0, 1.0),
 ) -> list[RobustnessCase]:
     """Every combination's sampled loop, with and without the damper.
 
@@ -197,6 +205,9 @@ def sampled_robustness(
         The rod's modal damping ratios.
     noise_nm : float
         The torque noise the damper is designed for (N m).
+    surface_angles_rad : sequence of float
+        Surface angles the elevation's gain is scheduled on (rad; the azimuth has no
+        gravity in its gain and takes 0 only).
     """
     config = ControllerConfig.design(params, sensor_range=params.twin.sensor.range_ft)
     ts = params.control.sample_time_s
@@ -204,19 +215,21 @@ def sampled_robustness(
     for zeta in rod_dampings:
         rod = dataclasses.replace(params.twin.rod, damping_ratio=zeta)
         p = dataclasses.replace(params, twin=dataclasses.replace(params.twin, rod=rod))
-        for axis, lc, err, k, damp in itertools.product(
-            axes, contacts, errors, stiffnesses_n_m, (False, True)
+        for axis, lc, err, k, damp, th in itertools.product(
+            axes, contacts, errors, stiffnesses_n_m, (False, True), surface_angles_rad
         ):
             a = 0 if axis == "azimuth" else 1
+            if a == 0 and th != surface_angles_rad[0]:
+                continue
             M = closed_loop(
                 p, config, a, lc, estimate_nd=min(lc * (1 + err), 1.0), stiffness_n_m=k,
-                damper=damp, noise_nm=noise_nm,
+                damper=damp, noise_nm=noise_nm, theta_e_rad=th if a == 1 else 0.0,
             )  # fmt: skip
             z = np.linalg.eigvals(M).astype(complex)
             s = np.log(z[np.abs(z) > 0]) / ts
             osc = s[s.imag > 20.0]
             zeta_min = float(np.min(-osc.real / np.abs(osc))) if osc.size else math.nan
-            out.append(
-                RobustnessCase(axis, lc, err, k, zeta, damp, float(np.max(np.abs(z))), zeta_min)
-            )
+            radius = float(np.max(np.abs(z)))
+            th_used = th if a == 1 else 0.0
+            out.append(RobustnessCase(axis, lc, err, k, zeta, damp, radius, zeta_min, th_used))
     return out
