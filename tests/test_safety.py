@@ -12,7 +12,7 @@ import pytest
 
 import flexantenna as fa
 from flexantenna.control import ExperimentSettings, Supervisor
-from flexantenna.control.procedure import REFLEX_MAX_S
+from flexantenna.control.constants import REFLEX_MAX_S
 from flexantenna.control.retract import REST_SAMPLES
 from flexantenna.experiments import calibrated_params, controller_config
 from flexantenna.faults import Fault, FaultyBackend

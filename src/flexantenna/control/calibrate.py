@@ -15,6 +15,7 @@ from ..backend import Backend
 from ..design.config import ControllerConfig
 from .impact import CusumTest, calibrate_model_error_nm, noise_from_samples
 from .loop import run_on_backend
+from .procedure import sweep_procedure
 from .settings import STAGES, AxisName, ExperimentSettings, SettingsError
 from .supervisor import Supervisor
 
@@ -124,7 +125,7 @@ def free_sweeps(
     backend_for_sweep : callable
         ``i -> Backend`` with nothing to touch.
     settings : ExperimentSettings
-        The sweep (its ``sweep_timeout_s`` is replaced by ``sweep_time_s``).
+        The sweep (its length is ``sweep_time_s``, whatever its ``sweep_timeout_s``).
     axis : {"azimuth", "elevation"}
         The axis that sweeps.
     sweeps : int
@@ -133,14 +134,19 @@ def free_sweeps(
         Length of each (s).
     """
     # The paper's rate test with an infinite threshold: it records the rates and never
-    # fires (the CUSUM test would stop an abrupt sweep as an impact).
-    settings = dataclasses.replace(settings, sweep_timeout_s=sweep_time_s, detector="paper")
+    # fires (the CUSUM test would stop an abrupt sweep as an impact).  The sweep ends by
+    # itself after sweep_time_s / Ts samples: its timeout lies half a sample before the
+    # next one, away from any sample.
+    ts = config.robot.control.sample_time_s
+    settings = dataclasses.replace(settings, detector="paper")
+    sweep = dataclasses.replace(settings.sweep, sweep_timeout_s=sweep_time_s - ts / 2)
+    procedure = sweep_procedure(settings, sweep=sweep)
     sweep_stage = float(STAGES.index("sweep"))
     out = []
     for i in range(sweeps):
-        sup = Supervisor(config, settings, axis=axis)
+        sup = Supervisor(config, settings, axis=axis, procedure=procedure)
         sup.detector.threshold_nm_s = math.inf  # record the rates; never fire
-        run_on_backend(backend_for_sweep(i), sup, max_time_s=settings.tare_s + sweep_time_s)
+        run_on_backend(backend_for_sweep(i), sup, max_time_s=settings.tare_s + 2 * sweep_time_s)
         log = sup.log.arrays()
         keep = log["stage"] == sweep_stage
         rows = {name: values[keep] for name, values in log.items()}

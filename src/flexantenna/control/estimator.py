@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from ..design.tables import DesignTables
 from .modal import damped_mode_crb
-from .settings import EstimateSource, ExperimentSettings
+from .settings import EstimateSource
+from .stage_settings import HoldSettings
 
 __all__ = [
     "SEARCH_BAND",
@@ -327,7 +328,7 @@ def estimate_window(
     torque_nm: FloatArray,
     force_n: FloatArray,
     sample_time_s: float,
-    settings: ExperimentSettings,
+    settings: HoldSettings,
 ) -> ContactEstimate:
     """:func:`estimate_contact` of a hold window, as ``settings`` say (``estimator``,
     ``interpolate_fft``).
@@ -340,8 +341,8 @@ def estimate_window(
         The window (tared, weight corrected), from the impact on.
     sample_time_s : float
         The sampling time (s).
-    settings : ExperimentSettings
-        The procedure.
+    settings : HoldSettings
+        Stage 2's settings.
     """
     return estimate_contact(
         tables,

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.force_pi import ForcePI
+from .constants import CONTACT_LOST_GRACE_S, TARGET_BAND
 from .estimator import lever_arm_drifted
-from .procedure import CONTACT_LOST_GRACE_S, TARGET_BAND
-from .settings import ExperimentSettings, FinalState
+from .settings import FinalState
+from .stage_settings import ForceSettings
 
 __all__ = ["DiscreteForcePI", "ForceCommand", "missed_target", "stage3_verdict"]
 
@@ -111,7 +112,7 @@ def missed_target(
 
 
 def stage3_verdict(
-    settings: ExperimentSettings,
+    settings: ForceSettings,
     tau_s: float,
     torque_nm: deque[float],
     force_n: deque[float],
@@ -129,8 +130,8 @@ def stage3_verdict(
 
     Parameters
     ----------
-    settings : ExperimentSettings
-        The procedure.
+    settings : ForceSettings
+        Stage 3's settings.
     tau_s : float
         Time in stage 3 (s).
     torque_nm, force_n : deque of float

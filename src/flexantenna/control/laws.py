@@ -15,16 +15,17 @@ from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..design.config import ControllerConfig
 from ..design.damper_table import DamperTable
 from ..design.damping import damper_biquad
 from ..design.fast_force import FastForceDesign, design_fast_force
 from ..design.force_pi import ForcePI
+from .constants import TARGET_CHECK_S
 from .force import DiscreteForcePI, ForceCommand
-from .procedure import TARGET_CHECK_S
 from .profile import ForceProfile
-from .settings import ExperimentSettings
+from .stage_settings import ForceSettings
 
 __all__ = [
     "DAMPER_GATE",
@@ -239,12 +240,12 @@ class FastForce(_Tracking):
 
 def force_law(
     config: ControllerConfig,
-    settings: ExperimentSettings,
+    settings: ForceSettings,
     axis: int,
     contact: tuple[float, float],
     target_nm: float,
     frequency_hz: float,
-    hold_torque_nm: Sequence[float],
+    hold_torque_nm: Sequence[float] | NDArray[np.float64],
     dampers: DamperTable | None = None,
     noise_nm: float = 0.0,
 ) -> PaperForce | FastForce:
@@ -254,8 +255,8 @@ def force_law(
     ----------
     config : ControllerConfig
         The controller's tables and inner loops.
-    settings : ExperimentSettings
-        The procedure (controller, shaper, speed limit, force profile).
+    settings : ForceSettings
+        Stage 3's settings (controller, shaper, speed limit, force profile).
     axis : {0, 1}
         The pushing axis.
     contact : (float, float)
@@ -264,7 +265,7 @@ def force_law(
         ``Gamma* = F* l_c``, signed (N m).
     frequency_hz : float
         The measured pinned frequency (Hz); NaN for a static estimate (the model's is used).
-    hold_torque_nm : sequence of float
+    hold_torque_nm : sequence of float or ndarray, shape (n,)
         The torque measured over stage 2's window (N m); its last pinned period is the
         torque the transition (or a ramp) starts from.
     dampers : DamperTable, optional

@@ -27,6 +27,8 @@ class Measure(NamedTuple):
         The axis's coupling torque, tared (N m).
     torque_c, force_c : float
         The axis's torque and shear force without the rod's weight (eq. 85-86; N m, N).
+    raw_ft : tuple of float, shape (6,)
+        The reading as the sensor gave it, before the tare (N, N m).
     """
 
     t: float
@@ -35,6 +37,7 @@ class Measure(NamedTuple):
     torque: float
     torque_c: float
     force_c: float
+    raw_ft: tuple[float, ...]
 
 
 def measure(
@@ -68,7 +71,7 @@ def measure(
         force_c = force - robot.beam.mass_kg * robot.gravity_m_s2 * math.cos(elevation)
     else:
         torque_c, force_c = torque, force
-    return Measure(s.time_s, angles, ft, torque, torque_c, force_c)
+    return Measure(s.time_s, angles, ft, torque, torque_c, force_c, s.ft)
 
 
 def rod_weight_load(robot: RobotParams, elevation_rad: float) -> tuple[float, ...]:

@@ -1,49 +1,144 @@
-"""The supervisor's named constants: the procedure's numbers that are not settings."""
+"""Procedures: ordered stages with their settings, and where each outcome leads.
+
+A :class:`Procedure` is a tuple of :class:`Step`\\ s.  A step's stage runs until it returns
+an :class:`~.context.Outcome`; ``done`` goes on to the next step (after the last one, the
+procedure ends ``completed``), a name in the step's ``next`` goes where it says (another
+step's label, or :data:`END`), and any other outcome is a stop: the supervisor's retract,
+then the end, with that outcome as the run's final state.  Every tick of a guarded stage
+goes through the safety layer first, whatever the procedure.
+
+The paper's experiment is :func:`paper_procedure` (tare, sweep, hold, force); the
+threshold calibration and the detection study are :func:`sweep_procedure` (tare, sweep,
+ended by the impact or the sweep's time).
+"""
 
 from __future__ import annotations
 
-__all__ = [
-    "COAST_MAX_S",
-    "CONTACT_LOST_GRACE_S",
-    "MAX_CONTACT_FRACTION",
-    "PUSH_FORCE_FRACTION",
-    "REFLEX_CLEAR_SAMPLES",
-    "REFLEX_MAX_S",
-    "REFLEX_RELEASE",
-    "TARGET_BAND",
-    "TARGET_CHECK_S",
-]
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
-CONTACT_LOST_GRACE_S = 0.2
-"""Stage 3 counts no sample as "contact lost" during its first 0.2 s: the force loop starts
-from the hold's load, which may lie below the lost-contact fraction of the target."""
+from .force_stage import Force
+from .settings import ExperimentSettings, SettingsError
+from .stage_settings import SweepSettings
+from .stages import Hold, Stage, Sweep, Tare
 
-TARGET_CHECK_S = 0.2
-"""Stage 3 completes only if the measured torque's mean over its last 0.2 s is within
-``TARGET_BAND`` of the target (else ``target_not_reached``)."""
+__all__ = ["END", "Procedure", "Step", "paper_procedure", "sweep_procedure"]
 
-TARGET_BAND = 0.05
-"""The 5 % band of the paper's settling time."""
+END = "end"
+"""The label that ends a procedure."""
 
-PUSH_FORCE_FRACTION = 0.5
-"""Stage 2's push stops growing once the measured force reaches half the force limit: near
-the clamp the rod is so stiff (about 1 N per mrad at lc = 0.05) that the paper's 1 deg push
-would press with several newtons.  Not in the paper; elsewhere the push is the paper's."""
 
-REFLEX_RELEASE = 0.8
-"""A force-limit reflex (full reverse voltage) lasts until the measured force and torque are
-below 0.8 x their limits for ``REFLEX_CLEAR_SAMPLES`` samples; the smooth retract follows."""
+@dataclass(frozen=True)
+class Step:
+    """One stage of a procedure.
 
-REFLEX_CLEAR_SAMPLES = 2
-"""Samples below the release level that end the reflex (one could be noise)."""
+    Attributes
+    ----------
+    stage : Stage
+        What runs.
+    label : str
+        Its name in the procedure (unique; the stage's kind if not given).
+    next : mapping of str to str
+        Outcome -> the label of the step it leads to, or :data:`END`.
+    """
 
-REFLEX_MAX_S = 0.1
-"""A reflex lasts at most 0.1 s (or ``retract_rad`` of travel), whatever the sensor says."""
+    stage: Stage
+    label: str = ""
+    next: Mapping[str, str] = field(default_factory=dict)
 
-MAX_CONTACT_FRACTION = 1.05
-"""A contact estimate beyond ``1.05 L`` is refused (``estimation_failed``); up to it, it is
-clipped to the tip (the frequency table ends at ``L``, the static ratio is noisy)."""
 
-COAST_MAX_S = 1.0
-"""After a category-0 stop (drives off) the run is recorded until both motors are at rest,
-at most 1 s (stiction stops the prototype's geared motors within a few milliseconds)."""
+@dataclass(frozen=True)
+class Procedure:
+    """Stages in order, starting with the first.
+
+    Parameters
+    ----------
+    steps : sequence of Step or Stage
+        The steps; a bare stage is a step with its kind as label.
+    name : str
+        What the procedure is (for logs and errors).
+    """
+
+    steps: tuple[Step, ...]
+    name: str = "procedure"
+
+    def __init__(self, steps: Sequence[Step | Stage], name: str = "procedure") -> None:
+        made = tuple(s if isinstance(s, Step) else Step(s) for s in steps)
+        labelled: list[Step] = []
+        seen: dict[str, int] = {}
+        for s in made:
+            label = s.label or s.stage.kind
+            if not s.label and label in seen:  # a kind that repeats: sweep, sweep_2, ...
+                seen[label] += 1
+                label = f"{label}_{seen[label]}"
+            seen.setdefault(label, 1)
+            labelled.append(Step(s.stage, label, dict(s.next)))
+        labels = [s.label for s in labelled]
+        if not labels:
+            raise SettingsError(f"Procedure {name!r}: it has no step")
+        if len(set(labels)) != len(labels):
+            raise SettingsError(f"Procedure {name!r}: step labels {labels} repeat")
+        for s in labelled:
+            for outcome, target in s.next.items():
+                if target != END and target not in labels:
+                    raise SettingsError(
+                        f"Procedure {name!r}: step {s.label!r} sends {outcome!r} to "
+                        f"{target!r}, which is no step's label (labels: {labels}, or {END!r})"
+                    )
+        object.__setattr__(self, "steps", tuple(labelled))
+        object.__setattr__(self, "name", name)
+
+    def index(self, label: str) -> int:
+        """The position of the step labelled ``label``.
+
+        Parameters
+        ----------
+        label : str
+            A step's label.
+        """
+        for i, s in enumerate(self.steps):
+            if s.label == label:
+                return i
+        raise KeyError(label)
+
+
+def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0) -> Procedure:
+    """The paper's experiment (Sec. 7): tare, sweep until the impact, hold and estimate,
+    force control; done.
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        The settings of every stage.
+    estimate_scale : float
+        Fault injection: stage 3 uses the contact estimate times this (1: as estimated).
+    """
+    return Procedure(
+        [
+            Tare(settings.tare_s),
+            Sweep(settings.sweep),
+            Hold(settings.hold, estimate_scale=estimate_scale),
+            Force(settings.force),
+        ],
+        name="paper",
+    )
+
+
+def sweep_procedure(
+    settings: ExperimentSettings, *, sweep: SweepSettings | None = None
+) -> Procedure:
+    """Tare, then sweep until the impact (the procedure ends ``completed``) or the sweep's
+    timeout (it ends ``no_contact``, without a retract): the threshold calibration's free
+    sweeps and the detection study.
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        The tare's length and, unless ``sweep`` is given, the sweep.
+    sweep : SweepSettings, optional
+        The sweep, if not ``settings.sweep``.
+    """
+    the_sweep = Sweep(sweep if sweep is not None else settings.sweep)
+    return Procedure(
+        [Tare(settings.tare_s), Step(the_sweep, next={"no_contact": END})], name="sweep"
+    )

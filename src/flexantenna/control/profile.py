@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .settings import ExperimentSettings
+from .stage_settings import ForceSettings
 
 __all__ = ["ForceProfile"]
 
@@ -45,13 +45,13 @@ class ForceProfile:
 
     @classmethod
     def of(
-        cls, settings: ExperimentSettings, hold_nm: float, target_nm: float, lever_m: float
+        cls, settings: ForceSettings, hold_nm: float, target_nm: float, lever_m: float
     ) -> ForceProfile:
         """The profile ``settings`` ask for, from the hold torque to ``target_nm``.
 
         Parameters
         ----------
-        settings : ExperimentSettings
+        settings : ForceSettings
             ``force_profile`` and its parameters.
         hold_nm : float
             The torque at the end of stage 2 (N m).

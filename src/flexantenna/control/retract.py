@@ -1,14 +1,23 @@
-"""The controlled stop (ISO 10218 category 2, and the motion of category 1): a reference
-that starts bumpless from where the motor is, brakes its motion smoothly, backs away to
-``retract_rad`` behind the first contact, and ends only with the motors at rest and the rod
-released (backing off again if it is not)."""
+"""The retract: the controlled stop (ISO 10218 category 2, and the motion of category 1),
+and a step of a procedure that backs off the object.
+
+Its reference starts bumpless from where the motor is, brakes its motion smoothly, backs
+away to ``retract_rad`` behind the first contact, and ends only with the motors at rest and
+the rod released (backing off again if it is not).  As a stop it follows the trip's
+reaction: a force-limit reflex first (full reverse voltage until the load is off), or, for
+a category-0 stop, no motion at all (the drives are off) until the motors rest."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
 
-from .settings import ExperimentSettings
+from .constants import COAST_MAX_S, REFLEX_CLEAR_SAMPLES, REFLEX_MAX_S, REFLEX_RELEASE
+from .context import Outcome, RunContext
+from .force import ForceCommand
+from .measure import Measure
+from .settings import StageName
+from .stage_settings import RetractSettings
 
 __all__ = [
     "BRAKE_ACCEL_RAD_S2",
@@ -16,6 +25,7 @@ __all__ = [
     "MAX_RETRACT_RAMPS",
     "REST_SAMPLES",
     "RETRACT_SETTLE_S",
+    "Retract",
     "RetractPlan",
     "smoothstep",
 ]
@@ -58,7 +68,7 @@ class RetractPlan:
 
     Attributes
     ----------
-    settings : ExperimentSettings
+    settings : RetractSettings
         ``retract_rad``, ``retract_s``, ``direction``, ``sweep_speed_rad_s``.
     start_rad : float
         The motor angle it starts from (rad).
@@ -70,7 +80,7 @@ class RetractPlan:
         How many ramps it has begun (at most ``MAX_RETRACT_RAMPS``).
     """
 
-    settings: ExperimentSettings
+    settings: RetractSettings
     start_rad: float
     rate_rad_s: float
     back_rad: float
@@ -79,7 +89,7 @@ class RetractPlan:
     @classmethod
     def begin(
         cls,
-        settings: ExperimentSettings,
+        settings: RetractSettings,
         angle_rad: float,
         speed_rad_s: float,
         contact_angle_rad: float | None,
@@ -88,7 +98,7 @@ class RetractPlan:
 
         Parameters
         ----------
-        settings : ExperimentSettings
+        settings : RetractSettings
             The procedure.
         angle_rad : float
             The sweeping motor's angle (rad).
@@ -164,3 +174,122 @@ class RetractPlan:
         if tau_s < max(self.ramp_s, self.brake_s) + RETRACT_SETTLE_S:
             return "going"
         return "again" if not released and self.ramps < MAX_RETRACT_RAMPS else "gave_up"
+
+
+class Retract:
+    """Back off the object: as a procedure's step (``done`` once the rod is released and
+    the motors rest, ``retract_failed`` if it is still loaded after ``MAX_RETRACT_RAMPS``
+    ramps), or as the stop the supervisor enters from any stage after ``ctx.trip`` is set.
+
+    Parameters
+    ----------
+    settings : RetractSettings
+        How far and how fast, and when the rod counts as released.
+
+    Attributes
+    ----------
+    reflex : bool
+        A force-limit reflex is on: the supervisor drives the pushing axis at full reverse
+        voltage, bypassing its loop.
+    """
+
+    kind: StageName = "retract"
+    guarded = False
+
+    def __init__(self, settings: RetractSettings) -> None:
+        self.settings = settings
+        self.reflex = False
+        self._plan: RetractPlan | None = None
+        self._t0 = 0.0
+        self._reflex_from = 0.0
+        self._reflex_ok = 0
+
+    def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
+        """Start from where the motor is, as the trip (if any) says.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run (its ``trip``).
+        m : Measure
+            The sample at which the retract begins.
+        """
+        ctx.command = ForceCommand(0.0)  # bumpless: the loop is reset where the motor is
+        self.reflex, self._plan, self._t0 = False, None, m.t
+        trip = ctx.trip
+        if trip is not None and trip.reaction == "power_off":
+            return None  # the drives are off: wait for rest
+        if trip is not None and trip.state == "force_limit":
+            self.reflex, self._reflex_ok = True, 0
+            self._reflex_from = m.angles[ctx.axis_index]
+            return None
+        self._begin(ctx, m)
+        return None
+
+    def _begin(self, ctx: RunContext, m: Measure) -> None:
+        """The smooth retract from where the motor is and how fast it moves."""
+        k = ctx.axis_index
+        speed = (m.angles[k] - ctx.prev_angle_rad) / ctx.sample_time_s
+        self._plan = RetractPlan.begin(self.settings, m.angles[k], speed, ctx.contact_angle_rad)
+        # The loop's state is set to rest there, whatever it was doing (saturated included).
+        ctx.inner[k].hold(m.angles[k])
+        self._t0 = m.t
+
+    def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
+        """Brake and back off; with the force sensor in doubt (a category-1 stop) only the
+        encoders decide.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        m : Measure
+            This tick's sample.
+        tau_s : float
+            Time since the retract began (s).
+        """
+        st, k, trip = self.settings, ctx.axis_index, ctx.trip
+        if trip is not None and trip.reaction == "power_off":
+            if ctx.rest_samples >= REST_SAMPLES or tau_s >= COAST_MAX_S:
+                return Outcome("done")
+            return None
+        if self.reflex:
+            below = (
+                abs(m.force_c) < REFLEX_RELEASE * st.force_limit_n
+                and abs(m.torque_c) < REFLEX_RELEASE * st.torque_limit_nm
+            )
+            self._reflex_ok = self._reflex_ok + 1 if below else 0
+            backed = st.direction * (self._reflex_from - m.angles[k]) > st.retract_rad
+            if self._reflex_ok >= REFLEX_CLEAR_SAMPLES or backed or tau_s > REFLEX_MAX_S:
+                self.reflex = False
+                self._begin(ctx, m)
+            return None
+        plan = self._plan
+        if plan is None:  # pragma: no cover - enter() or the reflex makes one first
+            raise RuntimeError("Retract: a tick without a plan")
+        tau = m.t - self._t0
+        ctx.reference_rad[k] = plan.reference(tau, m.angles[k])
+        trusted = trip is None or trip.reaction == "retract"
+        released = not trusted or abs(m.torque_c) < st.release_torque_nm
+        verdict = plan.verdict(tau, ctx.rest_samples >= REST_SAMPLES, released)
+        if verdict == "again":
+            back = RetractPlan(st, ctx.reference_rad[k], 0.0, st.retract_rad, plan.ramps + 1)
+            self._plan, self._t0 = back, m.t
+            ctx.command = ForceCommand(0.0)
+        elif verdict != "going":
+            ctx.retract_released = released
+            if released or trip is not None:
+                return Outcome("done")
+            return Outcome("retract_failed", abs(m.torque_c), st.release_torque_nm)
+        return None
+
+    def exit(self, ctx: RunContext) -> None:
+        """The reflex, if still on, ends with the stage.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        """
+        self.reflex = False
+

@@ -19,7 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-from .settings import ExperimentSettings, FinalState
+from .settings import FinalState
+from .stage_settings import SafetySettings
 
 __all__ = ["RANGE_MARGIN", "REACTIONS", "Reaction", "SafetyMonitor", "Trip"]
 
@@ -77,7 +78,7 @@ class SafetyMonitor:
 
     Parameters
     ----------
-    settings : ExperimentSettings
+    settings : SafetySettings
         The limits.
     sensor_range : sequence of float, shape (6,)
         Saturation of the six F/T channels (N, N m).
@@ -90,7 +91,7 @@ class SafetyMonitor:
 
     def __init__(
         self,
-        settings: ExperimentSettings,
+        settings: SafetySettings,
         sensor_range: Sequence[float],
         sample_time_s: float,
         channels: Sequence[int] = (),
@@ -110,6 +111,20 @@ class SafetyMonitor:
 
     def _trip(self, state: FinalState, sample: int, t: float, value: float, limit: float) -> Trip:
         return Trip(state, REACTIONS.get(state, "retract"), sample, t, value, limit)
+
+    def observe(self, time_s: float, ft_raw: Sequence[float]) -> None:
+        """Take note of a sample that a stage not guarded by the limits (the tare, a
+        retract) saw, so that the next checked one is timed against it.
+
+        Parameters
+        ----------
+        time_s : float
+            Its timestamp (s).
+        ft_raw : sequence of float, shape (6,)
+            The F/T reading as the sensor gave it (N, N m).
+        """
+        self._last_time, self._last_ft = time_s, tuple(ft_raw)
+        self._late = self._repeats = 0
 
     def check(
         self,

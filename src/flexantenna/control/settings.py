@@ -7,12 +7,20 @@ the speeds, the windows and the safety limits.  No value is in both.
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass
-from typing import Literal, get_args
+from functools import cached_property
+from typing import Literal, TypeVar, get_args
 
-from ..errors import UserError
 from ..units import DEG
+from .ranges import SETTING_RANGES, SettingsError, check_range
+from .stage_settings import (
+    ForceSettings,
+    HoldSettings,
+    RetractSettings,
+    SafetySettings,
+    SweepSettings,
+)
 
 __all__ = [
     "AXES",
@@ -25,7 +33,7 @@ __all__ = [
     "ExperimentSettings",
     "FinalState",
     "SettingsError",
-    "Stage",
+    "StageName",
     "axis_index",
     "check_range",
 ]
@@ -34,9 +42,10 @@ AxisName = Literal["azimuth", "elevation"]
 AXES: tuple[AxisName, ...] = get_args(AxisName)
 """The two axes, in the order of every pair (azimuth first)."""
 
-Stage = Literal["tare", "sweep", "hold", "force", "retract", "done"]
-STAGES: tuple[Stage, ...] = get_args(Stage)
-"""The supervisor's stages; a run's ``stage`` column holds the index into this tuple."""
+StageName = Literal["tare", "sweep", "hold", "force", "retract", "done"]
+STAGES: tuple[StageName, ...] = get_args(StageName)
+"""The kinds of stage (:mod:`.stages`); a run's ``stage`` column holds the index into this
+tuple (``done``: the procedure has ended)."""
 
 FinalState = Literal[
     "running",
@@ -56,6 +65,7 @@ FinalState = Literal[
     "estimation_failed",
     "estimate_inconsistent",
     "target_not_reached",
+    "retract_failed",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
@@ -65,10 +75,6 @@ EstimateSource = Literal[
 ]
 """Which estimate of the contact point stage 3 used (``none``: stage 2 never ended)."""
 ESTIMATE_SOURCES: tuple[EstimateSource, ...] = get_args(EstimateSource)
-
-
-class SettingsError(UserError):
-    """An experiment setting is out of its range; the message names it and the range."""
 
 
 def axis_index(axis: str) -> int:
@@ -300,65 +306,34 @@ class ExperimentSettings:
                 f"{owner}: consistency_fraction={frac!r} must be > 0 (inf: the paper's procedure)"
             )
 
+    def _group(self, cls: type[_G]) -> _G:
+        names = (f.name for f in dataclasses.fields(cls))
+        return cls(**{name: getattr(self, name) for name in names})
 
-RangeKind = Literal["float", "int"]
+    @cached_property
+    def sweep(self) -> SweepSettings:
+        """Stage 1's settings."""
+        return self._group(SweepSettings)
 
-SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
-    "force_n": (0.0, 10.0, "float"),
-    "sweep_speed_rad_s": (0.0, 10.0, "float"),
-    "sweep_ramp_s": (0.0, 10.0, "float"),
-    "push_rad": (0.0, 0.2, "float"),
-    "push_time_s": (0.0, 10.0, "float"),
-    "tare_s": (0.0, 60.0, "float"),
-    "force_s": (0.0, 600.0, "float"),
-    "profile_time_s": (0.0, 600.0, "float"),
-    "profile_amplitude_n": (0.0, 10.0, "float"),
-    "profile_frequency_hz": (0.0, 2.0, "float"),
-    "sweep_timeout_s": (0.0, 600.0, "float"),
-    "torque_limit_nm": (0.0, 10.0, "float"),
-    "force_limit_n": (0.0, 100.0, "float"),
-    "limit_samples": (1, 100, "int"),
-    "angle_limit_rad": (0.0, math.pi, "float"),
-    "contact_lost_fraction": (0.0, 1.0, "float"),
-    "contact_lost_samples": (1, 10_000, "int"),
-    "retract_rad": (0.0, math.pi / 2, "float"),
-    "retract_s": (0.0, 10.0, "float"),
-    "release_torque_nm": (0.0, 10.0, "float"),
-    "speed_limit_rad_s": (0.0, 100.0, "float"),
-    "max_stale_samples": (1, 100, "int"),
-    "max_stuck_samples": (2, 100_000, "int"),
-    "max_late_ticks": (1, 1000, "int"),
-    "drift_limit_nm": (0.0, 10.0, "float"),
-    "false_alarm_rate_per_s": (0.0, 1.0, "float"),
-}
-"""The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
-``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a
-force target of zero pushes on nothing) or meaningless (a sweep faster than the motors)."""
+    @cached_property
+    def hold(self) -> HoldSettings:
+        """Stage 2's settings."""
+        return self._group(HoldSettings)
+
+    @cached_property
+    def force(self) -> ForceSettings:
+        """Stage 3's settings."""
+        return self._group(ForceSettings)
+
+    @cached_property
+    def retract(self) -> RetractSettings:
+        """The retract's settings."""
+        return self._group(RetractSettings)
+
+    @cached_property
+    def safety(self) -> SafetySettings:
+        """The safety limits."""
+        return self._group(SafetySettings)
 
 
-def check_range(
-    owner: str, name: str, value: object, lo: float, hi: float, *, kind: RangeKind = "float"
-) -> None:
-    """Refuse ``value`` unless it is a number in ``(lo, hi]`` (an integer in ``[lo, hi]``).
-
-    Parameters
-    ----------
-    owner : str
-        The class or section (for the message).
-    name : str
-        The setting (for the message).
-    value : object
-        The value.
-    lo, hi : float
-        The range.
-    kind : {"float", "int"}
-        An integer setting refuses fractions.
-    """
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise SettingsError(f"{owner}: {name}={value!r} must be an integer in [{lo}, {hi}]")
-        return
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise SettingsError(f"{owner}: {name}={value!r} must be a number in ({lo:g}, {hi:g}]")
-    if not (math.isfinite(value) and lo < value <= hi):
-        raise SettingsError(f"{owner}: {name}={value!r} must lie in ({lo:g}, {hi:g}]")
+_G = TypeVar("_G", SweepSettings, HoldSettings, ForceSettings, RetractSettings, SafetySettings)

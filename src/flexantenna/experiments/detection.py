@@ -14,6 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..control.loop import run_on_backend
+from ..control.procedure import sweep_procedure
 from ..control.settings import AXES, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
@@ -36,10 +37,6 @@ FINE_GRID = (
 FREE_SWEEP_S = 0.4
 """How long each free sweep of the false-impact count runs after the tare (s): the grid's
 sweeps reach their object in about 0.16 s."""
-
-
-class _SweepOverError(Exception):
-    """Ends a run once the sweep is over."""
 
 
 @dataclass(frozen=True)
@@ -100,14 +97,7 @@ def with_noise_scale(params: SystemParams, scale: float) -> SystemParams:
 
 
 def _sweep_until_done(twin: DigitalTwin, sup: Supervisor, max_time_s: float) -> None:
-    def stop_after_sweep(_: object) -> None:
-        if sup.stage not in ("tare", "sweep"):
-            raise _SweepOverError
-
-    try:
-        run_on_backend(twin, sup, max_time_s=max_time_s, on_tick=stop_after_sweep)
-    except _SweepOverError:
-        pass
+    run_on_backend(twin, sup, max_time_s=max_time_s)
 
 
 def detection_study(
@@ -138,6 +128,7 @@ def detection_study(
         Show a progress bar.
     """
     config = controller_config(params)
+    sweep = sweep_procedure(settings)  # each run ends with its sweep, at the impact
     sweep_s = settings.tare_s + FREE_SWEEP_S
     delays: list[float] = []
     false_grid = missed = 0
@@ -145,7 +136,7 @@ def detection_study(
     for axis, lc, seed in tqdm(grid, desc="contacts", disable=not progress):
         obj = place_cylinder(params, axis, lc, theta_e_rad=Scenario().theta_e_rad)
         twin = DigitalTwin(params, [obj], seed=1 + 7 * seed)
-        sup = Supervisor(config, settings, axis=axis)
+        sup = Supervisor(config, settings, axis=axis, procedure=sweep)
         _sweep_until_done(twin, sup, settings.tare_s + settings.sweep_timeout_s)
         t_true = twin.ground_truth().first_contact_s[AXES.index(axis)]
         t_det = sup.impact_time_s
@@ -159,7 +150,7 @@ def detection_study(
     for i in tqdm(range(free_runs), desc="free sweeps", disable=not progress):
         axis = AXES[i % 2]
         twin = DigitalTwin(params, [], seed=90_000 + i)
-        sup = Supervisor(config, settings, axis=axis)
+        sup = Supervisor(config, settings, axis=axis, procedure=sweep)
         _sweep_until_done(twin, sup, sweep_s)
         false_free += sup.impact_time_s is not None
     return DetectionStudy(np.asarray(delays), false_grid, missed, false_free, free_runs)

@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..control.settings import STAGES, Stage, axis_index
+from ..control.settings import STAGES, StageName, axis_index
 from ..experiments.scenario import RunResult
 
 __all__ = ["RUN_FIGURES", "plot_run", "plot_run_figures"]
@@ -166,12 +166,12 @@ def plot_run_figures(result: RunResult) -> dict[str, Figure]:
     s = result.series
     t, stage = s["time_s"], s["stage"]
 
-    def span(name: Stage, pad: float) -> tuple[float, float] | None:
+    def span(name: StageName, pad: float) -> tuple[float, float] | None:
         idx = np.flatnonzero(stage == STAGES.index(name))
         return (float(t[idx[0]]) - pad, float(t[idx[-1]]) + pad) if idx.size else None
 
     figs = {"fig8_complete.png": plot_run(result, title="Complete experiment (Fig. 8)")}
-    views: tuple[tuple[str, Stage, str], ...] = (
+    views: tuple[tuple[str, StageName, str], ...] = (
         ("fig10_stage1_free_motion.png", "sweep", "Stage 1: free motion and impact (Fig. 10)"),
         ("fig12_stage2_post_impact.png", "hold", "Stage 2: post-impact hold (Fig. 12)"),
         ("fig14_stage3_force_control.png", "force", "Stage 3: force control (Fig. 14)"),

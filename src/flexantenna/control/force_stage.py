@@ -1,0 +1,118 @@
+"""Stage 3 as a stage: the force law (:mod:`.laws`) on the estimated contact, towards
+``Gamma* = F* l_c``, with its checks (a lost contact, a drifted lever arm, the target)."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from .constants import CONTACT_LOST_GRACE_S, MAX_CONTACT_FRACTION, TARGET_CHECK_S
+from .context import Outcome, RunContext
+from .force import stage3_verdict
+from .laws import FastForce, PaperForce, force_law
+from .measure import Measure
+from .settings import StageName
+from .stage_settings import ForceSettings
+
+__all__ = ["Force"]
+
+
+class Force:
+    """Stage 3: push with the force law for ``force_s`` on the contact estimate the hold
+    left in the context (``done``), or stop (``estimation_failed``, ``contact_lost``,
+    ``estimate_inconsistent``, ``target_not_reached``).
+
+    Parameters
+    ----------
+    settings : ForceSettings
+        The target, the law and its checks.
+    """
+
+    kind: StageName = "force"
+    guarded = True
+
+    def __init__(self, settings: ForceSettings) -> None:
+        self.settings = settings
+        self._law: PaperForce | FastForce | None = None
+        self._from = 0.0
+        self._lost = 0
+        self._torque: deque[float] = deque()
+        self._force: deque[float] = deque()
+
+    def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
+        """Schedule the law on the estimate; refuse one that is not on the rod.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run (its ``estimate`` and ``hold_window``).
+        m : Measure
+            The sample at which stage 3 begins.
+        """
+        st, k, L = self.settings, ctx.axis_index, ctx.robot.beam.length_m
+        est, window = ctx.estimate, ctx.hold_window
+        lc_m = est.contact_m if est is not None else math.nan
+        on_rod = math.isfinite(lc_m) and 0 < lc_m <= L * MAX_CONTACT_FRACTION
+        if est is None or window is None or not on_rod:
+            return Outcome("estimation_failed", lc_m, L * MAX_CONTACT_FRACTION)
+        lc_nd = min(lc_m / L, 1.0)
+        theta_e = m.angles[k] if k == 1 else 0.0
+        ctx.torque_reference_nm = target = st.direction * st.force_n * lc_m
+        self._law = force_law(
+            ctx.config, st, k, (lc_nd, theta_e), target, est.frequency_hz, window[0],
+            ctx.dampers, ctx.torque_noise_nm,
+        )  # fmt: skip
+        ctx.estimate_lever_m = lc_m
+        self._from = ctx.reference_rad[k]
+        ctx.force_start_s = m.t
+        self._lost = 0
+        n = max(1, round(TARGET_CHECK_S / ctx.sample_time_s))
+        self._torque, self._force = deque(maxlen=n), deque(maxlen=n)
+        return None
+
+    def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
+        """The law's command; watch the contact, the lever arm and, at the end, the target.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        m : Measure
+            This tick's sample.
+        tau_s : float
+            Time in stage 3 (s).
+        """
+        st, law, k = self.settings, self._law, ctx.axis_index
+        if law is None:  # pragma: no cover - enter() sets it before the first tick
+            raise RuntimeError("Force: a tick before enter()")
+        ctx.command = law.update(m.torque_c, tau_s, ctx.inner[k].saturated)
+        ctx.reference_rad[k] = self._from + ctx.command.offset_rad
+        ctx.torque_reference_nm = law.reference_nm
+        limit = st.contact_lost_fraction * abs(ctx.torque_reference_nm)
+        if st.direction * m.torque_c < limit and tau_s > CONTACT_LOST_GRACE_S:
+            self._lost += 1
+            if self._lost >= st.contact_lost_samples:
+                return Outcome("contact_lost", st.direction * m.torque_c, limit)
+        else:
+            self._lost = 0
+        self._torque.append(m.torque_c)
+        self._force.append(m.force_c)
+        verdict = stage3_verdict(
+            st, tau_s, self._torque, self._force, law.mean_reference_nm,
+            ctx.estimate_lever_m, ctx.robot.beam.length_m,
+            law.mean_reference_force_n(ctx.estimate_lever_m),
+        )  # fmt: skip
+        if verdict is not None:
+            return Outcome(*verdict)
+        if tau_s >= st.force_s:
+            return Outcome("done")
+        return None
+
+    def exit(self, ctx: RunContext) -> None:
+        """Nothing to undo (a retract resets the loop's command).
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        """
