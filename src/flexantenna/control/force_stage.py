@@ -1,11 +1,14 @@
 """Stage 3 as a stage: the force law (:mod:`.laws`) on the estimated contact, towards
-``Gamma* = F* l_c``, with its checks (a lost contact, a drifted lever arm, the target)."""
+``Gamma* = F* l_c``, with its checks (a lost contact, a drifted lever arm, the target).
+The law is designed beside the loop (:mod:`.background`) while the hold goes on; stage 3's
+clock (``force_start_s``) starts when it is ready."""
 
 from __future__ import annotations
 
 import math
 from collections import deque
 
+from .background import BackgroundJob
 from .constants import CONTACT_LOST_GRACE_S, MAX_CONTACT_FRACTION, TARGET_CHECK_S
 from .context import Outcome, RunContext
 from .force import stage3_verdict
@@ -34,7 +37,9 @@ class Force:
     def __init__(self, settings: ForceSettings) -> None:
         self.settings = settings
         self._law: PaperForce | FastForce | None = None
-        self._from = 0.0
+        self._job: BackgroundJob[PaperForce | FastForce] | None = None
+        self._target_nm = self._lever_m = math.nan
+        self._from = self._t0 = 0.0
         self._lost = 0
         self._torque: deque[float] = deque()
         self._force: deque[float] = deque()
@@ -57,14 +62,19 @@ class Force:
             return Outcome("estimation_failed", lc_m, L * MAX_CONTACT_FRACTION)
         lc_nd = min(lc_m / L, 1.0)
         theta_e = m.angles[k] if k == 1 else 0.0
-        ctx.torque_reference_nm = target = st.direction * st.force_n * lc_m
-        self._law = force_law(
-            ctx.config, st, k, (lc_nd, theta_e), target, est.frequency_hz, window[0],
-            ctx.dampers, ctx.torque_noise_nm,
-        )  # fmt: skip
-        ctx.estimate_lever_m = lc_m
-        self._from = ctx.reference_rad[k]
-        ctx.force_start_s = m.t
+        target = st.direction * st.force_n * lc_m
+        config, frequency_hz, dampers, noise = (
+            ctx.config, est.frequency_hz, ctx.dampers, ctx.torque_noise_nm
+        )
+
+        def design() -> PaperForce | FastForce:
+            return force_law(
+                config, st, k, (lc_nd, theta_e), target, frequency_hz, window[0], dampers, noise
+            )
+
+        self._law = None
+        self._job = BackgroundJob(design, "flexantenna-force-law")  # the hold goes on
+        self._target_nm, self._lever_m = target, lc_m
         self._lost = 0
         n = max(1, round(TARGET_CHECK_S / ctx.sample_time_s))
         self._torque, self._force = deque(maxlen=n), deque(maxlen=n)
@@ -80,11 +90,21 @@ class Force:
         m : Measure
             This tick's sample.
         tau_s : float
-            Time in stage 3 (s).
+            Time in stage 3 (s); the law counts its own from when its design is ready.
         """
-        st, law, k = self.settings, self._law, ctx.axis_index
-        if law is None:  # pragma: no cover - enter() sets it before the first tick
+        st, k = self.settings, ctx.axis_index
+        if self._job is not None:  # the law is being designed: hold on where the hold was
+            if not self._job.due():
+                return None
+            self._law, self._job = self._job.result(), None
+            ctx.torque_reference_nm, ctx.estimate_lever_m = self._target_nm, self._lever_m
+            self._from, self._t0 = ctx.reference_rad[k], m.t
+            ctx.force_start_s = m.t
+            return None
+        law = self._law
+        if law is None:  # pragma: no cover - enter() starts its design before the first tick
             raise RuntimeError("Force: a tick before enter()")
+        tau_s = m.t - self._t0
         ctx.command = law.update(m.torque_c, tau_s, ctx.inner[k].saturated)
         ctx.reference_rad[k] = self._from + ctx.command.offset_rad
         ctx.torque_reference_nm = law.reference_nm

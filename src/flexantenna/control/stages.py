@@ -22,13 +22,14 @@ import numpy as np
 
 from ..backend import AXIS_CHANNELS
 from ..design.inner_loop import smooth_ramp
+from .background import BackgroundJob
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
 from .cusum import noise_from_samples
-from .estimator import choose_estimate, estimate_window
+from .estimator import ContactEstimate, choose_estimate, estimate_window
 from .measure import Measure, rod_weight_load
 from .retract import smoothstep
-from .settings import StageName
+from .settings import EstimateSource, StageName
 from .stage_settings import HoldSettings, SweepSettings
 
 __all__ = ["Hold", "Stage", "Sweep", "Tare"]
@@ -218,7 +219,8 @@ class Sweep:
 class Hold:
     """Stage 2: push ``push_rad`` beyond where the motor is, hold for the estimator's
     window, confirm the contact (a static load over the window's second half, else
-    ``false_impact``) and estimate the contact point (left in the context).
+    ``false_impact``) and estimate the contact point (left in the context): beside the
+    loop (:mod:`.background`), holding on meanwhile.
 
     Parameters
     ----------
@@ -238,6 +240,7 @@ class Hold:
         self._capped = False
         self._torque: list[float] = []
         self._force: list[float] = []
+        self._job: BackgroundJob[tuple[ContactEstimate, EstimateSource]] | None = None
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Push on from the motor's angle (the reference leads it by the tracking lag).
@@ -254,6 +257,7 @@ class Hold:
         self._to = m.angles[k] + self.settings.direction * self.settings.push_rad
         self._capped = False
         self._torque, self._force = [], []
+        self._job = None
         return None
 
     def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
@@ -278,6 +282,11 @@ class Hold:
             self._capped = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
             if self._capped:
                 ctx.reference_rad[k] = m.angles[k]
+        if self._job is not None:  # the window is over: the estimate is being computed
+            if not self._job.due():
+                return None
+            ctx.estimate, ctx.estimate_source = self._job.result()
+            return Outcome("done")
         self._torque.append(m.torque_c)
         self._force.append(m.force_c)
         if tau_s < ctx.robot.control.window_s:
@@ -289,13 +298,18 @@ class Hold:
         if load < st.release_torque_nm:
             return Outcome("false_impact", load, st.release_torque_nm)
         window = ctx.hold_window = np.asarray(self._torque), np.asarray(self._force)
-        est = estimate_window(ctx.config.tables, *window, ctx.sample_time_s, st)
-        L = ctx.robot.beam.length_m
-        est, ctx.estimate_source = choose_estimate(est, L, st.consistency_fraction)
-        if self.estimate_scale != 1.0:
-            est = dataclasses.replace(est, contact_m=est.contact_m * self.estimate_scale)
-        ctx.estimate = est
-        return Outcome("done")
+        tables, ts, L = ctx.config.tables, ctx.sample_time_s, ctx.robot.beam.length_m
+        scale = self.estimate_scale
+
+        def estimate() -> tuple[ContactEstimate, EstimateSource]:
+            est = estimate_window(tables, *window, ts, st)
+            est, source = choose_estimate(est, L, st.consistency_fraction)
+            if scale != 1.0:
+                est = dataclasses.replace(est, contact_m=est.contact_m * scale)
+            return est, source
+
+        self._job = BackgroundJob(estimate, "flexantenna-estimate")  # the hold goes on
+        return None
 
     def exit(self, ctx: RunContext) -> None:
         """Nothing to undo.
