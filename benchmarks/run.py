@@ -30,6 +30,7 @@ GOALS = {
     "twin_realtime_factor": (">=", 100.0),
     "tick_mean_us": ("<=", 50.0),
     "tick_p99_us": ("<=", 100.0),
+    "tick_max_us": ("<=", 500.0),
     "campaign_paper_grid_s": ("<=", 60.0),
     "loop_deadline_rate_hz": (">=", 999.0),
     "hil_runs_completed_fraction": (">=", 1.0),
@@ -113,23 +114,32 @@ def bench_twin() -> dict[str, float]:
 
 
 def bench_tick() -> dict[str, float]:
-    """Cost of the full supervisor step (CPython) over a default experiment."""
+    """Cost of the full supervisor step (CPython) over a default experiment, in a loop paced
+    at 1 kHz as the rig's (``rig.rtloop``: deadlines, the collector frozen, fast thread
+    switches), the twin stepped between ticks.  The tick alone is timed: work the stages
+    do beside the loop (the estimate, the force law's design) has the loop's sleep."""
+    from flexantenna.rig.rtloop import DeadlineTimer, realtime
+
     params, _ = calibrated_params(SystemParams())
     twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.08)], seed=0)
     sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
     costs: list[float] = []
-    sample = twin.reset()
-    sup.start(twin, sample)
-    while sup.stage != "done":
-        t0 = time.perf_counter()
-        volts = sup.tick(sample)
-        costs.append(time.perf_counter() - t0)
-        sample = twin.step(*volts)
+    timer = DeadlineTimer(params.control.sample_time_s)
+    with realtime():
+        sample = twin.reset()
+        sup.start(twin, sample)
+        while sup.stage != "done":
+            timer.wait()
+            t0 = time.perf_counter()
+            volts = sup.tick(sample)
+            costs.append(time.perf_counter() - t0)
+            sample = twin.step(*volts)
     us = sorted(c * 1e6 for c in costs)
     return {
         "tick_mean_us": sum(us) / len(us),
         "tick_p99_us": us[int(0.99 * (len(us) - 1))],
         "tick_max_us": us[-1],
+        "tick_late_ticks": float(timer.stats.late_ticks),
     }
 
 

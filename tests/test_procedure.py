@@ -26,6 +26,7 @@ from flexantenna.control import (
     Tare,
     paper_procedure,
     run_on_backend,
+    sweep_procedure,
 )
 from flexantenna.control.measure import Measure
 from flexantenna.experiments import calibrated_params, controller_config
@@ -209,3 +210,24 @@ def test_the_default_procedure_is_the_papers_and_a_procedure_serves_many_runs(
         for name, values in runs[0].items():
             np.testing.assert_array_equal(other[name], values, err_msg=name)
     assert math.isfinite(runs[0]["torque_reference_nm"][-1])
+
+
+def test_the_first_sweep_sample_is_tared_however_large_the_sensors_bias(
+    params: SystemParams,
+) -> None:
+    """The sample that ends the tare is handed to the sweep measured with the new tare: with
+    the bias of a real sensor before its tare (tens of mN m), an untared first residual
+    would make the second sample's rate read as an impact."""
+    sensor = dataclasses.replace(params.twin.sensor, bias_torque_nm=0.05, bias_force_n=1.0)
+    biased = dataclasses.replace(params, twin=dataclasses.replace(params.twin, sensor=sensor))
+    settings = ExperimentSettings(sweep_timeout_s=0.3)
+    for axis, seed in (("azimuth", 2), ("elevation", 3)):
+        twin = DigitalTwin(biased, [], seed=seed)
+        procedure = sweep_procedure(settings)
+        sup = Supervisor(controller_config(biased), settings, axis=axis, procedure=procedure)
+        run_on_backend(twin, sup, max_time_s=2.0)
+        assert max(abs(b) for b in sup.ctx.offset[3:5]) > 0.01  # the bias was large
+        assert sup.final_state == "no_contact" and sup.impact_time_s is None
+        sweep = sup.log.arrays()["stage"] == STAGES.index("sweep")
+        residual = sup.log.arrays()["residual_nm"][sweep]
+        assert np.max(np.abs(residual)) < settings.drift_limit_nm / 2

@@ -111,6 +111,7 @@ class Supervisor:
         self._cpr = 1
         self._prev_angles, self._prev_t = (0.0, 0.0), 0.0
         self._rest_counts: tuple[int, int] = (0, 0)
+        self._sample: Sample | None = None
 
     # ------------------------------------------------------------- what the run found
     @property
@@ -232,6 +233,7 @@ class Supervisor:
         ctx.detector.reset(ctx.start_rad[self.k_axis])
         for loop in ctx.inner:
             loop.reset()
+        self._sample = first
         m = measure(first, ctx.start_rad, ctx.offset, self.k_axis, self.robot)
         self._t_stage = first.time_s
         self._act(self._current.enter(ctx, m), m)
@@ -276,6 +278,8 @@ class Supervisor:
                 return
             if target is not None:
                 handover = outcome.handover
+                if handover and self._sample is not None:  # measured again: the tare may
+                    m = measure(self._sample, m.angles, ctx.offset, self.k_axis, self.robot)
                 outcome = self._enter_step(self.procedure.index(target), m)
                 if outcome is None and handover:
                     outcome = self._current.tick(ctx, m, 0.0)
@@ -313,6 +317,7 @@ class Supervisor:
             raise RuntimeError("Supervisor.tick: call start() first")
         ctx, k = self.ctx, self.k_axis
         angles = self._angles(s)
+        self._sample = s
         m = measure(s, angles, ctx.offset, k, self.robot)
         tau = m.t - self._t_stage
         ctx.sample_index += 1
