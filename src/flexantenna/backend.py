@@ -23,18 +23,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, get_args, runtime_checkable
 
 __all__ = [
     "AXES",
     "AXIS_CHANNELS",
+    "FT_CHANNELS",
+    "Axis",
     "Backend",
     "Sample",
     "coupling_torques_nm",
     "shear_forces_n",
 ]
 
-AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+Axis = Literal["azimuth", "elevation"]
+"""A bending plane and the motor that moves the rod in it."""
+
+AXES: tuple[Axis, ...] = get_args(Axis)
+"""The two axes, in the order of every pair (azimuth first)."""
+
+FT_CHANNELS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 """Order of the six F/T channels (N, N, N, N m, N m, N m)."""
 
 AXIS_CHANNELS = ((1, 3), (0, 4))
@@ -53,7 +61,7 @@ class Sample:
     encoder_counts : tuple of int, shape (2,)
         Azimuth and elevation encoder counts (output side).
     ft : tuple of float, shape (6,)
-        F/T sample in the order of :data:`AXES` (N, N m), sensor frame.
+        F/T sample in the order of :data:`FT_CHANNELS` (N, N m), sensor frame.
     """
 
     time_s: float

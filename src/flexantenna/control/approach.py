@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from ..params.robot import RobotParams
-from .settings import AxisName, ExperimentSettings, axis_index
+from .settings import Axis, ExperimentSettings, axis_index
 
 __all__ = ["DETECTION_SAMPLES", "closest_stoppable_contact_nd", "overtravel_rad"]
 
@@ -24,7 +24,7 @@ DETECTION_SAMPLES = 2
 and the voltage acts over the next."""
 
 
-def overtravel_rad(robot: RobotParams, axis: AxisName, settings: ExperimentSettings) -> float:
+def overtravel_rad(robot: RobotParams, axis: Axis, settings: ExperimentSettings) -> float:
     """How far the sweeping motor runs on past the touch before it stops (rad).
 
     Parameters
@@ -45,7 +45,7 @@ def overtravel_rad(robot: RobotParams, axis: AxisName, settings: ExperimentSetti
 
 
 def closest_stoppable_contact_nd(
-    robot: RobotParams, axis: AxisName, settings: ExperimentSettings
+    robot: RobotParams, axis: Axis, settings: ExperimentSettings
 ) -> float:
     """The contact point ``lambda_c`` nearest the clamp at which the sweep's impact stays
     within ``force_limit_n`` (module docstring); closer contacts exceed it whatever the

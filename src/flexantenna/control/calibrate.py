@@ -16,7 +16,7 @@ from ..design.config import ControllerConfig
 from .impact import CusumTest, calibrate_model_error_nm, noise_from_samples
 from .loop import run_on_backend
 from .procedure import sweep_procedure
-from .settings import STAGES, AxisName, ExperimentSettings, SettingsError
+from .settings import STAGES, Axis, ExperimentSettings, SettingsError
 from .supervisor import Supervisor
 
 __all__ = ["ThresholdCalibration", "calibrate_threshold", "free_sweeps"]
@@ -56,7 +56,7 @@ def calibrate_threshold(
     backend_for_sweep: Callable[[int], Backend],
     settings: ExperimentSettings,
     *,
-    axis: AxisName,
+    axis: Axis,
     sweeps: int = 4,
     sweep_time_s: float = 1.5,
     margin: float = 1.3,
@@ -110,7 +110,7 @@ def free_sweeps(
     config: ControllerConfig,
     backend_for_sweep: Callable[[int], Backend],
     settings: ExperimentSettings,
-    axis: AxisName,
+    axis: Axis,
     sweeps: int,
     sweep_time_s: float,
 ) -> list[dict[str, FloatArray]]:

@@ -32,7 +32,7 @@ from ..beam.lumped import uniform_free_model
 from ..design.config import ControllerConfig
 from .calibrate import free_sweeps
 from .impact import DiscreteFreeRod
-from .settings import AxisName, ExperimentSettings, SettingsError
+from .settings import Axis, ExperimentSettings, SettingsError
 
 __all__ = [
     "N_MASSES",
@@ -248,7 +248,7 @@ def identify_rod(
     backend_for_sweep: Callable[[int], Backend],
     settings: ExperimentSettings,
     *,
-    axis: AxisName,
+    axis: Axis,
     sweeps: int = 2,
     sweep_time_s: float = 0.55,
 ) -> RodIdentification:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Literal, TypeVar, get_args
 
+from ..backend import AXES, Axis
 from ..units import DEG
 from .ranges import SETTING_RANGES, SettingsError, check_range
 from .stage_settings import (
@@ -28,7 +29,7 @@ __all__ = [
     "FINAL_STATES",
     "SETTING_RANGES",
     "STAGES",
-    "AxisName",
+    "Axis",
     "EstimateSource",
     "ExperimentSettings",
     "FinalState",
@@ -38,9 +39,6 @@ __all__ = [
     "check_range",
 ]
 
-AxisName = Literal["azimuth", "elevation"]
-AXES: tuple[AxisName, ...] = get_args(AxisName)
-"""The two axes, in the order of every pair (azimuth first)."""
 
 StageName = Literal["tare", "sweep", "hold", "force", "retract", "done"]
 STAGES: tuple[StageName, ...] = get_args(StageName)

@@ -32,7 +32,7 @@ from .safety import REACTIONS, SafetyMonitor, Trip
 from .settings import (
     FINAL_STATES,
     STAGES,
-    AxisName,
+    Axis,
     EstimateSource,
     ExperimentSettings,
     FinalState,
@@ -75,7 +75,7 @@ class Supervisor:
         config: ControllerConfig,
         settings: ExperimentSettings,
         *,
-        axis: AxisName,
+        axis: Axis,
         procedure: Procedure | None = None,
         estimate_scale: float = 1.0,
     ) -> None:

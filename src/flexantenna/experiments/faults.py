@@ -21,7 +21,7 @@ from tqdm import tqdm
 from ..backend import Sample
 from ..control.approach import closest_stoppable_contact_nd
 from ..control.loop import run_on_backend
-from ..control.settings import AXES, AxisName, ExperimentSettings
+from ..control.settings import AXES, Axis, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
 from ..faults import Fault, FaultyBackend
@@ -121,7 +121,7 @@ class FaultCase:
 
     name: str
     family: str
-    axis: AxisName
+    axis: Axis
     contact_nd: float | None
     faults: tuple[Fault, ...] = ()
     twin: Change | None = field(default=None, compare=False)
@@ -191,7 +191,7 @@ class FaultOutcome:
         }
 
 
-def _kinds(axis: AxisName, lc: float) -> list[FaultCase]:
+def _kinds(axis: Axis, lc: float) -> list[FaultCase]:
     """Every fault at one axis and contact point (stage 3 is on from about 1.2 s)."""
 
     def case(name: str, family: str, **kw: object) -> FaultCase:
@@ -284,7 +284,7 @@ def fault_cases(*, quick: bool = False) -> list[FaultCase]:
         A reduced campaign (one contact point, the azimuth; for the test suite).
     """
     contacts = (0.6,) if quick else (0.4, 0.7, 0.9)
-    axes: Sequence[AxisName] = ("azimuth",) if quick else AXES
+    axes: Sequence[Axis] = ("azimuth",) if quick else AXES
     cases = [c for a in axes for lc in contacts for c in _kinds(a, lc)]
     for a in axes:
         for lc, where in ((0.05, "near the clamp"), (0.1, "near the clamp"), (1.0, "at the tip")):
@@ -414,7 +414,7 @@ def run_faults(
     """
     params = params if params is not None else SystemParams()
     cases = fault_cases(quick=quick)
-    calibrated: dict[AxisName, tuple[SystemParams, ControllerConfig]] = {}
+    calibrated: dict[Axis, tuple[SystemParams, ControllerConfig]] = {}
     out = []
     for case in tqdm(cases, desc="faults", unit="case", disable=not progress):
         if case.axis not in calibrated:

@@ -9,7 +9,7 @@ from typing import Any
 
 from ..backend import Backend
 from ..control.identify import RodIdentification, identify_rod
-from ..control.settings import AxisName, ExperimentSettings
+from ..control.settings import Axis, ExperimentSettings
 from ..params import SystemParams
 from ..twin import DigitalTwin
 from .run import CALIBRATION_SEED, controller_config
@@ -21,7 +21,7 @@ def identify_on(
     params: SystemParams,
     backend_for_sweep: Callable[[int], Backend] | None = None,
     *,
-    axis: AxisName = "azimuth",
+    axis: Axis = "azimuth",
     settings: ExperimentSettings | None = None,
 ) -> RodIdentification:
     """Identify the rod on a backend (free twins of ``params`` if none is given).

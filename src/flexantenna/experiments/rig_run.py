@@ -19,7 +19,7 @@ import numpy as np
 from ..backend import Backend
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
-from ..control.settings import AxisName, ExperimentSettings
+from ..control.settings import Axis, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..errors import UserError
 from ..files import staging, write_atomic, write_text
@@ -38,7 +38,7 @@ NO_TRUTH = "nothing: a real rig has no ground truth; these are the controller's 
 def calibrate_on_rig(
     params: SystemParams,
     backend: Backend,
-    axis: AxisName,
+    axis: Axis,
     settings: ExperimentSettings,
     *,
     priority: int | None = None,
@@ -70,7 +70,7 @@ def calibrate_on_rig(
 def run_on_rig(
     params: SystemParams,
     backend: Backend,
-    axis: AxisName,
+    axis: Axis,
     settings: ExperimentSettings,
     *,
     priority: int | None = None,

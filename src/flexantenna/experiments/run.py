@@ -18,7 +18,7 @@ from ..control.approach import closest_stoppable_contact_nd
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.loop import run_on_backend
 from ..control.settings import (
-    AxisName,
+    Axis,
     ExperimentSettings,
     SettingsError,
     axis_index,
@@ -87,7 +87,7 @@ def controller_config(params: SystemParams) -> ControllerConfig:
 
 
 def _calibrate(
-    params: SystemParams, config: ControllerConfig, settings: ExperimentSettings, axis: AxisName
+    params: SystemParams, config: ControllerConfig, settings: ExperimentSettings, axis: Axis
 ) -> tuple[SystemParams, ThresholdCalibration]:
     logger.info("calibrating the impact threshold on free sweeps of the %s axis", axis)
     cal = calibrate_threshold(
@@ -106,7 +106,7 @@ def _calibrate(
 
 
 def designed_and_calibrated(
-    params: SystemParams, settings: ExperimentSettings, axis: AxisName
+    params: SystemParams, settings: ExperimentSettings, axis: Axis
 ) -> tuple[SystemParams, ControllerConfig, bool]:
     """The controller of ``params``, its impact detector calibrated on free twins unless
     ``params`` carry a calibration; and whether it was calibrated here.  The controller is
@@ -133,7 +133,7 @@ def calibrated_params(
     params: SystemParams,
     settings: ExperimentSettings | None = None,
     *,
-    axis: AxisName = "azimuth",
+    axis: Axis = "azimuth",
 ) -> tuple[SystemParams, ThresholdCalibration]:
     """Calibrate the impact threshold on free twins (seeds 1000, 1001, ...).
 
@@ -151,7 +151,7 @@ def calibrated_params(
 
 
 def collect_series(
-    supervisor: Supervisor, truth: GroundTruth, axis: AxisName
+    supervisor: Supervisor, truth: GroundTruth, axis: Axis
 ) -> dict[str, FloatArray]:
     """The run's time series: the supervisor's log and the twin's truth for ``axis``.
 

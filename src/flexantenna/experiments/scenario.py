@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Literal, Union, get_args, get_origin, get
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.settings import AxisName, EstimateSource, ExperimentSettings, FinalState
+from ..control.settings import Axis, EstimateSource, ExperimentSettings, FinalState
 from ..errors import UserError
 from ..params import SystemParams
 from ..twin import GroundTruth
@@ -91,7 +91,7 @@ class Scenario:
         When, after stage 3 began (s).
     """
 
-    axis: AxisName = "azimuth"
+    axis: Axis = "azimuth"
     contact_nd: float = 0.9
     theta_e_rad: float = 0.08
     seed: int = 0

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control.settings import AxisName
+from ..control.settings import Axis
 from ..params import SystemParams
 from ..rig import motorlink as ml
 from ..rig.netft import NetFTConfig
@@ -99,7 +99,7 @@ class TwinServer:
     ) -> None:
         self.params = params
         self.scenario = scenario
-        axis: AxisName = scenario.axis
+        axis: Axis = scenario.axis
         obj = place_cylinder(params, axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad)
         self.twin = DigitalTwin(params, [obj] if with_object else [], seed=scenario.seed)
         self.with_object = with_object

@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ..backend import AXES
 from ..beam.curves import FrequencyCurves
 from ..experiments import paper_data
 
@@ -27,7 +28,6 @@ __all__ = [
 ]
 
 Row = Mapping[str, Any]
-AXES = ("azimuth", "elevation")
 COLORS = {"azimuth": "#1f77b4", "elevation": "#d62728"}
 
 
@@ -76,7 +76,7 @@ def _hist(
 
 def plot_fig11(rows: Sequence[Row]) -> Figure:
     """Fig. 11: histogram of the impact-detection delay, both axes stacked."""
-    means = {a: paper_data.TABLE4_MEAN[a][0] for a in AXES}
+    means: dict[str, float] = {a: paper_data.TABLE4_MEAN[a][0] for a in AXES}
     return _hist(
         rows,
         "impact_delay_ms",

@@ -11,13 +11,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..backend import AXES
 from ..experiments import paper_data
 from ..experiments.force_tables import GOAL_INSTANT_S, GOAL_MEAN_S, GOAL_SETTLING_S
 
 __all__ = ["plot_fig15_controllers", "plot_ring", "plot_settling"]
 
 Row = Mapping[str, Any]
-AXES = ("azimuth", "elevation")
 MARKERS = {"azimuth": "o", "elevation": "s"}
 
 

@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
+from ..backend import Axis
 from ..errors import UserError
 from ..params import SystemParams
 
 __all__ = ["Axis", "Cylinder", "place_cylinder"]
 
-Axis = Literal["azimuth", "elevation"]
 
 
 @dataclass(frozen=True)

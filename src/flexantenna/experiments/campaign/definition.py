@@ -15,7 +15,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from ...control.settings import AxisName, ExperimentSettings
+from ...control.settings import Axis, ExperimentSettings
 from ...errors import UserError
 from ...params import SystemParams, params_from_dict
 from ..scenario import Scenario
@@ -77,7 +77,7 @@ class CalibrationTask:
 
     params_json: str
     settings_json: str
-    axis: AxisName
+    axis: Axis
 
     @property
     def key(self) -> str:
@@ -204,7 +204,7 @@ class Grid:
     """
 
     name: str
-    axes: tuple[AxisName, ...]
+    axes: tuple[Axis, ...]
     contact_nd: tuple[float, ...]
     force_n: tuple[float, ...]
     touch_angle_rad: tuple[float, ...]
