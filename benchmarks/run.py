@@ -18,7 +18,7 @@ from flexantenna.beam.fit import FINE_GRID_STEP, fit_layout, score_layout
 from flexantenna.control import ExperimentSettings, Supervisor
 from flexantenna.design import DesignTables, sample_robustness
 from flexantenna.experiments.campaign import run_campaign
-from flexantenna.experiments.run import calibrated_params, controller_config
+from flexantenna.experiments.prepare import calibrated_params, controller_config
 from flexantenna.params import LumpedLayout, SystemParams
 from flexantenna.twin import DigitalTwin, place_cylinder
 

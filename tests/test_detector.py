@@ -18,7 +18,7 @@ from flexantenna.control.impact import (
     noise_from_samples,
 )
 from flexantenna.control.settings import ExperimentSettings, SettingsError
-from flexantenna.experiments.run import calibrated_params
+from flexantenna.experiments.prepare import calibrated_params
 from flexantenna.params import SystemParams
 
 

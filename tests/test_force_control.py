@@ -400,7 +400,7 @@ def test_the_fast_controller_survives_the_faults_of_stage_3(
     ends safely (completed within issue D's acceptance, or stopped out of contact and at
     rest, never over the force limit after a trip), as with the paper's PI."""
     from flexantenna.experiments.faults import fault_cases, run_fault_case
-    from flexantenna.experiments.run import controller_config
+    from flexantenna.experiments.prepare import controller_config
 
     case = next(c for c in fault_cases() if c.name == name and c.axis == "azimuth")
     config = controller_config(params)

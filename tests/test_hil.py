@@ -74,7 +74,7 @@ def run_hil_cli(ports: dict[str, Any], out: Path) -> tuple[int, dict[str, Any]]:
 
 
 def _accepted(s: dict[str, Any]) -> bool:
-    from flexantenna.experiments.scenario import RunMetrics
+    from flexantenna.experiments.results import RunMetrics
 
     names = set(RunMetrics.__dataclass_fields__) - {"measured"}
     values = {k: v for k, v in s.items() if k in names}

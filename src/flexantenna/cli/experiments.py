@@ -34,7 +34,8 @@ __all__ = ["add_commands"]
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..control.settings import ExperimentSettings
-    from ..experiments.run import load_settings, run_scenario
+    from ..experiments.prepare import load_settings
+    from ..experiments.run import run_scenario
     from ..experiments.scenario import Scenario
     from ..reports.run import write_run
 
@@ -111,7 +112,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from ..experiments.run import calibrated_params
+    from ..experiments.prepare import calibrated_params
     from ..params import save_params
 
     params = params_of(args)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Literal, TypeVar, get_args
 
 from ..backend import AXES, Axis
@@ -308,27 +307,27 @@ class ExperimentSettings:
         names = (f.name for f in dataclasses.fields(cls))
         return cls(**{name: getattr(self, name) for name in names})
 
-    @cached_property
+    @property
     def sweep(self) -> SweepSettings:
         """Stage 1's settings."""
         return self._group(SweepSettings)
 
-    @cached_property
+    @property
     def hold(self) -> HoldSettings:
         """Stage 2's settings."""
         return self._group(HoldSettings)
 
-    @cached_property
+    @property
     def force(self) -> ForceSettings:
         """Stage 3's settings."""
         return self._group(ForceSettings)
 
-    @cached_property
+    @property
     def retract(self) -> RetractSettings:
         """The retract's settings."""
         return self._group(RetractSettings)
 
-    @cached_property
+    @property
     def safety(self) -> SafetySettings:
         """The safety limits."""
         return self._group(SafetySettings)

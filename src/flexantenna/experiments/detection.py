@@ -19,7 +19,7 @@ from ..control.settings import AXES, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
-from .run import controller_config
+from .prepare import controller_config
 from .scenario import Scenario
 
 __all__ = ["FINE_GRID", "DetectionStudy", "detection_study", "with_noise_scale"]

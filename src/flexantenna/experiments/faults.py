@@ -27,8 +27,9 @@ from ..design.config import ControllerConfig
 from ..faults import Fault, FaultyBackend
 from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
-from .run import calibrated_params, collect_series, controller_config, max_run_time_s
-from .scenario import RunMetrics, Scenario
+from .prepare import calibrated_params, collect_series, controller_config, max_run_time_s
+from .results import RunMetrics
+from .scenario import Scenario
 from .scoring import meets_acceptance, over_limit_after_trip_ms, score_run
 
 __all__ = [

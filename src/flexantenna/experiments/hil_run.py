@@ -24,8 +24,9 @@ from ..params import SystemParams
 from ..rig.hil import HilBackend
 from ..rig.rtloop import realtime
 from ..twin import GroundTruth
-from .run import collect_series, designed_and_calibrated, max_run_time_s
-from .scenario import RunResult, Scenario
+from .prepare import collect_series, designed_and_calibrated, max_run_time_s
+from .results import RunResult
+from .scenario import Scenario
 from .scoring import score_run
 from .serve import truth_from_arrays
 

@@ -12,7 +12,7 @@ from ..control.identify import RodIdentification, identify_rod
 from ..control.settings import Axis, ExperimentSettings
 from ..params import SystemParams
 from ..twin import DigitalTwin
-from .run import CALIBRATION_SEED, controller_config
+from .prepare import CALIBRATION_SEED, controller_config
 
 __all__ = ["identified_params", "identify_on"]
 

@@ -26,7 +26,8 @@ from ..control.supervisor import Supervisor
 from ..design.damper_table import damper_table
 from ..params import SystemParams
 from ..twin import DigitalTwin
-from .scenario import RunMetrics, Scenario
+from .results import RunMetrics
+from .scenario import Scenario
 
 __all__ = ["FIT_DELAY_S", "FIT_WINDOW_S", "KickTest", "identified_damping_ratio"]
 

@@ -26,8 +26,8 @@ from ..files import staging, write_atomic, write_text
 from ..jsonutil import jsonable
 from ..params import SystemParams
 from ..rig.rtloop import realtime
-from .run import controller_config, max_run_time_s
-from .scenario import RAW_COLUMNS
+from .prepare import controller_config, max_run_time_s
+from .results import RAW_COLUMNS
 from .scoring import FINAL_WINDOW_S, period_mean, scored_estimate, settling_time
 
 __all__ = ["NO_TRUTH", "calibrate_on_rig", "run_on_rig", "write_rig_run"]

@@ -23,7 +23,8 @@ from ..control.settings import ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import GroundTruth, twin_frequencies_nd
-from .scenario import MeasuredMetrics, RunMetrics, Scenario
+from .results import MeasuredMetrics, RunMetrics
+from .scenario import Scenario
 
 __all__ = [
     "ACCEPT_CONTACT_MM",

@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..control.settings import STAGES, StageName, axis_index
-from ..experiments.scenario import RunResult
+from ..experiments.results import RunResult
 
 __all__ = ["RUN_FIGURES", "plot_run", "plot_run_figures"]
 

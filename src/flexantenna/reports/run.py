@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
-from ..experiments.scenario import RunResult
+from ..experiments.results import RunResult
 from ..files import staging, write_atomic, write_text
 from ..jsonutil import jsonable
 from ..plots.run import RUN_FIGURES, plot_run_figures
@@ -21,7 +22,7 @@ def _write_raw(result: RunResult, stage: Path) -> str:
     import tomli_w
 
     from .._version import __version__
-    from ..experiments.scenario import RAW_COLUMNS
+    from ..experiments.results import RAW_COLUMNS
     from ..params import params_to_dict
 
     raw = result.raw if result.raw is not None and result.raw.size else None
@@ -30,7 +31,7 @@ def _write_raw(result: RunResult, stage: Path) -> str:
     meta = {
         "flexantenna_version": __version__,
         "params_toml": tomli_w.dumps(params_to_dict(result.params)),
-        "settings": json.dumps(jsonable(result.settings.__dict__)),
+        "settings": json.dumps(jsonable(dataclasses.asdict(result.settings))),
         "loop": json.dumps(jsonable(result.loop or {})),
     }
     table = pa.table(cols).replace_schema_metadata(meta)

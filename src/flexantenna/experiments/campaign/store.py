@@ -36,7 +36,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ...files import write_atomic
-from ..scenario import metric_columns
+from ..results import metric_columns
 from .definition import Campaign, Experiment
 from .tasks import DEFINITION_COLUMNS
 

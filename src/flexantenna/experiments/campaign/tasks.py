@@ -9,7 +9,8 @@ import time
 from typing import Any
 
 from ..._version import __version__
-from ..run import calibrated_params, run_scenario
+from ..prepare import calibrated_params
+from ..run import run_scenario
 from .definition import CalibrationTask, CampaignError, Experiment
 
 __all__ = ["DEFINITION_COLUMNS", "PLACE_COLUMNS", "calibrate_task", "run_experiment"]

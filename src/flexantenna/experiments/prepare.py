@@ -1,0 +1,183 @@
+"""What every run needs before and after it, on the twin, over the wire or on a rig: the
+controller of a robot, its impact threshold calibrated, the run's time bound, its time
+series, and the settings read from a file."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.calibrate import ThresholdCalibration, calibrate_threshold
+from ..control.settings import Axis, ExperimentSettings, SettingsError, axis_index
+from ..control.supervisor import Supervisor
+from ..design.config import ControllerConfig
+from ..params import SystemParams
+from ..params.toml_io import read_toml
+from ..params.validate import build_dataclass
+from ..twin import DigitalTwin, GroundTruth
+
+__all__ = [
+    "CALIBRATION_SEED",
+    "RUN_MARGIN_S",
+    "calibrated_params",
+    "collect_series",
+    "controller_config",
+    "designed_and_calibrated",
+    "load_settings",
+    "max_run_time_s",
+]
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+
+CALIBRATION_SEED = 1000
+"""The free twins of a threshold calibration have seeds 1000, 1001, ... (apart from the
+experiments' own, which hash their definition)."""
+
+RUN_MARGIN_S = 1.0
+"""A run may last this much longer than its stages' longest total before it times out."""
+
+
+def load_settings(path: str | Path) -> ExperimentSettings:
+    """Read :class:`ExperimentSettings` from a TOML file (keys at the top or in ``[settings]``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; unknown keys and values out of range are refused, naming the file and key.
+    """
+    data = read_toml(path, "settings")
+    if set(data) == {"settings"}:
+        data = data["settings"]
+    try:
+        return build_dataclass(ExperimentSettings, data, str(path))
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from exc
+
+
+def controller_config(params: SystemParams) -> ControllerConfig:
+    """The controller of the twin's robot: designed from ``params``, with the twin's sensor
+    range (what the DAQ configuration of the real rig would say).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and its twin.
+    """
+    return ControllerConfig.design(params, sensor_range=params.twin.sensor.range_ft)
+
+
+def _calibrate(
+    params: SystemParams, config: ControllerConfig, settings: ExperimentSettings, axis: Axis
+) -> tuple[SystemParams, ThresholdCalibration]:
+    logger.info("calibrating the impact threshold on free sweeps of the %s axis", axis)
+    cal = calibrate_threshold(
+        config,
+        lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i),
+        settings,
+        axis=axis,
+    )
+    logger.info(
+        "impact threshold %.3f N m/s (%g x the largest free rate, %.3f N m/s)",
+        cal.threshold_nm_s,
+        cal.margin,
+        cal.max_free_rate_nm_s,
+    )
+    return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
+
+
+def designed_and_calibrated(
+    params: SystemParams, settings: ExperimentSettings, axis: Axis
+) -> tuple[SystemParams, ControllerConfig, bool]:
+    """The controller of ``params``, its impact detector calibrated on free twins unless
+    ``params`` carry a calibration; and whether it was calibrated here.  The controller is
+    designed once, for the calibration and the run.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and its twin.
+    settings : ExperimentSettings
+        The sweep to calibrate for.
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    """
+    config = controller_config(params)
+    if params.control.impact_threshold_calibrated:
+        return params, config, False
+    params, _ = _calibrate(params, config, settings, axis)
+    c = params.control
+    return params, config.with_threshold(c.impact_threshold_nm_s, c.impact_model_error_nm), True
+
+
+def calibrated_params(
+    params: SystemParams,
+    settings: ExperimentSettings | None = None,
+    *,
+    axis: Axis = "azimuth",
+) -> tuple[SystemParams, ThresholdCalibration]:
+    """Calibrate the impact threshold on free twins (seeds 1000, 1001, ...).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and its twin.
+    settings : ExperimentSettings, optional
+        The sweep to calibrate for (default settings if not given).
+    axis : {"azimuth", "elevation"}
+        The axis that sweeps.
+    """
+    settings = settings if settings is not None else ExperimentSettings()
+    return _calibrate(params, controller_config(params), settings, axis)
+
+
+def collect_series(
+    supervisor: Supervisor, truth: GroundTruth, axis: Axis
+) -> dict[str, FloatArray]:
+    """The run's time series: the supervisor's log and the twin's truth for ``axis``.
+
+    Parameters
+    ----------
+    supervisor : Supervisor
+        The controller after the run.
+    truth : GroundTruth
+        The twin's record.
+    axis : {"azimuth", "elevation"}
+        The axis that swept.
+    """
+    log = supervisor.log.arrays()
+    n = min(truth.time_s.size, log["time_s"].size)
+    k = axis_index(axis)
+    series = {name: values[:n] for name, values in log.items()}
+    series.update(
+        true_in_contact=truth.in_contact[:n, k].astype(float),
+        true_contact_force_n=truth.contact_force_n[:n, k],
+        true_contact_force_1ms_n=truth.contact_force_mean_n[:n, k],
+        true_coupling_torque_nm=truth.coupling_torque_nm[:n, k],
+        true_motor_angle_rad=truth.motor_angle_rad[:n, k],
+        true_tip_deflection_m=truth.tip_deflection_m[:n, k],
+    )
+    return series
+
+
+def max_run_time_s(params: SystemParams, settings: ExperimentSettings) -> float:
+    """The longest a run may take before it times out (s).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot (its estimator window).
+    settings : ExperimentSettings
+        The procedure.
+    """
+    return (
+        settings.tare_s
+        + settings.sweep_timeout_s
+        + params.control.window_s
+        + settings.force_s
+        + RUN_MARGIN_S
+    )
