@@ -157,11 +157,15 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
         cmd = ["run", "--hardware", str(rig), "--params", str(params), "--json", *RT_ARGS]
         cmd += ["--settings", str(settings), "--out", str(tmp_path / "run")]
         done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
+    assert done.stdout, done.stderr
     s = json.loads(done.stdout)
     assert s["scored_on"].startswith("nothing: a real rig has no ground truth")
     assert s["impact_threshold_nm_s"] == pytest.approx(cal["threshold_nm_s"])
     assert s["final_state"] == "completed", s
-    assert abs(s["measured_force_error_pct"]) < 5 and "contact_error_mm" not in s
+    # The same typed metrics as a twin run's: what only a ground truth tells is empty.
+    assert s["contact_error_mm"] is None and s["impact_delay_ms"] is None
+    assert s["false_impacts"] == -1 and s["measured"]["force_error_pct"] is None
+    assert abs(s["measured"]["force_mean_n"] / s["force_target_n"] - 1) < 0.05
     assert (tmp_path / "run" / "raw.parquet").exists()
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from .common import (
     seed,
 )
 from .rig import add_free_sweep_options, rig_of, run_on_rig_cli
+from .summary import print_run
 
 __all__ = ["add_commands"]
 
@@ -73,41 +73,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result.summary)
         return status
-    s = result.summary
     print(f"wrote {', '.join(names)} to {args.out}")
-    print(f"final state       {s['final_state']}")
-    print(f"impact delay      {s['impact_delay_ms']:.2f} ms  (false impacts: {s['false_impacts']})")
-    if math.isfinite(s["contact_estimate_mm"]):
-        print(
-            f"contact point     {s['contact_estimate_mm']:.1f} "
-            f"+- {s.get('contact_uncertainty_mm', math.nan):.1f} mm, true "
-            f"{s['contact_true_mm']:.1f} mm (error {s['contact_error_mm']:+.1f} mm)"
-        )
-    else:
-        print(f"contact point     not estimated (true {s['contact_true_mm']:.1f} mm)")
-    if math.isfinite(s.get("force_mean_n", math.nan)):
-        print(
-            f"force             {s['force_mean_n']:.4f} N, target {s['force_target_n']:g} N "
-            f"(error {s['force_error_pct']:+.2f} %)"
-        )
-        print(
-            f"settling time     {s['settling_time_s']:.3f} s (5 % band, from stage 3; "
-            f"instantaneous {s['settling_time_instant_s']:.3f} s)"
-        )
-    if math.isfinite(s.get("tracking_error_pct", math.nan)):
-        print(
-            f"tracking          {s['tracking_error_pct']:.2f} % of F* rms "
-            f"(largest {s['tracking_error_max_pct']:.2f} %)"
-        )
-    if math.isfinite(s.get("pinned_mode_damping_ratio", math.nan)):
-        print(
-            f"ring after kick   damping {s['pinned_mode_damping_ratio']:.4f} (the rod's own "
-            f"{s['rod_damping_ratio']:.4f}; bounds: ideal +{s['damping_bound_ideal']:.4f}, "
-            f"this drive +{s['damping_bound_actuator']:.4f})"
-        )
-    print("(scored on the twin's ground truth; summary.json also has the measured-signal metrics)")
+    print_run(result.metrics, settings.force_n, truth=True)
     if status != EXIT_OK:
-        print(f"flexantenna: the experiment ended in {s['final_state']!r}", file=sys.stderr)
+        print(
+            f"flexantenna: the experiment ended in {result.metrics.final_state!r}",
+            file=sys.stderr,
+        )
     return status
 
 

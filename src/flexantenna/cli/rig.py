@@ -82,18 +82,19 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
         The procedure.
     """
     from ..experiments.rig_run import run_on_rig, write_rig_run
+    from .summary import print_run
 
     params = params_of(args)
     backend = rig_of(args, params.control.sample_time_s)
     rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
-    summary, sup = run_on_rig(params, backend, args.axis, settings, **rt)
-    names = write_rig_run(summary, sup, getattr(backend, "raw", None), args.out, params)
-    status = EXIT_OK if summary["final_state"] == "completed" else EXIT_ABORTED
+    run = run_on_rig(params, backend, args.axis, settings, **rt)
+    names = write_rig_run(run, getattr(backend, "raw", None), args.out, params)
+    status = EXIT_OK if run.metrics.final_state == "completed" else EXIT_ABORTED
     if args.json:
-        print_json(summary)
+        print_json(run.summary)
     else:
         print(f"wrote {', '.join(names)} to {args.out}")
-        print(f"final state       {summary['final_state']}  (on the rig: no ground truth)")
+        print_run(run.metrics, settings.force_n, truth=False)
     return status
 
 

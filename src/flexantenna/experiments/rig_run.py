@@ -10,11 +10,12 @@ loop's timing; it says that nothing was scored on a ground truth.
 from __future__ import annotations
 
 import json
-import math
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..backend import Backend
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
@@ -27,10 +28,12 @@ from ..jsonutil import jsonable
 from ..params import SystemParams
 from ..rig.rtloop import realtime
 from .prepare import controller_config, max_run_time_s
-from .results import RAW_COLUMNS
-from .scoring import FINAL_WINDOW_S, period_mean, scored_estimate, settling_time
+from .results import RAW_COLUMNS, RunMetrics
+from .scoring import controller_metrics, scored_estimate
 
-__all__ = ["NO_TRUTH", "calibrate_on_rig", "run_on_rig", "write_rig_run"]
+__all__ = ["NO_TRUTH", "RigRun", "calibrate_on_rig", "run_on_rig", "write_rig_run"]
+
+FloatArray = NDArray[np.float64]
 
 NO_TRUTH = "nothing: a real rig has no ground truth; these are the controller's own measurements"
 
@@ -67,6 +70,48 @@ def calibrate_on_rig(
     return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
 
 
+@dataclass(frozen=True)
+class RigRun:
+    """A finished experiment on a rig: the controller's own measurements, typed as a twin
+    run's (:class:`~.results.RunMetrics`, with NaN where only a ground truth tells).
+
+    Attributes
+    ----------
+    axis : {"azimuth", "elevation"}
+        The axis that swept.
+    settings : ExperimentSettings
+        The procedure.
+    backend : str
+        Which rig.
+    metrics : RunMetrics
+        The numbers (:func:`~.scoring.controller_metrics`).
+    log : dict of str to ndarray, each shape (N,)
+        The controller's record, one row per tick.
+    loop : dict
+        The loop's timing and the sensor's losses, when the backend reports them.
+    """
+
+    axis: Axis
+    settings: ExperimentSettings
+    backend: str
+    metrics: RunMetrics
+    log: dict[str, FloatArray]
+    loop: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``: what was run, the metrics, the loop."""
+        return {
+            "scored_on": NO_TRUTH,
+            "backend": self.backend,
+            "axis": self.axis,
+            "force_target_n": self.settings.force_n,
+            "estimator": self.settings.estimator,
+            **self.metrics.to_json(),
+            **self.loop,
+        }
+
+
 def run_on_rig(
     params: SystemParams,
     backend: Backend,
@@ -75,8 +120,8 @@ def run_on_rig(
     *,
     priority: int | None = None,
     lock_memory: bool = False,
-) -> tuple[dict[str, Any], Supervisor]:
-    """Run the experiment on a rig; return its summary and the supervisor.
+) -> RigRun:
+    """Run the experiment on a rig.
 
     Parameters
     ----------
@@ -103,49 +148,16 @@ def run_on_rig(
     sup = Supervisor(config, settings, axis=axis)
     with realtime(priority=priority, lock_memory=lock_memory):
         run_on_backend(backend, sup, max_time_s=max_run_time_s(params, settings))
-    est = scored_estimate(sup)
-    trip = sup.trip
-    out: dict[str, Any] = {
-        "scored_on": NO_TRUTH,
-        "backend": type(backend).__name__,
-        "axis": axis,
-        "force_target_n": settings.force_n,
-        "final_state": sup.final_state,
-        "reaction": trip.reaction if trip else "none",
-        "trip_time_s": trip.time_s if trip else math.nan,
-        "trip_value": trip.value if trip else math.nan,
-        "trip_limit": trip.limit if trip else math.nan,
-        "impact_threshold_nm_s": params.control.impact_threshold_nm_s,
-        "impact_time_s": sup.impact_time_s if sup.impact_time_s is not None else math.nan,
-        "contact_estimate_mm": est.contact_m * 1e3 if est else math.nan,
-        "contact_uncertainty_mm": est.uncertainty_m * 1e3 if est else math.nan,
-        "frequency_hz": est.frequency_hz if est else math.nan,
-        "estimate_source": sup.estimate_source,
-    }
-    log = sup.log.arrays()
-    if est is not None and sup.force_start_s is not None and sup.final_state == "completed":
-        t = log["time_s"]
-        torque = log["torque_measured_nm"] * settings.direction
-        force = torque / est.contact_m
-        last = t > t[-1] - FINAL_WINDOW_S
-        t_m, tq_m = period_mean(t, torque, 1.0 / est.frequency_hz)
-        ts, settled = settling_time(t_m, tq_m, sup.force_start_s)
-        out.update(
-            measured_force_mean_n=float(np.mean(force[last])),
-            measured_force_std_n=float(np.std(force[last])),
-            measured_force_error_pct=100.0 * (1 - float(np.mean(force[last])) / settings.force_n),
-            measured_settling_time_s=ts,
-            measured_settled=settled,
-        )
+    metrics = controller_metrics(
+        params, settings, sup, calibrated_here=False, estimate=scored_estimate(sup)
+    )
     timing = getattr(backend, "timing", None)
-    if callable(timing):
-        out.update(timing())
-    return out, sup
+    loop = dict(timing()) if callable(timing) else {}
+    return RigRun(axis, settings, type(backend).__name__, metrics, sup.log.arrays(), loop)
 
 
 def write_rig_run(
-    summary: dict[str, Any],
-    sup: Supervisor,
+    run: RigRun,
     raw: list[tuple[float, ...]] | None,
     out_dir: Path,
     params: SystemParams | None = None,
@@ -154,10 +166,8 @@ def write_rig_run(
 
     Parameters
     ----------
-    summary : dict
+    run : RigRun
         From :func:`run_on_rig`.
-    sup : Supervisor
-        The controller after the run.
     raw : list of tuple, optional
         The backend's raw record (:data:`~.scenario.RAW_COLUMNS`).
     out_dir : Path
@@ -173,9 +183,10 @@ def write_rig_run(
     out_dir.mkdir(parents=True, exist_ok=True)
     names = ["summary.json", "timeseries.parquet"]
     with staging(out_dir) as stage:
+        summary = run.summary
         write_text(stage / "summary.json", json.dumps(jsonable(summary), indent=2) + "\n")
         sink = pa.BufferOutputStream()
-        pq.write_table(pa.table({k: pa.array(v) for k, v in sup.log.arrays().items()}), sink)
+        pq.write_table(pa.table({k: pa.array(v) for k, v in run.log.items()}), sink)
         write_atomic(stage / "timeseries.parquet", sink.getvalue().to_pybytes())
         if raw:
             a = np.asarray(raw, dtype=float)

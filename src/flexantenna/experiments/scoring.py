@@ -34,6 +34,7 @@ __all__ = [
     "FINAL_WINDOW_S",
     "REST_COUNTS",
     "SETTLING_BAND",
+    "controller_metrics",
     "longest_run",
     "meets_acceptance",
     "over_limit_after_trip_ms",
@@ -141,6 +142,88 @@ def period_mean(
     return time_s[n // 2 : n // 2 + mean.size], mean
 
 
+def controller_metrics(
+    params: SystemParams,
+    settings: ExperimentSettings,
+    sup: Supervisor,
+    *,
+    calibrated_here: bool,
+    estimate: ContactEstimate | None,
+) -> RunMetrics:
+    """The metrics the controller's own record gives, without a ground truth (a rig's run).
+
+    What only a ground truth tells (the true contact and force, the delay) is NaN and
+    ``false_impacts`` is -1; ``ended_at_rest`` is the encoders' word and
+    ``ended_out_of_contact`` the measured torque's; ``measured`` is computed the paper's
+    way (the force as the measured torque over the estimated lever arm; settling on the
+    measured torque's period mean).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot, with the threshold used.
+    settings : ExperimentSettings
+        The procedure.
+    sup : Supervisor
+        The controller after the run.
+    calibrated_here : bool
+        Whether the threshold was calibrated for this run.
+    estimate : ContactEstimate or None
+        The supervisor's estimate with its uncertainty (:func:`scored_estimate`).
+    """
+    est = estimate
+    trip = sup.trip
+    t_det = sup.impact_time_s
+    log = sup.log.arrays()
+    torque = log["torque_measured_nm"] * settings.direction if log else np.zeros(0)
+    metrics = RunMetrics(
+        final_state=sup.final_state,
+        impact_threshold_nm_s=params.control.impact_threshold_nm_s,
+        impact_threshold_calibrated_here=calibrated_here,
+        impact_delay_ms=math.nan,
+        false_impacts=-1,
+        contact_true_mm=math.nan,
+        contact_estimate_mm=est.contact_m * 1e3 if est is not None else math.nan,
+        contact_error_mm=math.nan,
+        frequency_hz=est.frequency_hz if est is not None else math.nan,
+        contact_candidates_mm=tuple(c * 1e3 for c in est.candidates_m) if est is not None else (),
+        contact_static_mm=est.static_m * 1e3 if est is not None else math.nan,
+        estimate_source=sup.estimate_source,
+        mode_frequency_hz=math.nan,
+        max_force_n=math.nan,
+        peak_force_1ms_n=math.nan,
+        time_over_limit_ms=math.nan,
+        reaction=trip.reaction if trip is not None else "none",
+        trip_time_s=trip.time_s if trip is not None else math.nan,
+        trip_value=trip.value if trip is not None else math.nan,
+        trip_limit=trip.limit if trip is not None else math.nan,
+        estimation_window_s=(sup.force_start_s - t_det)
+        if sup.force_start_s is not None and t_det is not None
+        else math.nan,
+        contact_uncertainty_mm=est.uncertainty_m * 1e3 if est is not None else math.nan,
+        rod_identified=params.beam.identified,
+        ended_out_of_contact=bool(torque.size and abs(torque[-1]) < settings.release_torque_nm),
+        ended_at_rest=sup.ctx.rest_samples >= REST_SAMPLES,
+    )
+    if est is None or sup.force_start_s is None or sup.final_state != "completed":
+        return metrics
+    t = log["time_s"]
+    last = t > t[-1] - FINAL_WINDOW_S
+    force = torque / est.contact_m
+    if math.isfinite(est.frequency_hz) and est.frequency_hz > 0:
+        t_m, tq_m = period_mean(t, torque, 1.0 / est.frequency_hz)
+    else:  # a static estimate: no ring to average over
+        t_m, tq_m = t, torque
+    ts, settled = settling_time(t_m, tq_m, sup.force_start_s)
+    measured = MeasuredMetrics(
+        force_mean_n=float(np.mean(force[last])),
+        force_std_n=float(np.std(force[last])),
+        settling_time_s=ts,
+        settled=settled,
+    )
+    return dataclasses.replace(metrics, measured=measured)
+
+
 def score_run(
     params: SystemParams,
     scenario: Scenario,
@@ -193,37 +276,21 @@ def score_run(
     ts = params.control.sample_time_s
     force_1ms = series["true_contact_force_1ms_n"]
     over = force_1ms > settings.force_limit_n
-    trip = sup.trip
     angles = truth.motor_angle_rad[-REST_SAMPLES:]
     count_rad = 2 * math.pi / params.twin.counts_per_rev
-    base = RunMetrics(
-        final_state=sup.final_state,
-        impact_threshold_nm_s=params.control.impact_threshold_nm_s,
-        impact_threshold_calibrated_here=calibrated_here,
+    base = dataclasses.replace(
+        controller_metrics(params, settings, sup, calibrated_here=calibrated_here, estimate=est),
         impact_delay_ms=delay,
         false_impacts=false_impacts,
         contact_true_mm=contact_true * 1e3,
-        contact_estimate_mm=contact_est * 1e3,
         contact_error_mm=(contact_est - contact_true) * 1e3,
-        frequency_hz=est.frequency_hz if est is not None else math.nan,
-        contact_candidates_mm=tuple(c * 1e3 for c in est.candidates_m) if est is not None else (),
-        contact_static_mm=est.static_m * 1e3 if est is not None else math.nan,
-        estimate_source=sup.estimate_source,
         mode_frequency_hz=mode_hz,
         max_force_n=float(np.max(force)) if force.size else math.nan,
         peak_force_1ms_n=float(np.max(force_1ms)) if force_1ms.size else math.nan,
         time_over_limit_ms=longest_run(over) * ts * 1e3,
-        reaction=trip.reaction if trip is not None else "none",
-        trip_time_s=trip.time_s if trip is not None else math.nan,
-        trip_value=trip.value if trip is not None else math.nan,
-        trip_limit=trip.limit if trip is not None else math.nan,
-        estimation_window_s=(sup.force_start_s - t_det)
-        if sup.force_start_s is not None and t_det is not None
-        else math.nan,
-        contact_uncertainty_mm=est.uncertainty_m * 1e3 if est is not None else math.nan,
-        rod_identified=params.beam.identified,
         ended_out_of_contact=not bool(truth.in_contact[-1].any()),
         ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
+        measured=MeasuredMetrics(),
     )
     if sup.force_start_s is None:
         return base, (t_avg, f_avg)

@@ -1,0 +1,71 @@
+"""What ``run`` prints of a finished experiment: read from its typed metrics, the same for a
+run on the twin, over the wire and on a rig."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..experiments.results import RunMetrics
+
+__all__ = ["print_run"]
+
+
+def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
+    """Print the run's lines.
+
+    Parameters
+    ----------
+    m : RunMetrics
+        The run's metrics.
+    force_target_n : float
+        ``F*`` (N).
+    truth : bool
+        Scored on a ground truth (the twin's); a rig's run prints what its controller
+        measured.
+    """
+    print(f"final state       {m.final_state}")
+    if truth:
+        print(f"impact delay      {m.impact_delay_ms:.2f} ms  (false impacts: {m.false_impacts})")
+    if math.isfinite(m.contact_estimate_mm):
+        line = f"contact point     {m.contact_estimate_mm:.1f} +- {m.contact_uncertainty_mm:.1f} mm"
+        if truth:
+            line += f", true {m.contact_true_mm:.1f} mm (error {m.contact_error_mm:+.1f} mm)"
+        print(line)
+    elif truth:
+        print(f"contact point     not estimated (true {m.contact_true_mm:.1f} mm)")
+    else:
+        print("contact point     not estimated")
+    force_n = m.force_mean_n if truth else m.measured.force_mean_n
+    if math.isfinite(force_n):
+        error = m.force_error_pct if truth else 100.0 * (1.0 - force_n / force_target_n)
+        print(
+            f"force             {force_n:.4f} N, target {force_target_n:g} N "
+            f"(error {error:+.2f} %)"
+        )
+        if truth:
+            print(
+                f"settling time     {m.settling_time_s:.3f} s (5 % band, from stage 3; "
+                f"instantaneous {m.settling_time_instant_s:.3f} s)"
+            )
+        else:
+            print(f"settling time     {m.measured.settling_time_s:.3f} s (5 % band, measured)")
+    if math.isfinite(m.tracking_error_pct):
+        print(
+            f"tracking          {m.tracking_error_pct:.2f} % of F* rms "
+            f"(largest {m.tracking_error_max_pct:.2f} %)"
+        )
+    if math.isfinite(m.pinned_mode_damping_ratio):
+        print(
+            f"ring after kick   damping {m.pinned_mode_damping_ratio:.4f} (the rod's own "
+            f"{m.rod_damping_ratio:.4f}; bounds: ideal +{m.damping_bound_ideal:.4f}, "
+            f"this drive +{m.damping_bound_actuator:.4f})"
+        )
+    if truth:
+        print(
+            "(scored on the twin's ground truth; summary.json also has the measured-signal "
+            "metrics)"
+        )
+    else:
+        print("(on the rig: no ground truth; the force is the measured torque over the estimate)")
