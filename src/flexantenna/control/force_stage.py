@@ -16,11 +16,12 @@ from .laws import FastForce, PaperForce, force_law
 from .measure import Measure
 from .settings import StageName
 from .stage_settings import ForceSettings
+from .stages import StageBase
 
 __all__ = ["Force"]
 
 
-class Force:
+class Force(StageBase):
     """Stage 3: push with the force law for ``force_s`` on the contact estimate the hold
     left in the context (``done``), or stop (``estimation_failed``, ``contact_lost``,
     ``estimate_inconsistent``, ``target_not_reached``).
@@ -127,12 +128,3 @@ class Force:
         if tau_s >= st.force_s:
             return Outcome("done")
         return None
-
-    def exit(self, ctx: RunContext) -> None:
-        """Nothing to undo (a retract resets the loop's command).
-
-        Parameters
-        ----------
-        ctx : RunContext
-            The run.
-        """

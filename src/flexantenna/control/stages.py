@@ -32,7 +32,7 @@ from .retract import smoothstep
 from .settings import EstimateSource, StageName
 from .stage_settings import HoldSettings, SweepSettings
 
-__all__ = ["Hold", "Stage", "Sweep", "Tare"]
+__all__ = ["Hold", "Stage", "StageBase", "Sweep", "Tare"]
 
 
 class Stage(Protocol):
@@ -87,7 +87,20 @@ class Stage(Protocol):
         ...
 
 
-class Tare:
+class StageBase:
+    """A stage with nothing to undo when it ends (the :class:`Stage` protocol's ``exit``)."""
+
+    def exit(self, ctx: RunContext) -> None:
+        """Nothing to undo.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        """
+
+
+class Tare(StageBase):
     """Average the reading at rest and zero the F/T offsets against the rod's known weight.
 
     Parameters
@@ -140,17 +153,8 @@ class Tare:
         ctx.offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
         return Outcome("done", handover=True)
 
-    def exit(self, ctx: RunContext) -> None:
-        """Nothing to undo.
 
-        Parameters
-        ----------
-        ctx : RunContext
-            The run.
-        """
-
-
-class Sweep:
+class Sweep(StageBase):
     """Stage 1: a smooth ramp from the axis's reference at the sweep speed until the impact
     detector fires (``done``; the impact's time and angle are left in the context) or the
     timeout (``no_contact``).
@@ -206,17 +210,8 @@ class Sweep:
             return Outcome("no_contact", tau_s, st.sweep_timeout_s)
         return None
 
-    def exit(self, ctx: RunContext) -> None:
-        """Nothing to undo.
 
-        Parameters
-        ----------
-        ctx : RunContext
-            The run.
-        """
-
-
-class Hold:
+class Hold(StageBase):
     """Stage 2: push ``push_rad`` beyond where the motor is, hold for the estimator's
     window, confirm the contact (a static load over the window's second half, else
     ``false_impact``) and estimate the contact point (left in the context): beside the
@@ -310,12 +305,3 @@ class Hold:
 
         self._job = BackgroundJob(estimate, "flexantenna-estimate")  # the hold goes on
         return None
-
-    def exit(self, ctx: RunContext) -> None:
-        """Nothing to undo.
-
-        Parameters
-        ----------
-        ctx : RunContext
-            The run.
-        """
