@@ -46,6 +46,8 @@ GOALS = {
     "force_fast_rod_0.005_settling_max_s": ("<=", 0.2),
     "force_kick_below_half_bound_runs": ("<=", 0.0),
     "force_robustness_unstable": ("<=", 0.0),
+    "cli_help_s": ("<=", 0.5),
+    "cli_help_slowest_command_s": ("<=", 0.5),
 }
 
 
@@ -318,6 +320,40 @@ def bench_force() -> dict[str, float]:
     return out
 
 
+def bench_cli(runs: int = 5) -> dict[str, float]:
+    """Wall time of ``flexantenna --help`` and of every command's ``--help``, each a whole
+    new process (the installed entry point), median of ``runs``; the slowest command's."""
+    import argparse as ap
+    import shutil
+    import statistics
+    import subprocess
+    import sys
+
+    from flexantenna.cli import build_parser
+
+    def commands(parser: ap.ArgumentParser, prefix: list[str]) -> list[list[str]]:
+        found: list[list[str]] = []
+        for action in parser._actions:
+            if isinstance(action, ap._SubParsersAction):
+                for name, sub in action.choices.items():
+                    found += [[*prefix, name], *commands(sub, [*prefix, name])]
+        return found
+
+    script = shutil.which("flexantenna", path=str(Path(sys.executable).parent))
+    exe = [script] if script else [sys.executable, "-m", "flexantenna.cli"]
+
+    def median_s(argv: list[str]) -> float:
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run([*exe, *argv, "--help"], stdout=subprocess.DEVNULL, check=True)
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times)
+
+    slowest = max(median_s(argv) for argv in commands(build_parser(), []))
+    return {"cli_help_s": median_s([]), "cli_help_slowest_command_s": slowest}
+
+
 BENCHMARKS: dict[str, Benchmark] = {
     "force": bench_force,
     "detection": bench_detection,
@@ -329,6 +365,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     "fit": bench_fit,
     "design": bench_design,
     "robustness": bench_robustness,
+    "cli": bench_cli,
 }
 
 

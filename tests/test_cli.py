@@ -125,3 +125,49 @@ def test_installed_entry_point_never_shows_a_traceback() -> None:
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+HEAVY = ("numpy", "scipy", "control", "matplotlib", "sympy", "pyarrow", "dask")
+
+# Every command's --help in one fresh interpreter, then the heavy packages it has loaded.
+_EVERY_HELP = """
+import argparse, contextlib, io, json, sys
+from flexantenna.cli import build_parser, main
+
+def commands(parser, prefix):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield [*prefix, name]
+                yield from commands(sub, [*prefix, name])
+
+argvs = [[], *commands(build_parser(), [])]
+for argv in argvs:
+    with contextlib.redirect_stdout(io.StringIO()):
+        try:
+            main([*argv, "--help"])
+        except SystemExit as exc:
+            assert exc.code == 0, argv
+heavy = sorted({m.split(".")[0] for m in sys.modules} & set(sys.argv[1:]))
+print(json.dumps({"helps": len(argvs), "heavy": heavy}))
+"""
+
+
+def test_help_imports_no_numerical_code() -> None:
+    # Structure, not time: --help must not load numpy, scipy, python-control, matplotlib,
+    # sympy, pyarrow or dask (each command imports them when it runs); benchmarks/run.py
+    # times it.
+    proc = subprocess.run(
+        [sys.executable, "-c", _EVERY_HELP, *HEAVY],
+        capture_output=True, text=True, check=True, timeout=120,
+    )  # fmt: skip
+    out = json.loads(proc.stdout)
+    assert out["helps"] >= 17  # the top level, every command and the twin/hardware ones
+    assert out["heavy"] == []
+
+
+def test_the_parser_offers_the_truncations_the_model_has() -> None:
+    from flexantenna.cli.model import TRUNCATIONS
+    from flexantenna.linear import TRUNCATIONS as MODEL_TRUNCATIONS
+
+    assert TRUNCATIONS == MODEL_TRUNCATIONS

@@ -58,3 +58,14 @@ def test_a_bare_import_loads_neither_the_twin_nor_matplotlib() -> None:
         " if m in sys.modules))"
     )
     assert out == "[]"
+
+
+def test_sympy_is_only_loaded_by_the_symbolic_proof() -> None:
+    # The experiment and the whole design package import without sympy; only
+    # design.symbolic_proof (the Routh proof) loads it, when it is called.
+    out = _python(
+        "import sys\n"
+        "import flexantenna.experiments.run, flexantenna.design, flexantenna.cli\n"
+        "print('sympy' in sys.modules)"
+    )
+    assert out == "False"

@@ -5,6 +5,10 @@ command retries them); 2 a user error, reported in one line ``flexantenna: error
 3 the experiment ended in an abort or safety state (its summary is still printed and
 written); 130 interrupted.  Only a :class:`~flexantenna.errors.UserError` (or a file-system
 error) is a one-line error: anything else is a bug and shows its traceback.
+
+Building the parser imports no numerical code (numpy, scipy, python-control, matplotlib,
+sympy, pyarrow, dask): each command imports what it needs when it runs, so ``--help`` is
+quick.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from collections.abc import Sequence
 
 # A real-time process (a served twin, a run on a rig) keeps numpy's BLAS to one thread: a
 # multi-threaded expm in the plant would take the cores the other loop runs on.  It must
-# be set before numpy is first imported, which the imports below do.
+# be set before numpy is first imported, which the commands do.
 if {"serve", "--hil", "--hardware"} & set(sys.argv[1:]):
     for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(_name, "1")

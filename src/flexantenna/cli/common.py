@@ -6,11 +6,13 @@ import argparse
 import json
 import logging
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import UserError
 from ..jsonutil import jsonable
-from ..params import SystemParams, load_params
+
+if TYPE_CHECKING:
+    from ..params import SystemParams
 
 __all__ = [
     "DEFAULTS_FORMATTER",
@@ -182,6 +184,8 @@ def params_of(args: argparse.Namespace) -> SystemParams:
     args : argparse.Namespace
         The parsed command line.
     """
+    from ..params import SystemParams, load_params
+
     path = getattr(args, "params", None)
     return load_params(path) if path else SystemParams()
 

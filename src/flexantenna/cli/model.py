@@ -6,9 +6,9 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UserError
-from ..params import LumpedLayout
 from .common import (
     DEFAULTS_FORMATTER,
     EXIT_OK,
@@ -25,10 +25,19 @@ from .common import (
     seed,
 )
 
+if TYPE_CHECKING:
+    from ..params import LumpedLayout
+
 __all__ = ["add_commands"]
+
+TRUNCATIONS = ("high_frequency", "static")
+"""The choices of ``--truncation``: ``flexantenna.linear.TRUNCATIONS``, written out so that
+building the parser imports no numerical code (a test checks that the two agree)."""
 
 
 def _layout(args: argparse.Namespace) -> LumpedLayout:
+    from ..params import LumpedLayout
+
     masses, positions = args.masses, args.positions
     if (masses is None) != (positions is None):
         raise UserError("give both --masses and --positions, or neither")
@@ -67,6 +76,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 def _cmd_score(args: argparse.Namespace) -> int:
     from ..beam.fit import FINE_GRID_STEP, score_layout
+    from ..params import LumpedLayout
 
     layout = LumpedLayout(args.masses, args.positions)
     mse = score_layout(layout)
@@ -245,7 +255,6 @@ def add_commands(
     common : argparse.ArgumentParser
         The options every command has (``-v``, ``-q``).
     """
-    from ..linear.transfer import TRUNCATIONS
 
     def add(name: str, help_text: str) -> argparse.ArgumentParser:
         return add_command(sub, common, name, help_text)
