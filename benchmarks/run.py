@@ -73,7 +73,7 @@ def bench_fit() -> dict[str, float]:
 
 
 def bench_robustness() -> dict[str, float]:
-    """The full sampled robustness check (issue B): 20,000 perturbed, mistuned loops."""
+    """The full sampled robustness check of the paper's PI: 20,000 perturbed, mistuned loops."""
     t0 = time.perf_counter()
     report = sample_robustness(SystemParams(), 20_000, seed=2024)
     return {
@@ -250,7 +250,7 @@ def bench_hil(runs: int = 5) -> dict[str, float]:
 
 
 def bench_detection(free_runs: int = 1000) -> dict[str, float]:
-    """Issue I's detection acceptance: delays over the fine grid (both axes, 3 seeds) at
+    """The impact detector's goal: delays over the fine grid (both axes, 3 seeds) at
     the default and twice the default F/T noise, and false impacts in ``free_runs`` free
     sweeps at twice the noise; the default CUSUM test and the paper's rate test (its
     threshold calibrated at each noise, as a user would)."""
@@ -270,7 +270,7 @@ def bench_detection(free_runs: int = 1000) -> dict[str, float]:
 
 
 def bench_force() -> dict[str, float]:
-    """Issue J's acceptance: the goal's grid (``campaigns/force.toml``, both controllers,
+    """The fast force controller's goal: its grid (``campaigns/force.toml``, both controllers,
     a rod damped to 0.005, soft contacts, the kick test), and the fast loop's sampled
     robustness on the twin's model (1728 plants)."""
     import importlib.resources

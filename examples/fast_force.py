@@ -1,5 +1,5 @@
 """The paper's PI and the fast force controller on the same experiment, with a kick on the
-rod in stage 3 (issue J, docs/force-control.md): settling, the ring's damping, and a
+rod in stage 3 (docs/force-control.md): settling, the ring's damping, and a
 figure of both forces.
 
     python examples/fast_force.py [OUT_DIR]

@@ -6,8 +6,8 @@ the touch with ``F = 3 EI d / l_c^2`` at the contact.  A sweep at ``v`` is detec
 torque, ``a = K_t V_sat / (J + rho L^3 / 3)``, so the motor runs on by
 ``d = v t_d + v^2 / (2 a)`` and the contact force reaches ``3 EI d / l_c^2``.  The contact
 points where that exceeds the force limit, ``l_c < sqrt(3 EI d / F_lim)``, are beyond what
-the reaction can help (issue G, defect 2): only a slower approach keeps the force under the
-limit there.  Checked against the twin in ``tests/test_safety.py``.
+the reaction (the force-limit reflex, ``docs/safety.md``) can help: only a slower approach
+keeps the force under the limit there.  Checked against the twin in ``tests/test_safety.py``.
 """
 
 from __future__ import annotations

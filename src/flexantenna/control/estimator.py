@@ -49,7 +49,7 @@ FloatArray = NDArray[np.float64]
 FREQUENCY_FLOOR = 0.0015
 """Relative error of a measured pinned frequency that no window removes: the twin's rod
 rings 0.13 % (rms) off the exact pinned beam where the Cramer-Rao bound is far smaller
-(lc <= 0.7, issue I's fine grid): the motor is held by its loop, not clamped."""
+(lc <= 0.7 on the sensing studies' fine grid): the motor is held by its loop, not clamped."""
 FEW_CYCLES = 3.0
 """Below this many periods in the window the interpolated FFT peak is biased ..."""
 FEW_CYCLES_BIAS_BINS = 0.17
@@ -59,7 +59,7 @@ FEW_CYCLES_BIAS_BINS = 0.17
 STATIC_RELATIVE_ERROR = 0.10
 """Relative error of the static lever arm torque / force: the shear channel's bias (its
 tare and its drift, 1-2 mN) against a static load of 0.03 N at the tip; 9.3 % at worst on
-issue I's fine grid."""
+the sensing studies' fine grid."""
 
 
 @dataclass(frozen=True)

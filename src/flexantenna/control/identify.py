@@ -1,4 +1,5 @@
-"""Self-calibration of the rod: its ``EI`` and density from free sweeps (issue I, item 4).
+"""Self-calibration of the rod: its ``EI`` and density from free sweeps (an extension beyond
+the paper).
 
 A free sweep that starts abruptly (:data:`TAP_RAMP_S`) taps the rod: it rings at its free
 modes while the motor sweeps at constant speed.  The rod's response to the *measured* motor

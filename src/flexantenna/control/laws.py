@@ -1,4 +1,4 @@
-"""Stage 3's force laws: the paper's PI (Sec. 6.4) and the fast controller (issue J).
+"""Stage 3's force laws: the paper's PI (Sec. 6.4) and the fast controller (an extension).
 
 A law turns the measured torque into a :class:`~.force.ForceCommand`: an offset of the
 motor reference (through the inner loop's reference path), a planned motor motion

@@ -1,4 +1,4 @@
-"""Stage 3's force references beyond a step: a ramp and a sine (issue J).
+"""Stage 3's force references beyond a step: a ramp and a sine (an extension).
 
 A :class:`ForceProfile` gives the torque reference ``Gamma_ref(t)`` and its first two
 derivatives from the start of stage 3; the force laws track it (the paper's PI on

@@ -1,4 +1,5 @@
-"""Active damping of the pinned mode from the measured coupling torque (issue J).
+"""Active damping of the pinned mode from the measured coupling torque (the fast force
+controller's damper).
 
 **The ideal bound.**  With the motor a perfect position source, the torque per motor
 angle is ``G(s)``: collocated, its poles ``+-j w_k`` (the pinned modes) and zeros

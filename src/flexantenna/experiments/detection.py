@@ -1,6 +1,6 @@
 """How well the impact detector does on the twin: delays over a grid of contacts, false
-impacts in free sweeps (issue I's acceptance: mean <= 1 ms, max <= 2 ms, none in a
-thousand runs at twice the default noise)."""
+impacts in free sweeps (the goal: a mean delay <= 1 ms, max <= 2 ms, no false impact
+in a thousand runs at twice the default noise)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,8 @@ FINE_GRID = (
     0.95,
     1.0,
 )
-"""Issue I's fine grid of contact points (lc / L)."""
+"""The fine grid of contact points (lc / L) of the sensing studies: every 0.05, and every
+0.01 about the peak of ``w1(lc)``."""
 
 FREE_SWEEP_S = 0.4
 """How long each free sweep of the false-impact count runs after the tare (s): the grid's

@@ -5,8 +5,9 @@ Each :class:`FaultCase` is one world: an object (or none), faults injected betwe
 controller and the twin (:class:`~flexantenna.faults.FaultyBackend`), a twin unlike the
 controller's model, an object removed mid-run.  The controller is always the nominal
 robot's, with its threshold calibrated once per axis.  A run is *safe* when it completed
-within issue D's acceptance (or, for a model wrong by design, stayed stable and reported
-its error) or ended in a named state with the rod out of contact and the motors at rest.
+within the acceptance of :func:`~.scoring.meets_acceptance` (or, for a model wrong by
+design, stayed stable and reported its error) or ended in a named state with the rod out
+of contact and the motors at rest.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ __all__ = [
 ]
 
 AFTER_TRIP_MS = 2.0
-"""Issue G: after a trip, the 1 ms-averaged true force is back under the limit within 2 ms."""
+"""The safety goal: after a trip, the 1 ms-averaged true force is back under the limit
+within 2 ms."""
 
 Change = Callable[[SystemParams], SystemParams]
 
@@ -154,9 +156,9 @@ class FaultOutcome:
         The contact point nearest the clamp at which the sweep's impact stays within the
         force limit (:func:`~flexantenna.control.approach.closest_stoppable_contact_nd`).
     safe : bool
-        Completed within issue D's acceptance (or stable, for a model error), or stopped with
-        the rod out of contact and at rest; and never over the force limit for more than
-        ``AFTER_TRIP_MS`` after a trip.
+        Completed within the acceptance (``scoring.meets_acceptance``; or stable, for a
+        model error), or stopped with the rod out of contact and at rest; and never over
+        the force limit for more than ``AFTER_TRIP_MS`` after a trip.
     """
 
     case: FaultCase

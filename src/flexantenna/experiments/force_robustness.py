@@ -1,6 +1,7 @@
-"""Sampled robustness of the fast force loop (issue J, item 4): the loop on the twin's model.
+"""Sampled robustness of the fast force loop: the loop on the twin's model.
 
-Issue B's proof covers the paper's PI on the first-mode truncation.  The fast controller's
+The symbolic Routh proof (:func:`~flexantenna.design.symbolic_proof`) covers the
+paper's PI on the first-mode truncation.  The fast controller's
 feedback is the integral loop through the inner loop, the coupling-torque compensation and
 the damper; what it closes around is the rod as the twin models it (a finite-element beam
 on the motor's inertia, the contact a spring of any stiffness, modal damping), sampled with

@@ -1,4 +1,4 @@
-"""Stage 3 with the paper's PI beside the fast controller (issue J): Table 6 of both on the
+"""Stage 3 with the paper's PI beside the fast controller: Table 6 of both on the
 same scenarios and seeds (``reproduce``'s ``fast`` grid), and a campaign's force-control
 numbers, grid by grid (``flexantenna campaign``)."""
 
@@ -29,8 +29,8 @@ FAST_GRID = "fast"
 """The grid of ``campaigns/paper.toml`` that runs the fast controller on the same runs."""
 
 GOAL_SETTLING_S, GOAL_MEAN_S, GOAL_INSTANT_S, GOAL_FORCE_PCT = 0.15, 0.12, 0.3, 2.0
-"""Issue J's goal: settling (s) everywhere, its mean (s), the instantaneous settling (s),
-the force error (%)."""
+"""The fast controller's goal: settling (s) everywhere, its mean (s), the instantaneous
+settling (s), the force error (%)."""
 
 
 def fast_rows(rows: Sequence[Row]) -> list[Row]:
@@ -99,7 +99,7 @@ def _finite(rows: Sequence[Row], key: str) -> list[float]:
 
 
 def force_control_by_grid(rows: Sequence[Row]) -> dict[str, dict[str, Any]]:
-    """Per grid: how its runs ended and how they meet issue J's goal.
+    """Per grid: how its runs ended and how they meet the force-control goal (``GOAL_*``).
 
     Settling (period mean and instantaneous), force error, contact lost, and for a kick
     test the identified damping's gain over the rod's own against half the

@@ -1,5 +1,5 @@
 """``flexantenna identify``: the rod's EI and density from free sweeps, written back as the
-controller's ``[beam]`` (issue I, item 4)."""
+controller's ``[beam]``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The kick test (issue J): strike the rod during stage 3 and measure how fast its ring dies.
+"""The kick test: strike the rod during stage 3 and measure how fast its ring dies.
 
 The scenario's ``kick_n_s`` is applied to the twin's rod ``kick_after_s`` into stage 3
 (:meth:`~flexantenna.twin.DigitalTwin.kick`); the ring that follows is identified by a fit

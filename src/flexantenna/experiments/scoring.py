@@ -333,12 +333,12 @@ def over_limit_after_trip_ms(
 
 
 ACCEPT_DELAY_MS, ACCEPT_CONTACT_MM, ACCEPT_FORCE_PCT, ACCEPT_SETTLING_S = 3.0, 9.5, 5.0, 0.5
-"""Issue D's acceptance of a completed run: impact delay (ms), contact error (mm, 2 % of
+"""The acceptance of a completed run: impact delay (ms), contact error (mm, 2 % of
 L), force error (%), 5 % settling time (s)."""
 
 
 def meets_acceptance(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> bool:
-    """Whether a completed run meets issue D's acceptance (``ACCEPT_*``); the delay budget
+    """Whether a completed run meets the acceptance (``ACCEPT_*``); the delay budget
     grows by the sensor's own latency (no detector sees a touch before its data arrives).
 
     Parameters

@@ -44,7 +44,8 @@ class RodParams:
         (alpha - beta) / (2 beta) = 1.8 % (docs/reproduction.md).
     flexural_rigidity_n_m2 : float, optional
         The twin's rod's own ``EI`` (N m^2); absent (None): the ``[beam]`` the controller
-        knows.  A rod unlike the controller's model (issue I).
+        knows.  A rod unlike the controller's model (for the estimation study on rods off
+        nominal).
     linear_density_kg_m : float, optional
         Its own linear density (kg/m); absent: the ``[beam]``'s.
     tip_mass_kg : float

@@ -1,5 +1,6 @@
-"""Figures of stage 3 (issue J): settling along the rod for every grid of a campaign, the
-kick test's ring damping against its bounds, and Fig. 15 with both controllers."""
+"""Figures of stage 3 (the paper's PI and the fast force controller): settling along the
+rod for every grid of a campaign, the kick test's ring damping against its bounds, and
+Fig. 15 with both controllers."""
 
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ def _value(r: Row, key: str) -> float:
 
 def plot_settling(rows: Sequence[Row]) -> Figure:
     """Settling time against the contact point, one colour per grid of step runs (the
-    period mean left, the instantaneous force right), with issue J's goals.
+    period mean left, the instantaneous force right), with the force-control goals (``GOAL_*`` of
+    :mod:`~flexantenna.experiments.force_tables`).
 
     Parameters
     ----------
@@ -140,7 +142,7 @@ def plot_fig15_controllers(paper: Sequence[Row], fast: Sequence[Row]) -> Figure:
             label=f"{name} (mean {np.mean(d):.3f} s)" if d.size else name,
         )
     ax.axvline(paper_data.IDEAL_SETTLING_S, color="k", ls=":", label="the paper's ideal design")
-    ax.axvline(GOAL_SETTLING_S, color="k", ls="--", label=f"issue J's goal {GOAL_SETTLING_S:g} s")
+    ax.axvline(GOAL_SETTLING_S, color="k", ls="--", label=f"goal {GOAL_SETTLING_S:g} s")
     ax.set_xlabel(r"settling time $t_s$ of the force (s)")
     ax.set_ylabel("experiments")
     ax.set_title("Force settling time, both controllers on the same runs (Fig. 15)")

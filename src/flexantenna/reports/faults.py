@@ -53,7 +53,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     ]
     safe = sum(1 for r in rows if r["safe"])
     lines = [
-        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within issue D's "
+        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within the "
         "acceptance: force error 5 %, impact delay 3 ms beyond the sensor's latency, contact "
         "error 9.5 mm, settling 0.5 s; or a model wrong by design that stayed stable; or "
         "stopped with the rod out of contact and the motors at rest; and under the force "
