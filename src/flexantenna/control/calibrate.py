@@ -84,8 +84,7 @@ def calibrate_threshold(
     model_sweeps : int
         With ``settings.detector == "cusum"``, this many sweeps (the first ``sweeps`` of
         them set the threshold as before) measure the free model's error: four sweeps
-        certify little (on a rod with its density 15 % off, a model error calibrated on
-        four left 29 false impacts in 200 free sweeps; on sixteen, 10).
+        certify little on a rod unlike the model (docs/estimation.md has the counts).
     """
     if not margin > 1:
         raise SettingsError(f"calibrate_threshold: {margin=} must be > 1")

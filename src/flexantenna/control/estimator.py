@@ -47,19 +47,19 @@ highest: a little beyond what any contact point gives, so a peak at the edge is 
 FloatArray = NDArray[np.float64]
 
 FREQUENCY_FLOOR = 0.0015
-"""Relative error of a measured pinned frequency that no window removes: the twin's rod
-rings 0.13 % (rms) off the exact pinned beam where the Cramer-Rao bound is far smaller
-(lc <= 0.7 on the sensing studies' fine grid): the motor is held by its loop, not clamped."""
+"""Relative error of a measured pinned frequency that no window removes: the rod rings a
+little off the exact pinned beam, because the motor is held by its loop, not clamped (the
+error measured on the twin where the Cramer-Rao bound is far smaller: docs/estimation.md)."""
 FEW_CYCLES = 3.0
 """Below this many periods in the window the interpolated FFT peak is biased ..."""
 FEW_CYCLES_BIAS_BINS = 0.17
-"""... by up to this fraction of a bin (``1 / window``): measured on clean damped rings of
-1.5-2 periods over every phase and damping ratios 0.005-0.05 (0.01 bins at 3 periods,
-0.001 at 5).  A long rod's low contact frequencies fall there."""
+"""... by up to this fraction of a bin (``1 / window``), the largest bias on clean damped
+rings of 1.5-2 periods over every phase and damping ratios 0.005-0.05
+(docs/estimation.md).  A long rod's low contact frequencies fall there."""
 STATIC_RELATIVE_ERROR = 0.10
 """Relative error of the static lever arm torque / force: the shear channel's bias (its
-tare and its drift, 1-2 mN) against a static load of 0.03 N at the tip; 9.3 % at worst on
-the sensing studies' fine grid."""
+tare and its drift, 1-2 mN) against a static load of 0.03 N at the tip (the error measured
+on the fine grid: docs/estimation.md)."""
 
 
 @dataclass(frozen=True)
@@ -158,8 +158,8 @@ def estimate_contact(
         Invert the measured frequency through the exact pinned beam's ``w1(lc)``
         (``DesignTables.w1_exact_rad_s``), or through the lumped model's, as the paper does.
     uncertainty : bool
-        Compute :attr:`ContactEstimate.uncertainty_m` (0.3-0.5 ms; the supervisor leaves
-        it to :func:`with_uncertainty` after the run, off the real-time tick).
+        Compute :attr:`ContactEstimate.uncertainty_m` (the supervisor leaves it to
+        :func:`with_uncertainty` after the run, off the real-time tick).
     """
     L = tables.params.beam.length_m
     w = tables.w1_exact_rad_s if table == "exact" else tables.w1_rad_s
@@ -229,8 +229,8 @@ def ring_frequency_std_rad_s(signal: FloatArray, sample_time_s: float, w_rad_s: 
     Cramer-Rao bound of the damped sinusoid that best fits ``signal`` at that frequency
     (its amplitude, its decay from a grid, the residual as its noise), the floor
     :data:`FREQUENCY_FLOOR` beneath it, and the peak's bias when the window holds fewer
-    than :data:`FEW_CYCLES` periods.  Linear least squares only (about 0.4 ms; the
-    supervisor leaves it to :func:`with_uncertainty` after the run).
+    than :data:`FEW_CYCLES` periods.  Linear least squares only (the supervisor leaves it
+    to :func:`with_uncertainty` after the run).
 
     Parameters
     ----------

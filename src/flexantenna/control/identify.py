@@ -154,8 +154,8 @@ def _residual(
 
     ``free_ring`` modes may add their free ring with any amplitude and phase: what the
     model's own start (an abrupt, sampled angle) may have got wrong.  They make ``T``
-    robust (its bias fell from -0.21 % to -0.01 % on a noise-free twin) but take part of
-    the amplitude, so ``rho`` is fitted without them."""
+    robust (docs/reproduction.md) but take part of the amplitude, so ``rho`` is fitted
+    without them."""
     T, zeta = float(x[0]), float(x[1])
     preds = _prediction(sweeps, T, zeta, rho_l3, ts)
     w = np.sort(np.sqrt(np.linalg.eigvals(_MODEL.K).real))[:free_ring] / T

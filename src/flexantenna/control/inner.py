@@ -33,9 +33,8 @@ class DiscreteInnerLoop:
         Width of the linear ramp of the dead-zone compensation around zero (V).  The
         motor breaks away only once the controller's output leaves the band, so the band
         sets the positioning dead band (about ``band / Kp``: 0.23 mrad at 0.005 V).  Near
-        the clamp at 0.05 N the 5 % force band is 0.19 mrad of motor travel; at 0.02 V
-        the force hunted there, at 0.01 V a late slip still left the band on one seed in
-        four, at 0.005 V none did (docs/reproduction.md).
+        the clamp at 0.05 N the 5 % force band is 0.19 mrad of motor travel, so the band
+        must stay below that (docs/reproduction.md has the runs that chose 0.005 V).
     """
 
     def __init__(

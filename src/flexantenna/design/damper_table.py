@@ -96,7 +96,7 @@ class DamperTable:
     def compute(
         cls, params: RobotParams, motor: MotorParams, contact_nd: FloatArray
     ) -> DamperTable:
-        """Follow the root loci at each contact (about 20 ms a contact).
+        """Follow the root loci at each contact.
 
         Parameters
         ----------
@@ -193,7 +193,7 @@ TABLE_STEP = 0.05
 
 @functools.lru_cache(maxsize=8)
 def damper_table(params: RobotParams, motor: MotorParams) -> DamperTable:
-    """The damper table of a robot's drive on ``lc = 0.05 ... 1`` (about 2 s, once per
+    """The damper table of a robot's drive on ``lc = 0.05 ... 1`` (computed once per
     process and drive; the supervisor asks for it before the run, never in its loop).
 
     Parameters

@@ -43,9 +43,8 @@ __all__ = [
 
 CROSSOVER_RAD_S = 30.0
 """``w_c`` of the integral loop (rad/s).  With the inner loop's double pole at 60 rad/s its
-phase margin is 44 deg at every contact.  It takes little of the pinned mode's damping: the
-kick test without the damper finds the rod's own damping to 0.0003 at lc 0.3-0.7 and 0.003
-below it at lc 0.9 (docs/force-control.md)."""
+phase margin is 44 deg at every contact.  It takes little of the pinned mode's damping (the
+kick test without the damper measures how little: docs/force-control.md)."""
 
 ACCELERATION_MARGIN = 0.95
 """The transition uses this share of the drive's free acceleration; the rest is left to the

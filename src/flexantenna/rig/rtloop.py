@@ -1,7 +1,7 @@
 """Real-time pacing on this PC: absolute deadlines of the monotonic clock, late ticks
 measured, the garbage collector frozen, real-time priority and locked memory when allowed.
 
-A relative ``sleep(1 ms)`` loop drifts (about 905 Hz measured here: each sleep overshoots).
+A relative ``sleep(1 ms)`` loop drifts (each sleep overshoots; ``docs/hardware.md``).
 :class:`DeadlineTimer` sleeps to ``t0 + k Ts`` instead, so the rate holds on average; a stall
 (the OS or the collector taking the CPU for milliseconds) still makes ticks late, and it
 counts them.  Without a hardware sample clock this is the best a general-purpose OS gives;
@@ -27,7 +27,7 @@ SWITCH_INTERVAL_S = 1e-4
 """Python hands the interpreter between threads every 5 ms by default: a receive thread
 (the Net F/T client's) would wait that long behind the loop.  During a run, every 0.1 ms."""
 SPIN_S = 1e-4
-"""The last part of each wait is a busy wait (an OS sleep overshoots by about 60 us here)."""
+"""The last part of each wait is a busy wait (s): an OS sleep overshoots by tens of us."""
 
 
 @dataclass
