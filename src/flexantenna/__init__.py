@@ -26,9 +26,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from ._version import __version__
-
 if TYPE_CHECKING:
+    from ._version import __version__
     from .backend import Backend, Sample
     from .beam import BeamMesh, LumpedBeam, exact_frequencies, fit_layout
     from .control import ExperimentSettings, Supervisor, calibrate_threshold, run_on_backend
@@ -74,6 +73,7 @@ _LAZY = {
     "run_scenario": ".experiments",
     "save_params": ".params",
     "write_run": ".reports",
+    "__version__": "._version",
 }
 """Public name -> the module (relative to this package) that defines it."""
 

@@ -26,12 +26,33 @@ if {"serve", "--hil", "--hardware"} & set(sys.argv[1:]):
     for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(_name, "1")
 
-from .._version import __version__
 from ..errors import UserError
 from . import experiments, model, rig
 from .common import EXIT_INTERRUPTED, EXIT_USER_ERROR
 
 __all__ = ["build_parser", "main"]
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (reading the
+    package metadata is a good part of a ``--help``'s time)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:  # fmt: skip
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show program's version number and exit")  # fmt: skip
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
+        from .._version import __version__
+
+        print(f"flexantenna {__version__}")
+        parser.exit()
 
 
 def _common_options() -> argparse.ArgumentParser:
@@ -65,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 done, 1 campaign tasks failed, 2 user error, "
         "3 the experiment aborted or stopped for safety, 130 interrupted.",
     )
-    parser.add_argument("--version", action="version", version=f"flexantenna {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     common = _common_options()
     model.add_commands(sub, common)
