@@ -47,6 +47,8 @@ GOALS = {
     "force_fast_rod_0.005_settling_max_s": ("<=", 0.2),
     "force_kick_below_half_bound_runs": ("<=", 0.0),
     "force_robustness_unstable": ("<=", 0.0),
+    "cli_help_s": ("<=", 0.5),
+    "cli_help_slowest_command_s": ("<=", 0.5),
 }
 
 
@@ -72,7 +74,7 @@ def bench_fit() -> dict[str, float]:
 
 
 def bench_robustness() -> dict[str, float]:
-    """The full sampled robustness check (issue B): 20,000 perturbed, mistuned loops."""
+    """The full sampled robustness check of the paper's PI: 20,000 perturbed, mistuned loops."""
     t0 = time.perf_counter()
     report = sample_robustness(SystemParams(), 20_000, seed=2024)
     return {
@@ -258,7 +260,7 @@ def bench_hil(runs: int = 5) -> dict[str, float]:
 
 
 def bench_detection(free_runs: int = 1000) -> dict[str, float]:
-    """Issue I's detection acceptance: delays over the fine grid (both axes, 3 seeds) at
+    """The impact detector's goal: delays over the fine grid (both axes, 3 seeds) at
     the default and twice the default F/T noise, and false impacts in ``free_runs`` free
     sweeps at twice the noise; the default CUSUM test and the paper's rate test (its
     threshold calibrated at each noise, as a user would)."""
@@ -278,7 +280,7 @@ def bench_detection(free_runs: int = 1000) -> dict[str, float]:
 
 
 def bench_force() -> dict[str, float]:
-    """Issue J's acceptance: the goal's grid (``campaigns/force.toml``, both controllers,
+    """The fast force controller's goal: its grid (``campaigns/force.toml``, both controllers,
     a rod damped to 0.005, soft contacts, the kick test), and the fast loop's sampled
     robustness on the twin's model (1728 plants)."""
     import importlib.resources
@@ -328,6 +330,40 @@ def bench_force() -> dict[str, float]:
     return out
 
 
+def bench_cli(runs: int = 5) -> dict[str, float]:
+    """Wall time of ``flexantenna --help`` and of every command's ``--help``, each a whole
+    new process (the installed entry point), median of ``runs``; the slowest command's."""
+    import argparse as ap
+    import shutil
+    import statistics
+    import subprocess
+    import sys
+
+    from flexantenna.cli import build_parser
+
+    def commands(parser: ap.ArgumentParser, prefix: list[str]) -> list[list[str]]:
+        found: list[list[str]] = []
+        for action in parser._actions:
+            if isinstance(action, ap._SubParsersAction):
+                for name, sub in action.choices.items():
+                    found += [[*prefix, name], *commands(sub, [*prefix, name])]
+        return found
+
+    script = shutil.which("flexantenna", path=str(Path(sys.executable).parent))
+    exe = [script] if script else [sys.executable, "-m", "flexantenna.cli"]
+
+    def median_s(argv: list[str]) -> float:
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run([*exe, *argv, "--help"], stdout=subprocess.DEVNULL, check=True)
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times)
+
+    slowest = max(median_s(argv) for argv in commands(build_parser(), []))
+    return {"cli_help_s": median_s([]), "cli_help_slowest_command_s": slowest}
+
+
 BENCHMARKS: dict[str, Benchmark] = {
     "force": bench_force,
     "detection": bench_detection,
@@ -339,6 +375,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     "fit": bench_fit,
     "design": bench_design,
     "robustness": bench_robustness,
+    "cli": bench_cli,
 }
 
 
