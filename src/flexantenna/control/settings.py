@@ -203,9 +203,9 @@ class ExperimentSettings:
         one (:func:`~.estimator.is_consistent`); beyond it, the static estimate is used.
         A rod that bounced off the object after the impact rings, early in the window, at
         another frequency than the pinned one, and the table then returns a point far from
-        the lever arm.  0.2 is about three times the largest static error over the paper's
-        grid (33 mm).  Not in the paper; None (or ``inf``, in a TOML file) gives the
-        paper's procedure.
+        the lever arm.  0.2 lies well above the static estimate's own error over the
+        paper's grid (docs/reproduction.md).  Not in the paper; None (or ``inf``, in a TOML
+        file) gives the paper's procedure.
     """
 
     direction: int = 1

@@ -45,7 +45,7 @@ def twin_frequencies_nd(
         # A node this close to the clamp makes the mesh's matrices singular to round-off.
         raise UserError(
             f"the twin's rod cannot resolve a contact at {contact_nd=}: it is too close to "
-            "the clamp for its mesh (issue G, defect 4)"
+            "the clamp for its mesh"
         )
     # Nondimensional on the controller's scales (its beam), so that a rod unlike the model
     # shows as a different w, not as a different time scale.
