@@ -249,11 +249,14 @@ class PlaneState:
 
     def _events(self, y: list[float]) -> bool:
         """Whether the interval that ended in ``y`` holds an event (redo it in substeps)."""
-        if self._stops(y):
+        # _stops, then _releases or _touches, spelt out (it runs every sample).
+        if not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0:
             return True
         if self.spring is None:
             return False
-        return self._releases(y) or self._touches(y)
+        if self.in_contact:
+            return -self.side * y[Y_FORCE] < 0.0
+        return self.side * y[Y_GAP] > 0.0
 
     # -- stepping --------------------------------------------------------------------
     def _advance_fine(self, voltage: float, t0: float) -> None:

@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ..backend import Backend, Sample
@@ -137,6 +136,9 @@ class DigitalTwin(Backend):
         ) * params.gravity_m_s2
         self._joint: dict[tuple[int, int], FloatArray] = {}
         self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
+        # The planes' states when they are views of the head of _xu (None: copy them in).
+        self._x_az: FloatArray | None = None
+        self._x_el: FloatArray | None = None
         self.reset()
 
     @property
@@ -158,6 +160,7 @@ class DigitalTwin(Backend):
         """Back to rest at the initial angles, time 0; new sensor bias from the seed."""
         for p in self._planes:
             p.reset()
+        self._x_az = self._x_el = None
         self._t = 0.0
         self._k = 0
         self._sensor = FTSensor(
@@ -224,6 +227,7 @@ class DigitalTwin(Backend):
         plane.retarget(obj)
         self._joint.clear()  # the old modes are gone (their ids may be reused)
         self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
+        self._x_az = self._x_el = None
 
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
@@ -240,34 +244,47 @@ class DigitalTwin(Backend):
         if not self._active:
             raise RuntimeError("DigitalTwin.step: the twin is closed; reset() it first")
         az, el = self._planes
-        # Both planes in one product: block-diag([G; out G]) maps [x_az, u_az, x_el, u_el]
-        # to [x_az+, y_az+, x_el+, y_el+]; a plane with an event is redone in substeps.
+        # Both planes in one product (see _fuse): [x_az, u_az, x_el, u_el] to
+        # [x_az+, -, x_el+, -, y_az+, f_az, y_el+, f_el]; its head is the next product's
+        # input, so a plane stepped without an event is not copied.  A plane with an event
+        # is redone in substeps.
         ma = az._choose(voltage_azimuth_v, self._ts)
         me = el._choose(voltage_elevation_v, self._ts)
         key = (id(ma), id(me))
         joint = self._joint.get(key)
         if joint is None:
-            joint = scipy.linalg.block_diag(ma.fused, me.fused)
-            self._joint[key] = joint
+            joint = self._joint[key] = _fuse(ma.fused, me.fused)
         xu = self._xu
         na, ne = az.nx, el.nx
-        xu[:na] = az.x
-        xu[na : na + 3] = az.u
-        xu[na + 3 : na + 3 + ne] = el.x
-        xu[na + 3 + ne :] = el.u
+        e0 = na + 3  # where the elevation's block starts
+        n_in = e0 + ne + 3
+        if az.x is not self._x_az:  # the plane's state is not this buffer's head
+            xu[:na] = az.x
+        if el.x is not self._x_el:
+            xu[e0 : e0 + ne] = el.x
+        u = az.u
+        xu[na], xu[na + 1], xu[na + 2] = u
+        u = el.u
+        xu[n_in - 3], xu[n_in - 2], xu[n_in - 1] = u
         z = joint @ xu
-        for plane, lo, n, voltage in (
-            (az, 0, na, voltage_azimuth_v),
-            (el, na + N_OUT + 1, ne, voltage_elevation_v),
-        ):
-            y = z[lo + n : lo + n + N_OUT].tolist()
-            if plane._events(y):
-                plane._advance_fine(voltage, self._t)
-            else:
-                mean = -plane.side * float(z[lo + n + N_OUT])
-                plane.force_mean_n = max(0.0, mean) if plane.in_contact else 0.0
-                plane.x = z[lo : lo + n]
-                plane.y = y
+        tail = z[n_in:].tolist()  # both planes' outputs and mean contact forces
+        y = tail[:N_OUT]
+        if az._events(y):
+            az._advance_fine(voltage_azimuth_v, self._t)
+            self._x_az = None
+        else:
+            az.force_mean_n = max(0.0, -az.side * tail[N_OUT]) if az.in_contact else 0.0
+            az.x = self._x_az = z[:na]
+            az.y = y
+        y = tail[N_OUT + 1 : 2 * N_OUT + 1]
+        if el._events(y):
+            el._advance_fine(voltage_elevation_v, self._t)
+            self._x_el = None
+        else:
+            el.force_mean_n = max(0.0, -el.side * tail[-1]) if el.in_contact else 0.0
+            el.x = self._x_el = z[e0 : e0 + ne]
+            el.y = y
+        self._xu = z[:n_in]
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
@@ -416,3 +433,18 @@ class DigitalTwin(Backend):
         plane.stuck = False
         plane.direction = 0.0
         plane.y = plane._evaluate(plane._mode(plane.ts))
+
+
+def _fuse(fused_az: FloatArray, fused_el: FloatArray) -> FloatArray:
+    """Both planes' fused maps (``[G; out G; force_mean]``, :class:`~.plane.Mode`) in one
+    matrix, from ``[x_az, u_az, x_el, u_el]`` to ``[x_az+, 0, x_el+, 0, y_az, f_az, y_el,
+    f_el]``: the next states where the input holds them (zero rows where the inputs go),
+    then the outputs."""
+    na, ne = fused_az.shape[1] - 3, fused_el.shape[1] - 3
+    n_in = na + ne + 6
+    joint = np.zeros((n_in + 2 * (N_OUT + 1), n_in))
+    joint[:na, : na + 3] = fused_az[:na]
+    joint[na + 3 : na + 3 + ne, na + 3 :] = fused_el[:ne]
+    joint[n_in : n_in + N_OUT + 1, : na + 3] = fused_az[na:]
+    joint[n_in + N_OUT + 1 :, na + 3 :] = fused_el[ne:]
+    return joint
