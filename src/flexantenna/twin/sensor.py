@@ -37,8 +37,10 @@ class FTSensor:
         self._drift = np.array(
             [p.drift_force_n_per_sqrt_s] * 3 + [p.drift_torque_nm_per_sqrt_s] * 3
         ) * np.sqrt(sample_time_s)
-        self._res = [*p.resolution_force_n, *([p.resolution_torque_nm] * 3)]
-        self._range = [*p.range_force_n, *([p.range_torque_nm] * 3)]
+        self._res = (*p.resolution_force_n, *([p.resolution_torque_nm] * 3))
+        self._range = (*p.range_force_n, *([p.range_torque_nm] * 3))
+        self._quantised = all(r > 0.0 for r in self._res)
+        self._lag = p.latency_samples
         bias_sigma = np.array([p.bias_force_n] * 3 + [p.bias_torque_nm] * 3)
         self.bias = rng.standard_normal(6) * bias_sigma
         self._noise: list[list[float]] = []
@@ -54,18 +56,39 @@ class FTSensor:
 
     def read(self, true_load: tuple[float, ...]) -> Reading:
         """One sample ``(Fx, Fy, Fz, Tx, Ty, Tz)`` of the true load (N, N m)."""
-        if self._k >= len(self._noise):
+        k = self._k
+        if k >= len(self._noise):
             self._refill()
-        noise = self._noise[self._k]
-        self._k += 1
-        out = []
-        for v, n, res, lim in zip(true_load, noise, self._res, self._range, strict=True):
-            v += n
-            if res > 0.0:
-                v = round(v / res) * res
-            out.append(lim if v > lim else (-lim if v < -lim else v))
-        y: Reading = (out[0], out[1], out[2], out[3], out[4], out[5])
-        lag = self.params.latency_samples
+            k = 0
+        self._k = k + 1
+        noise = self._noise[k]
+        y: Reading
+        if self._quantised:  # every channel: the loop below unrolled (it runs every sample)
+            r0, r1, r2, r3, r4, r5 = self._res
+            l0, l1, l2, l3, l4, l5 = self._range
+            a = round((true_load[0] + noise[0]) / r0) * r0
+            b = round((true_load[1] + noise[1]) / r1) * r1
+            c = round((true_load[2] + noise[2]) / r2) * r2
+            d = round((true_load[3] + noise[3]) / r3) * r3
+            e = round((true_load[4] + noise[4]) / r4) * r4
+            f = round((true_load[5] + noise[5]) / r5) * r5
+            y = (
+                l0 if a > l0 else (-l0 if a < -l0 else a),
+                l1 if b > l1 else (-l1 if b < -l1 else b),
+                l2 if c > l2 else (-l2 if c < -l2 else c),
+                l3 if d > l3 else (-l3 if d < -l3 else d),
+                l4 if e > l4 else (-l4 if e < -l4 else e),
+                l5 if f > l5 else (-l5 if f < -l5 else f),
+            )
+        else:
+            out = []
+            for v, n, res, lim in zip(true_load, noise, self._res, self._range, strict=True):
+                v += n
+                if res > 0.0:
+                    v = round(v / res) * res
+                out.append(lim if v > lim else (-lim if v < -lim else v))
+            y = (out[0], out[1], out[2], out[3], out[4], out[5])
+        lag = self._lag
         if lag == 0:
             return y
         self._delay.append(y)

@@ -217,9 +217,15 @@ class PlaneState:
 
     def _choose(self, voltage: float, step_s: float) -> Mode:
         """Set the inputs for the next interval, resolve stick/slip; return the mode."""
-        tau = self.gain * min(max(voltage, -self.v_sat), self.v_sat)
+        v_sat = self.v_sat
+        if voltage > v_sat:  # (NaN passes, as through min and max)
+            voltage = v_sat
+        elif voltage < -v_sat:
+            voltage = -v_sat
+        tau = self.gain * voltage
         u = self.u
-        u[1] = self.g * math.cos(self.angle0 + float(self.x[0])) if self.g else 0.0
+        g = self.g
+        u[1] = g * math.cos(self.angle0 + float(self.x[0])) if g else 0.0
         if self.stuck:
             mode = self._mode(step_s)
             su = mode.stick_u

@@ -24,7 +24,7 @@ from ..params import SystemParams
 from .objects import Axis, Cylinder
 from .plane import N_OUT, PlaneModel
 from .sensor import FTSensor
-from .stepper import Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
+from .stepper import Y_FORCE, Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
 
 __all__ = ["SLIDE_SMOOTHING_M_S", "DigitalTwin", "GroundTruth"]
 
@@ -52,6 +52,7 @@ _TRUTH_COLUMNS = (
 """The columns of the twin's per-sample record (:meth:`DigitalTwin.ground_truth`)."""
 
 FloatArray = NDArray[np.float64]
+_TWO_PI = 2 * math.pi
 AXIS_ORDER: tuple[Axis, Axis] = ("azimuth", "elevation")
 
 
@@ -266,7 +267,7 @@ class DigitalTwin(Backend):
         xu[na], xu[na + 1], xu[na + 2] = u
         u = el.u
         xu[n_in - 3], xu[n_in - 2], xu[n_in - 1] = u
-        z = joint @ xu
+        z = np.dot(joint, xu)  # (np.dot: less overhead than @ for one matrix-vector)
         tail = z[n_in:].tolist()  # both planes' outputs and mean contact forces
         y = tail[:N_OUT]
         if az._events(y):
@@ -292,23 +293,29 @@ class DigitalTwin(Backend):
     def _sample(self) -> Sample:
         az, el = self._planes
         ya, ye = az.y, el.y
-        theta_el = el.angle
+        theta_az = az.angle0 + float(az.x[0])
+        theta_el = el.angle0 + float(el.x[0])
+        # The normal forces (az.normal_force, el.normal_force), read once.
+        force_az = max(0.0, -az.side * ya[Y_FORCE]) if az.in_contact else 0.0
+        force_el = max(0.0, -el.side * ye[Y_FORCE]) if el.in_contact else 0.0
         axial = self._weight * math.sin(theta_el)
-        for p in self._planes:
-            if p.mu and p.in_contact:
-                slide = p.side * p.reach * p.y[Y_OMEGA]
-                axial -= p.mu * p.normal_force * math.tanh(slide / SLIDE_SMOOTHING_M_S)
+        if az.mu and az.in_contact:
+            slide = az.side * az.reach * ya[Y_OMEGA]
+            axial -= az.mu * force_az * math.tanh(slide / SLIDE_SMOOTHING_M_S)
+        if el.mu and el.in_contact:
+            slide = el.side * el.reach * ye[Y_OMEGA]
+            axial -= el.mu * force_el * math.tanh(slide / SLIDE_SMOOTHING_M_S)
         ft = self._sensor.read((ye[Y_SHEAR], ya[Y_SHEAR], axial, -ya[Y_TORQUE], ye[Y_TORQUE], 0.0))
-        theta_az = az.angle
+        t = self._t
         self._truth.append(
             (
-                self._t,
+                t,
                 theta_az,
                 theta_el,
                 float(az.in_contact),
                 float(el.in_contact),
-                az.normal_force,
-                el.normal_force,
+                force_az,
+                force_el,
                 ya[Y_TIP],
                 ye[Y_TIP],
                 ya[Y_TORQUE],
@@ -319,11 +326,12 @@ class DigitalTwin(Backend):
                 el.s_c,
             )
         )
+        cpr = self._cpr
         counts = (
-            math.floor(theta_az / (2 * math.pi) * self._cpr),
-            math.floor(theta_el / (2 * math.pi) * self._cpr),
+            math.floor(theta_az / _TWO_PI * cpr),
+            math.floor(theta_el / _TWO_PI * cpr),
         )
-        return Sample(self._t, counts, ft)
+        return Sample(t, counts, ft)
 
     def ground_truth(self) -> GroundTruth:
         """Everything recorded since :meth:`reset`."""
