@@ -29,7 +29,7 @@ spring, and conserves energy to round-off when undamped.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -102,6 +102,8 @@ class Mode:
     fused : ndarray, shape (n_x + 9, n_x + 3)
         ``[G; out @ [G; 0 I]; force_mean]``: the next state, its outputs and the step's
         mean contact force from one product.
+    fused_out : ndarray, shape (9, n_x + 3)
+        The rows of ``fused`` after ``G`` (a contiguous copy).
     """
 
     step_s: float
@@ -110,6 +112,10 @@ class Mode:
     stick_u: tuple[float, float, float]
     force_mean: FloatArray
     fused: FloatArray
+    fused_out: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "fused_out", np.ascontiguousarray(self.fused[self.G.shape[0] :]))
 
 
 class PlaneModel:

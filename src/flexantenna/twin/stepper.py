@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import MAX_OMEGA_STEP, OUT_ROWS, ContactSpring, Mode, PlaneModel
+from .plane import MAX_OMEGA_STEP, N_OUT, OUT_ROWS, ContactSpring, Mode, PlaneModel
 
 __all__ = [
     "Y_FORCE",
@@ -81,6 +81,7 @@ class PlaneState:
         self.g = params.gravity_m_s2 if axis == "elevation" else 0.0
         self.ts = params.control.sample_time_s
         self.n_fine = params.twin.event_substeps
+        self.h = self.ts / self.n_fine  # the event substep (s)
         self.reset()
 
     def _place(self, obj: Cylinder | None) -> None:
@@ -129,7 +130,9 @@ class PlaneState:
             self.reach = obj.reach_m(rod_r)
         self.nq = self.model.nq
         self.nx = self.model.n_x
+        # The modes of a full sample and of an event substep, by [in_contact][stuck].
         self._coarse: list[list[Mode | None]] = [[None, None], [None, None]]
+        self._fine: list[list[Mode | None]] = [[None, None], [None, None]]
 
     def retarget(self, obj: Cylinder | None) -> None:
         """Put ``obj`` in this plane now (or take its object away), the rod as it is.
@@ -189,14 +192,34 @@ class PlaneState:
 
     # -- helpers ---------------------------------------------------------------------
     def _mode(self, step_s: float) -> Mode:
-        if step_s == self.ts:  # the four full-sample modes, looked up without hashing
+        # The full-sample and substep modes are looked up in tables (no hashing).
+        if step_s == self.ts:
             row = self._coarse[self.in_contact]
-            mode = row[self.stuck]
-            if mode is None:
-                mode = self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
-                row[self.stuck] = mode
-            return mode
-        return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+        elif step_s == self.h:
+            row = self._fine[self.in_contact]
+        else:
+            return self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+        mode = row[self.stuck]
+        if mode is None:
+            mode = self.model.mode(self.spring if self.in_contact else None, self.stuck, step_s)
+            row[self.stuck] = mode
+        return mode
+
+    def precompute_modes(self) -> None:
+        """Compute now every mode this plane can enter (free or in contact with its object,
+        motor moving or stuck; a full sample and an event substep), so that no later
+        sample builds a matrix exponential (a real-time loop stalled at impacts)."""
+        contact = (False, True) if self.spring is not None else (False,)
+        stuck = (False, True) if self.stiction_nm > 0 else (False,)
+        for c in contact:
+            for s in stuck:
+                spring = self.spring if c else None
+                self._coarse[c][s] = self.model.mode(spring, s, self.ts)
+                self._fine[c][s] = self.model.mode(spring, s, self.h)
+
+    def coarse_modes(self) -> list[Mode]:
+        """The full-sample modes computed so far."""
+        return [m for row in self._coarse for m in row if m is not None]
 
     def evaluate_full_sample(self) -> list[float]:
         """The outputs of the present state in its full-sample mode."""
@@ -266,44 +289,52 @@ class PlaneState:
 
     # -- stepping --------------------------------------------------------------------
     def _advance_fine(self, voltage: float, t0: float) -> None:
-        h = self.ts / self.n_fine
+        # (_stops, _touches and _releases spelt out, the names bound once: this loop is
+        # the cost of a sample with an event.)
+        h = self.h
+        nx, nq, side = self.nx, self.nq, self.side
+        xu, choose, evaluate, dot = self.xu, self._choose, self._evaluate, np.dot
+        has_spring = self.spring is not None
         force_sum = 0.0
         for i in range(self.n_fine):
-            gap_old = self.side * self.y[Y_GAP]
-            mode = self._choose(voltage, h)
-            self.xu[: self.nx] = self.x
-            self.xu[self.nx] = self.u[0]
-            self.xu[self.nx + 1] = self.u[1]
-            self.xu[self.nx + 2] = self.u[2]
+            gap_old = side * self.y[Y_GAP]
+            mode = choose(voltage, h)
+            xu[:nx] = self.x
+            xu[nx], xu[nx + 1], xu[nx + 2] = self.u
+            # The next state from G (the stiff contact force magnifies any change in its
+            # round-off), its outputs and the substep's mean contact force from the
+            # fused rows.
+            tail = dot(mode.fused_out, xu).tolist()
             if self.in_contact:
-                force_sum += max(0.0, -self.side * float(mode.force_mean @ self.xu))
-            self.x = mode.G @ self.xu
-            y = self._evaluate(mode)
-            if self._stops(y):
+                force_sum += max(0.0, -side * tail[N_OUT])
+            self.x = dot(mode.G, xu)
+            y = tail[:N_OUT]
+            if not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0:
                 # The motor stops inside this substep: stick if friction can hold it.
-                self.x[self.nq] = 0.0
+                self.x[nq] = 0.0
                 self.direction = 0.0
                 if self.stiction_nm > 0:
                     self.stuck = True
-                    y = self._evaluate(self._mode(h))
+                    y = evaluate(self._mode(h))
                     if abs(y[Y_STICK]) > self.stiction_nm:
                         self.stuck = False
-                y = self._evaluate(self._mode(h))
-            if self.spring is not None:
-                if self._touches(y):
-                    self.in_contact = True
-                    if self.first_contact is None:
-                        gap_new = self.side * y[Y_GAP]
-                        frac = gap_old / (gap_old - gap_new) if gap_old < 0.0 else 0.0
-                        self.first_contact = t0 + (i + frac) * h
-                    y = self._evaluate(self._mode(h))
-                elif self._releases(y):
+                y = evaluate(self._mode(h))
+            if has_spring:
+                if not self.in_contact:
+                    if side * y[Y_GAP] > 0.0:  # it touches
+                        self.in_contact = True
+                        if self.first_contact is None:
+                            gap_new = side * y[Y_GAP]
+                            frac = gap_old / (gap_old - gap_new) if gap_old < 0.0 else 0.0
+                            self.first_contact = t0 + (i + frac) * h
+                        y = evaluate(self._mode(h))
+                elif -side * y[Y_FORCE] < 0.0:  # it releases
                     self.in_contact = False
-                    y = self._evaluate(self._mode(h))
+                    y = evaluate(self._mode(h))
             self.y = y
         self.force_mean_n = force_sum / self.n_fine  # the substeps' exact means
         # Leave y consistent with a full-sample mode for the next stick check.
-        self.y = self._evaluate(self._mode(self.ts))
+        self.y = evaluate(self._mode(self.ts))
 
     @property
     def normal_force(self) -> float:

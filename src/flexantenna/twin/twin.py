@@ -108,6 +108,11 @@ class DigitalTwin(Backend):
         Seed of the sensor's noise, bias and drift.
     initial_angles_rad : tuple of float
         Azimuth and elevation angles at reset (rad); the elevation angle sets gravity.
+    precompute_modes : bool
+        Compute every mode the planes can enter (and their joint products) now and at
+        every change of an object, not at the first sample that enters each: then no
+        sample builds a matrix exponential, as a real-time loop needs (``twin serve``).
+        The results are the same either way.
     """
 
     def __init__(
@@ -117,6 +122,7 @@ class DigitalTwin(Backend):
         *,
         seed: int = 0,
         initial_angles_rad: tuple[float, float] = (0.0, 0.0),
+        precompute_modes: bool = False,
     ) -> None:
         by_axis: dict[str, Cylinder] = {}
         for obj in objects:
@@ -140,6 +146,9 @@ class DigitalTwin(Backend):
         # The planes' states when they are views of the head of _xu (None: copy them in).
         self._x_az: FloatArray | None = None
         self._x_el: FloatArray | None = None
+        self._precompute = precompute_modes
+        if precompute_modes:
+            self._precompute_modes()
         self.reset()
 
     @property
@@ -229,6 +238,18 @@ class DigitalTwin(Backend):
         self._joint.clear()  # the old modes are gone (their ids may be reused)
         self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
         self._x_az = self._x_el = None
+        if self._precompute:
+            self._precompute_modes()
+
+    def _precompute_modes(self) -> None:
+        """Every mode of both planes, and the joint product of every pair of full-sample
+        modes."""
+        az, el = self._planes
+        az.precompute_modes()
+        el.precompute_modes()
+        for ma in az.coarse_modes():
+            for me in el.coarse_modes():
+                self._joint.setdefault((id(ma), id(me)), _fuse(ma.fused, me.fused))
 
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
