@@ -28,6 +28,7 @@ GOALS = {
     "fit_n3_optimize_s": ("<=", 2.0),
     "fit_n3_grid_s": ("<=", 120.0),
     "twin_realtime_factor": (">=", 100.0),
+    "twin_event_step_max_us": ("<=", 250.0),
     "tick_mean_us": ("<=", 50.0),
     "tick_p99_us": ("<=", 100.0),
     "campaign_paper_grid_s": ("<=", 60.0),
@@ -110,6 +111,41 @@ def bench_twin() -> dict[str, float]:
         "twin_realtime_factor": n * params.control.sample_time_s / best,
         "twin_step_us": best / n * 1e6,
     }
+
+
+def bench_twin_events(runs: int = 5) -> dict[str, float]:
+    """The twin's worst step over 2 s with an impact (the azimuth sweeps into an object and
+    pushes, the elevation oscillates: touches, releases, the motors stopping), each run on
+    a new twin: with its modes precomputed, as ``twin serve`` builds it, and without.
+
+    Each step's cost is the thread's CPU time (``time.thread_time``), so that another
+    process taking the core does not count; the run stays within the first block of the
+    sensor's noise (2048 samples), whose drawing is not the impact's.  Reported: the
+    least over the runs of each run's worst step, the median step, and the worst step's
+    ratio to the median.
+    """
+    params = SystemParams()
+    obj = place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.1)
+    clock = time.thread_time
+    out: dict[str, float] = {}
+    for precompute, key in ((True, "twin_event_step_max_us"), (False, "twin_lazy_step_max_us")):
+        worst, medians = [], []
+        for _ in range(runs):
+            twin = DigitalTwin(params, [obj], seed=1, precompute_modes=precompute)
+            costs = []
+            for k in range(2000):
+                t0 = clock()
+                twin.step(0.6 if k < 1500 else 0.45, 0.5 * math.sin(2 * math.pi * k / 1000))
+                costs.append(clock() - t0)
+            assert twin.ground_truth().first_contact_s[0] is not None
+            costs.sort()
+            worst.append(costs[-1] * 1e6)
+            medians.append(costs[len(costs) // 2] * 1e6)
+        out[key] = min(worst)
+        if precompute:
+            out["twin_step_median_us"] = sorted(medians)[runs // 2]
+            out["twin_event_step_ratio"] = min(worst) / out["twin_step_median_us"]
+    return out
 
 
 def bench_tick() -> dict[str, float]:
@@ -326,6 +362,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     "campaign": bench_campaign,
     "tick": bench_tick,
     "twin": bench_twin,
+    "twin_events": bench_twin_events,
     "fit": bench_fit,
     "design": bench_design,
     "robustness": bench_robustness,

@@ -610,3 +610,99 @@ def test_an_experiment_on_a_rod_in_a_compliant_clamp_completes_balanced() -> Non
     torque = np.mean(np.abs(truth.coupling_torque_nm[last, 0]))
     moment = np.mean(np.abs(truth.contact_force_n[last, 0]) * truth.contact_point_m[last, 0])
     assert torque == pytest.approx(moment, rel=1e-2)
+
+
+# ------------------------------------------- precomputed modes (the served twin's speed)
+def _drive(twin: DigitalTwin, steps: int, params: SystemParams) -> None:
+    """Into an azimuth object and back out, the elevation oscillating (stick and slip),
+    the object moved once: touches, releases, stops and break-aways."""
+    for k in range(steps):
+        if k == steps // 2:
+            twin.move_object(place_cylinder(params, "azimuth", 0.6, theta_e_rad=0.09))
+        va = 0.6 if k % 700 < 450 else -0.6
+        twin.step(va, 0.5 * math.sin(2 * math.pi * k / 600))
+
+
+def test_precomputed_modes_are_the_modes_computed_when_entered() -> None:
+    """Each precomputed mode (free or in contact, moving or stuck, a full sample or an
+    event substep) equals the one a fresh model of the same plane computes, after the
+    object has moved too; and a run enters no mode that was not precomputed."""
+    from flexantenna.twin.plane import Mode
+
+    params = SystemParams()
+    twin = DigitalTwin(
+        params,
+        [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.1)],
+        precompute_modes=True,
+    )
+
+    def check() -> None:
+        for plane in twin._planes:
+            fresh = PlaneModel(params.twin_beam, plane.model.motor, params.twin.rod,
+                               (plane.s_c,) if plane.spring is not None else ())  # fmt: skip
+            contact = (False, True) if plane.spring is not None else (False,)
+            for table, step_s in ((plane._coarse, plane.ts), (plane._fine, plane.h)):
+                for c in contact:
+                    for stuck in (False, True):
+                        mode = table[c][stuck]
+                        assert isinstance(mode, Mode)
+                        want = fresh.mode(plane.spring if c else None, stuck, step_s)
+                        scale = np.abs(want.fused).max()
+                        np.testing.assert_allclose(mode.fused, want.fused, rtol=1e-9,
+                                                   atol=1e-12 * scale)  # fmt: skip
+                        np.testing.assert_array_equal(mode.fused_out, mode.fused[plane.nx :])
+
+    check()
+    built = [len(p.model._cache) for p in twin._planes]
+    twin.reset()
+    for k in range(900):
+        twin.step(0.6 if k % 700 < 450 else -0.6, 0.5 * math.sin(2 * math.pi * k / 600))
+    assert any(twin.ground_truth().in_contact[:, 0]) and not twin.ground_truth().in_contact[-1, 0]
+    assert [len(p.model._cache) for p in twin._planes] == built  # nothing built in the run
+    twin.move_object(place_cylinder(params, "azimuth", 0.6, theta_e_rad=0.09))
+    check()
+
+
+def test_a_run_with_precomputed_modes_equals_one_without() -> None:
+    """The same run on a twin that computes its modes when it enters them and on one that
+    computed them all at the start: the same ground truth and samples (to round-off)."""
+    params = SystemParams()
+    runs = []
+    for precompute in (False, True):
+        twin = DigitalTwin(
+            params,
+            [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.1)],
+            seed=3,
+            initial_angles_rad=(0.0, 0.2),
+            precompute_modes=precompute,
+        )
+        _drive(twin, 1400, params)
+        runs.append(twin.ground_truth())
+    lazy, pre = runs
+    assert lazy.first_contact_s[0] is not None and pre.first_contact_s[0] is not None
+    assert pre.first_contact_s[0] == pytest.approx(lazy.first_contact_s[0], abs=1e-12)
+    np.testing.assert_array_equal(pre.in_contact, lazy.in_contact)
+    for name in ("motor_angle_rad", "contact_force_n", "contact_force_mean_n",
+                 "tip_deflection_m", "coupling_torque_nm"):  # fmt: skip
+        a, b = getattr(pre, name), getattr(lazy, name)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max(), err_msg=name)
+
+
+def test_a_substeps_fused_outputs_are_its_outputs_after_the_step() -> None:
+    """``Mode.fused_out`` (what an event substep reads) against the direct route: the
+    outputs of the stepped state and the step's mean contact force."""
+    from flexantenna.twin.plane import ContactSpring
+
+    params = SystemParams()
+    L, h = params.beam.length_m, params.control.sample_time_s / params.twin.event_substeps
+    model = PlaneModel(params.twin_beam, params.azimuth, params.twin.rod, (0.7 * L,))
+    rng = np.random.default_rng(0)
+    for spring in (None, ContactSpring(0.7 * L, 1e6, 24.0)):
+        for stuck in (False, True):
+            mode = model.mode(spring, stuck, h)
+            xu = rng.standard_normal(model.n_x + 3) * 1e-3
+            direct = np.concatenate(
+                [mode.out @ np.concatenate([mode.G @ xu, xu[model.n_x :]]), [mode.force_mean @ xu]]
+            )
+            scale = np.abs(mode.fused_out).max() * np.abs(xu).max()
+            np.testing.assert_allclose(mode.fused_out @ xu, direct, rtol=0, atol=1e-12 * scale)

@@ -101,7 +101,11 @@ class TwinServer:
         self.scenario = scenario
         axis: AxisName = scenario.axis
         obj = place_cylinder(params, axis, scenario.contact_nd, theta_e_rad=scenario.theta_e_rad)
-        self.twin = DigitalTwin(params, [obj] if with_object else [], seed=scenario.seed)
+        # Every mode computed now: a sample that enters a new one (an impact) would build
+        # its matrix exponentials inside the real-time loop.
+        self.twin = DigitalTwin(
+            params, [obj] if with_object else [], seed=scenario.seed, precompute_modes=True
+        )
         self.with_object = with_object
         self.box = NetFTBox(SERVED_NETFT, host=host, rdt_port=rdt_port, http_port=http_port)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
