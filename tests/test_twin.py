@@ -706,3 +706,28 @@ def test_a_substeps_fused_outputs_are_its_outputs_after_the_step() -> None:
             )
             scale = np.abs(mode.fused_out).max() * np.abs(xu).max()
             np.testing.assert_allclose(mode.fused_out @ xu, direct, rtol=0, atol=1e-12 * scale)
+
+
+def test_the_sensors_noise_drawn_in_pieces_is_the_noise_drawn_in_blocks() -> None:
+    """The sensor draws each next block of noise and drift in pieces during the present
+    one; its readings over three blocks are those of drawing each block in one go."""
+    from flexantenna.twin.sensor import FTSensor
+
+    p = dataclasses.replace(SensorParams(), resolution_force_n=(0.0, 0.0, 0.0),
+                            resolution_torque_nm=0.0)  # fmt: skip
+    ts, n, block = 1e-3, 6000, 2048
+    sensor = FTSensor(p, ts, np.random.default_rng(11))
+    got = np.array([sensor.read((0.0,) * 6) for _ in range(n)])
+    rng = np.random.default_rng(11)
+    sigma = np.array([*p.noise_force_n, *([p.noise_torque_nm] * 3)])
+    drift = np.array([p.drift_force_n_per_sqrt_s] * 3 + [p.drift_torque_nm_per_sqrt_s] * 3)
+    bias = rng.standard_normal(6) * np.array([p.bias_force_n] * 3 + [p.bias_torque_nm] * 3)
+    blocks = []
+    for _ in range(math.ceil(n / block)):
+        noise = rng.standard_normal((block, 6)) * sigma
+        walk = np.cumsum(rng.standard_normal((block, 6)) * drift * math.sqrt(ts), axis=0)
+        blocks.append(noise + walk + bias)
+        bias = bias + walk[-1]
+    want = np.concatenate(blocks)[:n]
+    assert np.abs(want).max() < min(p.range_torque_nm, *p.range_force_n)  # no clipping
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -11,6 +12,11 @@ from ..params import SensorParams
 __all__ = ["FTSensor"]
 
 _BLOCK = 2048
+_CHUNKS = 16
+"""The next block of noise is drawn in ``2 _CHUNKS`` pieces spread over the present one (a
+piece every ``_BLOCK / (2 _CHUNKS)`` samples), not in one go at the sample that needs it:
+a real-time loop would stall there."""
+_EVERY = _BLOCK // (2 * _CHUNKS)
 Reading = tuple[float, float, float, float, float, float]
 
 
@@ -46,12 +52,39 @@ class FTSensor:
         self._noise: list[list[float]] = []
         self._k = 0
         self._delay: deque[Reading] = deque()
+        self._pending: Iterator[None] | None = None  # drawing the next block
+        self._ready: tuple[list[list[float]], np.ndarray] | None = None
+
+    def _next_block(self) -> Iterator[None]:
+        """Draw the next block, pausing after each piece: noise, then the drift's steps,
+        each from the generator in the order one draw of the block takes them, and the
+        drift's running sum carried across pieces, so that the numbers are those of one
+        go.  Leaves the rows (with the bias) and the drift's last value in ``_ready``."""
+        n = _BLOCK // _CHUNKS
+        noise = []
+        for _ in range(_CHUNKS):
+            noise.append(self.rng.standard_normal((n, 6)) * self._sigma)
+            yield
+        rows: list[list[float]] = []
+        walk = np.cumsum(self.rng.standard_normal((n, 6)) * self._drift, axis=0)
+        for j in range(_CHUNKS):
+            if j:
+                steps = self.rng.standard_normal((n, 6)) * self._drift
+                walk = np.cumsum(np.vstack([walk[-1:], steps]), axis=0)[1:]
+            rows += (noise[j] + walk + self.bias).tolist()
+            yield
+        self._ready = (rows, walk[-1])
 
     def _refill(self) -> None:
-        noise = self.rng.standard_normal((_BLOCK, 6)) * self._sigma
-        walk = np.cumsum(self.rng.standard_normal((_BLOCK, 6)) * self._drift, axis=0)
-        self._noise = (noise + walk + self.bias).tolist()
-        self.bias = self.bias + walk[-1]
+        """The block drawn during the last one becomes the present one (the first is
+        drawn now), and the next one starts."""
+        for _ in self._pending if self._pending is not None else self._next_block():
+            pass
+        assert self._ready is not None
+        self._noise, last = self._ready
+        self.bias = self.bias + last
+        self._ready = None
+        self._pending = self._next_block()
         self._k = 0
 
     def read(self, true_load: tuple[float, ...]) -> Reading:
@@ -61,6 +94,8 @@ class FTSensor:
             self._refill()
             k = 0
         self._k = k + 1
+        if k % _EVERY == _EVERY // 2 and self._pending is not None:
+            next(self._pending, None)  # a piece of the next block
         noise = self._noise[k]
         y: Reading
         if self._quantised:  # every channel: the loop below unrolled (it runs every sample)
