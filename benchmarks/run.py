@@ -119,10 +119,9 @@ def bench_twin_events(runs: int = 5) -> dict[str, float]:
     a new twin: with its modes precomputed, as ``twin serve`` builds it, and without.
 
     Each step's cost is the thread's CPU time (``time.thread_time``), so that another
-    process taking the core does not count; the run stays within the first block of the
-    sensor's noise (2048 samples), whose drawing is not the impact's.  Reported: the
-    least over the runs of each run's worst step, the median step, and the worst step's
-    ratio to the median.
+    process taking the core does not count.  Reported: the least over the runs of each
+    run's worst step (with the modes precomputed, and without: the stall at the impact),
+    the median step, and the worst step's ratio to the median.
     """
     params = SystemParams()
     obj = place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.1)

@@ -249,8 +249,16 @@ class PlaneState:
         u = self.u
         g = self.g
         u[1] = g * math.cos(self.angle0 + float(self.x[0])) if g else 0.0
+        # The modes by [stuck] (as _mode looks them up, without the call).
+        row: list[Mode | None]
+        if step_s == self.ts:
+            row = self._coarse[self.in_contact]
+        elif step_s == self.h:
+            row = self._fine[self.in_contact]
+        else:
+            row = [None, None]
         if self.stuck:
-            mode = self._mode(step_s)
+            mode = row[1] or self._mode(step_s)
             su = mode.stick_u
             needed = self.y[Y_STICK_X] + su[0] * tau + su[1] * u[1] + su[2] * u[2]
             if abs(needed) <= self.stiction_nm:
@@ -262,7 +270,7 @@ class PlaneState:
         if omega != 0.0:
             self.direction = math.copysign(1.0, omega)
         u[0] = tau - self.coulomb_nm * self.direction
-        return self._mode(step_s)
+        return row[0] or self._mode(step_s)
 
     def _stops(self, y: list[float]) -> bool:
         """The sliding motor reaches zero speed (or reverses) within the interval of ``y``."""
