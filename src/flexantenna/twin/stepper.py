@@ -272,33 +272,21 @@ class PlaneState:
         u[0] = tau - self.coulomb_nm * self.direction
         return row[0] or self._mode(step_s)
 
-    def _stops(self, y: list[float]) -> bool:
-        """The sliding motor reaches zero speed (or reverses) within the interval of ``y``."""
-        return not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0
-
-    def _touches(self, y: list[float]) -> bool:
-        """Out of contact, the rod has reached the object's surface."""
-        return not self.in_contact and self.side * y[Y_GAP] > 0.0
-
-    def _releases(self, y: list[float]) -> bool:
-        """In contact, the contact force would pull (the rod leaves the object)."""
-        return self.in_contact and -self.side * y[Y_FORCE] < 0.0
-
     def _events(self, y: list[float]) -> bool:
         """Whether the interval that ended in ``y`` holds an event (redo it in substeps)."""
-        # _stops, then _releases or _touches, spelt out (it runs every sample).
+        # The sliding motor reaches zero speed (or reverses) within the interval.
         if not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0:
             return True
         if self.spring is None:
             return False
-        if self.in_contact:
+        if self.in_contact:  # the contact force would pull: the rod leaves the object
             return -self.side * y[Y_FORCE] < 0.0
-        return self.side * y[Y_GAP] > 0.0
+        return self.side * y[Y_GAP] > 0.0  # the rod has reached the object's surface
 
     # -- stepping --------------------------------------------------------------------
     def _advance_fine(self, voltage: float, t0: float) -> None:
-        # (_stops, _touches and _releases spelt out, the names bound once: this loop is
-        # the cost of a sample with an event.)
+        # (The event tests of _events spelt out, the names bound once: this loop is the
+        # cost of a sample with an event.)
         h = self.h
         nx, nq, side = self.nx, self.nq, self.side
         xu, choose, evaluate, dot = self.xu, self._choose, self._evaluate, np.dot
