@@ -7,6 +7,7 @@ measurements, never asserted (tests check correctness; benchmarks measure).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import platform
@@ -119,7 +120,8 @@ def bench_twin_events(runs: int = 5) -> dict[str, float]:
     a new twin: with its modes precomputed, as ``twin serve`` builds it, and without.
 
     Each step's cost is the thread's CPU time (``time.thread_time``), so that another
-    process taking the core does not count.  Reported: the least over the runs of each
+    process taking the core does not count, with the garbage collector off as in the
+    served loop (``rig.rtloop.realtime``).  Reported: the least over the runs of each
     run's worst step (with the modes precomputed, and without: the stall at the impact),
     the median step, and the worst step's ratio to the median.
     """
@@ -132,10 +134,14 @@ def bench_twin_events(runs: int = 5) -> dict[str, float]:
         for _ in range(runs):
             twin = DigitalTwin(params, [obj], seed=1, precompute_modes=precompute)
             costs = []
-            for k in range(2000):
-                t0 = clock()
-                twin.step(0.6 if k < 1500 else 0.45, 0.5 * math.sin(2 * math.pi * k / 1000))
-                costs.append(clock() - t0)
+            gc.disable()
+            try:
+                for k in range(2000):
+                    t0 = clock()
+                    twin.step(0.6 if k < 1500 else 0.45, 0.5 * math.sin(2 * math.pi * k / 1000))
+                    costs.append(clock() - t0)
+            finally:
+                gc.enable()
             assert twin.ground_truth().first_contact_s[0] is not None
             costs.sort()
             worst.append(costs[-1] * 1e6)

@@ -12,7 +12,7 @@ from ..params import SensorParams
 __all__ = ["FTSensor"]
 
 _BLOCK = 2048
-_CHUNKS = 16
+_CHUNKS = 32
 """The next block of noise is drawn in ``2 _CHUNKS`` pieces spread over the present one (a
 piece every ``_BLOCK / (2 _CHUNKS)`` samples), not in one go at the sample that needs it:
 a real-time loop would stall there."""
