@@ -289,7 +289,7 @@ class PlaneState:
         # cost of a sample with an event.)
         h = self.h
         nx, nq, side = self.nx, self.nq, self.side
-        xu, choose, evaluate, dot = self.xu, self._choose, self._evaluate, np.dot
+        xu, choose, evaluate = self.xu, self._choose, self._evaluate
         has_spring = self.spring is not None
         force_sum = 0.0
         for i in range(self.n_fine):
@@ -300,10 +300,10 @@ class PlaneState:
             # The next state from G (the stiff contact force magnifies any change in its
             # round-off), its outputs and the substep's mean contact force from the
             # fused rows.
-            tail = dot(mode.fused_out, xu).tolist()
+            tail = mode.fused_out.dot(xu).tolist()
             if self.in_contact:
                 force_sum += max(0.0, -side * tail[N_OUT])
-            self.x = dot(mode.G, xu)
+            self.x = mode.G.dot(xu)
             y = tail[:N_OUT]
             if not self.stuck and self.direction != 0.0 and y[Y_OMEGA] * self.direction <= 0.0:
                 # The motor stops inside this substep: stick if friction can hold it.

@@ -288,7 +288,7 @@ class DigitalTwin(Backend):
         xu[na], xu[na + 1], xu[na + 2] = u
         u = el.u
         xu[n_in - 3], xu[n_in - 2], xu[n_in - 1] = u
-        z = np.dot(joint, xu)  # (np.dot: less overhead than @ for one matrix-vector)
+        z = joint.dot(xu)  # (the method: less overhead than @ or np.dot's dispatch)
         tail = z[n_in:].tolist()  # both planes' outputs and mean contact forces
         y = tail[:N_OUT]
         if az._events(y):
