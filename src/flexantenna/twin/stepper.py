@@ -1,5 +1,6 @@
 """One bending plane during a run: its state, its stick/slip and contact events, and the
-substeps of a sample that holds one (the twin's hot path: plain floats, one matvec)."""
+substeps of a sample that holds one; and both planes' full samples in one product (the
+twin's hot path: plain floats, one matvec)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ __all__ = [
     "Y_STICK_X",
     "Y_TIP",
     "Y_TORQUE",
+    "PairStepper",
     "PlaneState",
     "stepped_stiffness_n_m",
 ]
@@ -336,3 +338,105 @@ class PlaneState:
     def normal_force(self) -> float:
         """Force of the rod on the object (N, >= 0)."""
         return max(0.0, -self.side * self.y[Y_FORCE]) if self.in_contact else 0.0
+
+
+class PairStepper:
+    """Both planes' full samples in one matrix-vector product (the twin's hot path).
+
+    Parameters
+    ----------
+    az, el : PlaneState
+        The azimuth and elevation planes.
+    """
+
+    def __init__(self, az: PlaneState, el: PlaneState) -> None:
+        self.az, self.el = az, el
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the joint products and the input (a plane's model has changed)."""
+        self._joint: dict[tuple[int, int], FloatArray] = {}
+        self._xu = np.zeros(self.az.nx + self.el.nx + 6)
+        self.forget_states()
+
+    def forget_states(self) -> None:
+        """The planes' states are no longer views of the input's head (a reset)."""
+        self._x_az: FloatArray | None = None
+        self._x_el: FloatArray | None = None
+
+    def precompute_modes(self) -> None:
+        """Every mode of both planes, and the joint product of every pair of full-sample
+        modes."""
+        self.az.precompute_modes()
+        self.el.precompute_modes()
+        for ma in self.az.coarse_modes():
+            for me in self.el.coarse_modes():
+                self._joint.setdefault((id(ma), id(me)), _fuse_pair(ma.fused, me.fused))
+
+    def step(self, voltage_azimuth_v: float, voltage_elevation_v: float, t0: float) -> None:
+        """Hold the voltages for one sample from ``t0`` (s), both planes.
+
+        Parameters
+        ----------
+        voltage_azimuth_v, voltage_elevation_v : float
+            The two motor voltages (V).
+        t0 : float
+            The sample's start (s), for the contact instant.
+        """
+        az, el = self.az, self.el
+        # Both planes in one product (see _fuse_pair): [x_az, u_az, x_el, u_el] to
+        # [x_az+, -, x_el+, -, y_az+, f_az, y_el+, f_el]; its head is the next product's
+        # input, so a plane stepped without an event is not copied.  A plane with an event
+        # is redone in substeps.
+        ma = az._choose(voltage_azimuth_v, az.ts)
+        me = el._choose(voltage_elevation_v, el.ts)
+        key = (id(ma), id(me))
+        joint = self._joint.get(key)
+        if joint is None:
+            joint = self._joint[key] = _fuse_pair(ma.fused, me.fused)
+        xu = self._xu
+        na, ne = az.nx, el.nx
+        e0 = na + 3  # where the elevation's block starts
+        n_in = e0 + ne + 3
+        if az.x is not self._x_az:  # the plane's state is not this buffer's head
+            xu[:na] = az.x
+        if el.x is not self._x_el:
+            xu[e0 : e0 + ne] = el.x
+        u = az.u
+        xu[na], xu[na + 1], xu[na + 2] = u
+        u = el.u
+        xu[n_in - 3], xu[n_in - 2], xu[n_in - 1] = u
+        z = joint.dot(xu)  # (the method: less overhead than @ or np.dot's dispatch)
+        tail = z[n_in:].tolist()  # both planes' outputs and mean contact forces
+        y = tail[:N_OUT]
+        if az._events(y):
+            az._advance_fine(voltage_azimuth_v, t0)
+            self._x_az = None
+        else:
+            az.force_mean_n = max(0.0, -az.side * tail[N_OUT]) if az.in_contact else 0.0
+            az.x = self._x_az = z[:na]
+            az.y = y
+        y = tail[N_OUT + 1 : 2 * N_OUT + 1]
+        if el._events(y):
+            el._advance_fine(voltage_elevation_v, t0)
+            self._x_el = None
+        else:
+            el.force_mean_n = max(0.0, -el.side * tail[-1]) if el.in_contact else 0.0
+            el.x = self._x_el = z[e0 : e0 + ne]
+            el.y = y
+        self._xu = z[:n_in]
+
+
+def _fuse_pair(fused_az: FloatArray, fused_el: FloatArray) -> FloatArray:
+    """Both planes' fused maps (``[G; out G; force_mean]``, :class:`~.plane.Mode`) in one
+    matrix, from ``[x_az, u_az, x_el, u_el]`` to ``[x_az+, 0, x_el+, 0, y_az, f_az, y_el,
+    f_el]``: the next states where the input holds them (zero rows where the inputs go),
+    then the outputs."""
+    na, ne = fused_az.shape[1] - 3, fused_el.shape[1] - 3
+    n_in = na + ne + 6
+    joint = np.zeros((n_in + 2 * (N_OUT + 1), n_in))
+    joint[:na, : na + 3] = fused_az[:na]
+    joint[na + 3 : na + 3 + ne, na + 3 :] = fused_el[:ne]
+    joint[n_in : n_in + N_OUT + 1, : na + 3] = fused_az[na:]
+    joint[n_in + N_OUT + 1 :, na + 3 :] = fused_el[ne:]
+    return joint

@@ -22,9 +22,9 @@ from ..backend import Backend, Sample
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import N_OUT, PlaneModel
+from .plane import PlaneModel
 from .sensor import FTSensor
-from .stepper import Y_FORCE, Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
+from .stepper import Y_FORCE, Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PairStepper, PlaneState
 
 __all__ = ["SLIDE_SMOOTHING_M_S", "DigitalTwin", "GroundTruth"]
 
@@ -141,14 +141,10 @@ class DigitalTwin(Backend):
         self._weight = (
             params.twin_beam.mass_kg + params.twin.rod.tip_mass_kg
         ) * params.gravity_m_s2
-        self._joint: dict[tuple[int, int], FloatArray] = {}
-        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
-        # The planes' states when they are views of the head of _xu (None: copy them in).
-        self._x_az: FloatArray | None = None
-        self._x_el: FloatArray | None = None
+        self._pair = PairStepper(self._planes[0], self._planes[1])
         self._precompute = precompute_modes
         if precompute_modes:
-            self._precompute_modes()
+            self._pair.precompute_modes()
         self.reset()
 
     @property
@@ -170,7 +166,7 @@ class DigitalTwin(Backend):
         """Back to rest at the initial angles, time 0; new sensor bias from the seed."""
         for p in self._planes:
             p.reset()
-        self._x_az = self._x_el = None
+        self._pair.forget_states()
         self._t = 0.0
         self._k = 0
         self._sensor = FTSensor(
@@ -235,21 +231,9 @@ class DigitalTwin(Backend):
 
     def _retarget(self, plane: PlaneState, obj: Cylinder | None) -> None:
         plane.retarget(obj)
-        self._joint.clear()  # the old modes are gone (their ids may be reused)
-        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
-        self._x_az = self._x_el = None
+        self._pair.clear()  # the old modes are gone (their ids may be reused)
         if self._precompute:
-            self._precompute_modes()
-
-    def _precompute_modes(self) -> None:
-        """Every mode of both planes, and the joint product of every pair of full-sample
-        modes."""
-        az, el = self._planes
-        az.precompute_modes()
-        el.precompute_modes()
-        for ma in az.coarse_modes():
-            for me in el.coarse_modes():
-                self._joint.setdefault((id(ma), id(me)), _fuse(ma.fused, me.fused))
+            self._pair.precompute_modes()
 
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
@@ -265,48 +249,7 @@ class DigitalTwin(Backend):
         """
         if not self._active:
             raise RuntimeError("DigitalTwin.step: the twin is closed; reset() it first")
-        az, el = self._planes
-        # Both planes in one product (see _fuse): [x_az, u_az, x_el, u_el] to
-        # [x_az+, -, x_el+, -, y_az+, f_az, y_el+, f_el]; its head is the next product's
-        # input, so a plane stepped without an event is not copied.  A plane with an event
-        # is redone in substeps.
-        ma = az._choose(voltage_azimuth_v, self._ts)
-        me = el._choose(voltage_elevation_v, self._ts)
-        key = (id(ma), id(me))
-        joint = self._joint.get(key)
-        if joint is None:
-            joint = self._joint[key] = _fuse(ma.fused, me.fused)
-        xu = self._xu
-        na, ne = az.nx, el.nx
-        e0 = na + 3  # where the elevation's block starts
-        n_in = e0 + ne + 3
-        if az.x is not self._x_az:  # the plane's state is not this buffer's head
-            xu[:na] = az.x
-        if el.x is not self._x_el:
-            xu[e0 : e0 + ne] = el.x
-        u = az.u
-        xu[na], xu[na + 1], xu[na + 2] = u
-        u = el.u
-        xu[n_in - 3], xu[n_in - 2], xu[n_in - 1] = u
-        z = joint.dot(xu)  # (the method: less overhead than @ or np.dot's dispatch)
-        tail = z[n_in:].tolist()  # both planes' outputs and mean contact forces
-        y = tail[:N_OUT]
-        if az._events(y):
-            az._advance_fine(voltage_azimuth_v, self._t)
-            self._x_az = None
-        else:
-            az.force_mean_n = max(0.0, -az.side * tail[N_OUT]) if az.in_contact else 0.0
-            az.x = self._x_az = z[:na]
-            az.y = y
-        y = tail[N_OUT + 1 : 2 * N_OUT + 1]
-        if el._events(y):
-            el._advance_fine(voltage_elevation_v, self._t)
-            self._x_el = None
-        else:
-            el.force_mean_n = max(0.0, -el.side * tail[-1]) if el.in_contact else 0.0
-            el.x = self._x_el = z[e0 : e0 + ne]
-            el.y = y
-        self._xu = z[:n_in]
+        self._pair.step(voltage_azimuth_v, voltage_elevation_v, self._t)
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
@@ -462,18 +405,3 @@ class DigitalTwin(Backend):
         plane.stuck = False
         plane.direction = 0.0
         plane.y = plane._evaluate(plane._mode(plane.ts))
-
-
-def _fuse(fused_az: FloatArray, fused_el: FloatArray) -> FloatArray:
-    """Both planes' fused maps (``[G; out G; force_mean]``, :class:`~.plane.Mode`) in one
-    matrix, from ``[x_az, u_az, x_el, u_el]`` to ``[x_az+, 0, x_el+, 0, y_az, f_az, y_el,
-    f_el]``: the next states where the input holds them (zero rows where the inputs go),
-    then the outputs."""
-    na, ne = fused_az.shape[1] - 3, fused_el.shape[1] - 3
-    n_in = na + ne + 6
-    joint = np.zeros((n_in + 2 * (N_OUT + 1), n_in))
-    joint[:na, : na + 3] = fused_az[:na]
-    joint[na + 3 : na + 3 + ne, na + 3 :] = fused_el[:ne]
-    joint[n_in : n_in + N_OUT + 1, : na + 3] = fused_az[na:]
-    joint[n_in + N_OUT + 1 :, na + 3 :] = fused_el[ne:]
-    return joint
