@@ -16,16 +16,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ..backend import Backend, Sample
 from ..errors import UserError
 from ..params import SystemParams
 from .objects import Axis, Cylinder
-from .plane import N_OUT, PlaneModel
+from .plane import PlaneModel
 from .sensor import FTSensor
-from .stepper import Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PlaneState
+from .stepper import Y_FORCE, Y_OMEGA, Y_SHEAR, Y_TIP, Y_TORQUE, PairStepper, PlaneState
 
 __all__ = ["SLIDE_SMOOTHING_M_S", "DigitalTwin", "GroundTruth"]
 
@@ -53,6 +52,7 @@ _TRUTH_COLUMNS = (
 """The columns of the twin's per-sample record (:meth:`DigitalTwin.ground_truth`)."""
 
 FloatArray = NDArray[np.float64]
+_TWO_PI = 2 * math.pi
 AXIS_ORDER: tuple[Axis, Axis] = ("azimuth", "elevation")
 
 
@@ -108,6 +108,11 @@ class DigitalTwin(Backend):
         Seed of the sensor's noise, bias and drift.
     initial_angles_rad : tuple of float
         Azimuth and elevation angles at reset (rad); the elevation angle sets gravity.
+    precompute_modes : bool
+        Compute every mode the planes can enter (and their joint products) now and at
+        every change of an object, not at the first sample that enters each: then no
+        sample builds a matrix exponential, as a real-time loop needs (``twin serve``).
+        The results are the same either way.
     """
 
     def __init__(
@@ -117,6 +122,7 @@ class DigitalTwin(Backend):
         *,
         seed: int = 0,
         initial_angles_rad: tuple[float, float] = (0.0, 0.0),
+        precompute_modes: bool = False,
     ) -> None:
         by_axis: dict[str, Cylinder] = {}
         for obj in objects:
@@ -135,8 +141,10 @@ class DigitalTwin(Backend):
         self._weight = (
             params.twin_beam.mass_kg + params.twin.rod.tip_mass_kg
         ) * params.gravity_m_s2
-        self._joint: dict[tuple[int, int], FloatArray] = {}
-        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
+        self._pair = PairStepper(self._planes[0], self._planes[1])
+        self._precompute = precompute_modes
+        if precompute_modes:
+            self._pair.precompute_modes()
         self.reset()
 
     @property
@@ -158,6 +166,7 @@ class DigitalTwin(Backend):
         """Back to rest at the initial angles, time 0; new sensor bias from the seed."""
         for p in self._planes:
             p.reset()
+        self._pair.forget_states()
         self._t = 0.0
         self._k = 0
         self._sensor = FTSensor(
@@ -222,8 +231,9 @@ class DigitalTwin(Backend):
 
     def _retarget(self, plane: PlaneState, obj: Cylinder | None) -> None:
         plane.retarget(obj)
-        self._joint.clear()  # the old modes are gone (their ids may be reused)
-        self._xu = np.zeros(sum(p.nx + 3 for p in self._planes))
+        self._pair.clear()  # the old modes are gone (their ids may be reused)
+        if self._precompute:
+            self._pair.precompute_modes()
 
     def close(self) -> None:
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
@@ -239,35 +249,7 @@ class DigitalTwin(Backend):
         """
         if not self._active:
             raise RuntimeError("DigitalTwin.step: the twin is closed; reset() it first")
-        az, el = self._planes
-        # Both planes in one product: block-diag([G; out G]) maps [x_az, u_az, x_el, u_el]
-        # to [x_az+, y_az+, x_el+, y_el+]; a plane with an event is redone in substeps.
-        ma = az._choose(voltage_azimuth_v, self._ts)
-        me = el._choose(voltage_elevation_v, self._ts)
-        key = (id(ma), id(me))
-        joint = self._joint.get(key)
-        if joint is None:
-            joint = scipy.linalg.block_diag(ma.fused, me.fused)
-            self._joint[key] = joint
-        xu = self._xu
-        na, ne = az.nx, el.nx
-        xu[:na] = az.x
-        xu[na : na + 3] = az.u
-        xu[na + 3 : na + 3 + ne] = el.x
-        xu[na + 3 + ne :] = el.u
-        z = joint @ xu
-        for plane, lo, n, voltage in (
-            (az, 0, na, voltage_azimuth_v),
-            (el, na + N_OUT + 1, ne, voltage_elevation_v),
-        ):
-            y = z[lo + n : lo + n + N_OUT].tolist()
-            if plane._events(y):
-                plane._advance_fine(voltage, self._t)
-            else:
-                mean = -plane.side * float(z[lo + n + N_OUT])
-                plane.force_mean_n = max(0.0, mean) if plane.in_contact else 0.0
-                plane.x = z[lo : lo + n]
-                plane.y = y
+        self._pair.step(voltage_azimuth_v, voltage_elevation_v, self._t)
         self._k += 1
         self._t = self._k * self._ts
         return self._sample()
@@ -275,23 +257,29 @@ class DigitalTwin(Backend):
     def _sample(self) -> Sample:
         az, el = self._planes
         ya, ye = az.y, el.y
-        theta_el = el.angle
+        theta_az = az.angle0 + float(az.x[0])
+        theta_el = el.angle0 + float(el.x[0])
+        # The normal forces (az.normal_force, el.normal_force), read once.
+        force_az = max(0.0, -az.side * ya[Y_FORCE]) if az.in_contact else 0.0
+        force_el = max(0.0, -el.side * ye[Y_FORCE]) if el.in_contact else 0.0
         axial = self._weight * math.sin(theta_el)
-        for p in self._planes:
-            if p.mu and p.in_contact:
-                slide = p.side * p.reach * p.y[Y_OMEGA]
-                axial -= p.mu * p.normal_force * math.tanh(slide / SLIDE_SMOOTHING_M_S)
+        if az.mu and az.in_contact:
+            slide = az.side * az.reach * ya[Y_OMEGA]
+            axial -= az.mu * force_az * math.tanh(slide / SLIDE_SMOOTHING_M_S)
+        if el.mu and el.in_contact:
+            slide = el.side * el.reach * ye[Y_OMEGA]
+            axial -= el.mu * force_el * math.tanh(slide / SLIDE_SMOOTHING_M_S)
         ft = self._sensor.read((ye[Y_SHEAR], ya[Y_SHEAR], axial, -ya[Y_TORQUE], ye[Y_TORQUE], 0.0))
-        theta_az = az.angle
+        t = self._t
         self._truth.append(
             (
-                self._t,
+                t,
                 theta_az,
                 theta_el,
                 float(az.in_contact),
                 float(el.in_contact),
-                az.normal_force,
-                el.normal_force,
+                force_az,
+                force_el,
                 ya[Y_TIP],
                 ye[Y_TIP],
                 ya[Y_TORQUE],
@@ -302,11 +290,12 @@ class DigitalTwin(Backend):
                 el.s_c,
             )
         )
+        cpr = self._cpr
         counts = (
-            math.floor(theta_az / (2 * math.pi) * self._cpr),
-            math.floor(theta_el / (2 * math.pi) * self._cpr),
+            math.floor(theta_az / _TWO_PI * cpr),
+            math.floor(theta_el / _TWO_PI * cpr),
         )
-        return Sample(self._t, counts, ft)
+        return Sample(t, counts, ft)
 
     def ground_truth(self) -> GroundTruth:
         """Everything recorded since :meth:`reset`."""
