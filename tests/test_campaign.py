@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pyarrow as pa
 import pytest
+from threadpoolctl import threadpool_info
 
 from flexantenna.cli import main
 from flexantenna.experiments.campaign import (
@@ -23,6 +24,7 @@ from flexantenna.experiments.campaign import (
     ROW_SCHEMA,
     CampaignError,
     DaskExecutor,
+    Executor,
     PoolExecutor,
     ResultStore,
     SerialExecutor,
@@ -234,6 +236,25 @@ def test_executors_return_every_result_and_every_error(executor: object) -> None
     assert out[-1.0][0] is None and "ValueError: math domain error" in out[-1.0][1]
 
 
+def _blas_threads_in_tasks(executor: Executor) -> set[int]:
+    """The thread counts of every BLAS library, as a task run by ``executor`` sees them."""
+    try:
+        out = list(executor.map(threadpool_info, [(), ()]))
+    finally:
+        executor.close()
+    assert all(err is None for _, _, err in out), out
+    return {lib["num_threads"] for _, libs, _ in out for lib in libs}
+
+
+@pytest.mark.parametrize("executor", [SerialExecutor(), PoolExecutor(2)], ids=["serial", "pool"])
+def test_executors_run_every_task_on_one_blas_thread(executor: Executor) -> None:
+    """Whatever this process's BLAS threads (no environment variable set): one in each
+    task, and this process's own setting back after."""
+    before = threadpool_info()
+    assert _blas_threads_in_tasks(executor) == {1}
+    assert threadpool_info() == before
+
+
 def test_an_unreachable_scheduler_is_a_clear_error() -> None:
     with pytest.raises(
         CampaignError, match=re.escape("cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'")
@@ -320,6 +341,9 @@ def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 def test_same_campaign_gives_identical_results_on_dask_and_locally(
     tmp_path: Path, dask_cluster: str
 ) -> None:
+    """Bit for bit, with this machine's default BLAS threads in this process (the serial
+    run's) and no thread variable set by the tests: each executor pins BLAS itself."""
+    assert _blas_threads_in_tasks(DaskExecutor(dask_cluster)) == {1}
     campaign = load_campaign(_write(tmp_path, SMALL))
     on_dask = run_campaign(campaign, tmp_path / "dask", scheduler=dask_cluster, progress=False)
     assert on_dask.failed == {} and on_dask.ran == 4

@@ -6,6 +6,14 @@ they finish.  A task that raises yields its error message and does not stop the 
 The functions and arguments travel by reference to the installed ``flexantenna``, so the
 workers of a cluster must have the same version installed: :meth:`DaskExecutor.start`
 checks that before it submits anything.
+
+Every executor runs each task through :func:`one_blas_thread`, in the process that runs
+it: BLAS (numpy's and scipy's OpenBLAS, or MKL) limited to one thread for the task's
+duration, with threadpoolctl.  A campaign's rows are then the same on each executor,
+whatever the machine's default thread count: a multi-threaded BLAS sums in another order
+and moves results by round-off, which a marginal decision (a frequency bin, a candidate)
+can turn into a different row.  One thread is also what the tasks want: their matrices
+are small, and one process per core is the parallelism.
 """
 
 from __future__ import annotations
@@ -22,6 +30,8 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
+from threadpoolctl import threadpool_limits
+
 from ..._version import __version__
 from .definition import CampaignError
 
@@ -34,6 +44,7 @@ __all__ = [
     "default_workers",
     "exit_with_parent",
     "make_executor",
+    "one_blas_thread",
 ]
 
 Task = Callable[..., Any]
@@ -52,6 +63,25 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+def one_blas_thread(fn: Task, *args: Any) -> Any:
+    """``fn(*args)`` with BLAS limited to one thread while it runs (then restored).
+
+    Every executor calls its tasks through this, in the process that runs the task (this
+    one, a pool worker or a Dask worker), so that a campaign gives the same rows on each.
+    It limits the BLAS libraries loaded when the task starts: ``fn`` arrives already
+    imported (unpickling it imports its module, and with it numpy and scipy).
+
+    Parameters
+    ----------
+    fn : callable
+        The task.
+    *args
+        Its arguments.
+    """
+    with threadpool_limits(limits=1):
+        return fn(*args)
 
 
 class Executor(Protocol):
@@ -98,7 +128,7 @@ class SerialExecutor:
         """
         for a in args:
             try:
-                result = fn(*a)
+                result = one_blas_thread(fn, *a)
             except Exception as exc:
                 yield a, None, _error(exc)
             else:
@@ -106,12 +136,6 @@ class SerialExecutor:
 
     def close(self) -> None:
         """Nothing to stop."""
-
-
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-"""Set to 1 for the pool's processes (unless already set), as Dask's nanny does: one
-process per core, each with one BLAS thread, instead of every process contending for all
-cores.  The experiments' matrices are small; more threads only cost."""
 
 
 PARENT_POLL_S = 0.5
@@ -150,15 +174,10 @@ class PoolExecutor:
         self.workers = workers
         self.description = f"local process pool, {workers} workers"
         self._pool: ProcessPoolExecutor | None = None
-        self._saved_env: dict[str, str | None] = {}
 
     def start(self) -> None:
         """Start the pool."""
         if self._pool is None:
-            for var in THREAD_VARIABLES:
-                if var not in os.environ:
-                    self._saved_env[var] = None
-                    os.environ[var] = "1"
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers,
                 mp_context=multiprocessing.get_context("spawn"),
@@ -182,7 +201,9 @@ class PoolExecutor:
         pool = self._pool
         if pool is None:  # pragma: no cover - start() made it
             raise RuntimeError("PoolExecutor: the pool did not start")
-        futures: dict[Future[Any], tuple[Any, ...]] = {pool.submit(fn, *a): a for a in args}
+        futures: dict[Future[Any], tuple[Any, ...]] = {
+            pool.submit(one_blas_thread, fn, *a): a for a in args
+        }
         try:
             for fut in as_completed(futures):
                 exc = fut.exception()
@@ -205,9 +226,6 @@ class PoolExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-        for var in self._saved_env:
-            os.environ.pop(var, None)
-        self._saved_env.clear()
 
 
 def _worker_version() -> str:
@@ -285,7 +303,9 @@ class DaskExecutor:
         client = self._client
         batch = uuid.uuid4().hex[:8]
         futures = {
-            client.submit(fn, *a, key=f"flexantenna-{fn.__name__}-{batch}-{i}", pure=False): a
+            client.submit(
+                one_blas_thread, fn, *a, key=f"flexantenna-{fn.__name__}-{batch}-{i}", pure=False
+            ): a
             for i, a in enumerate(args)
         }
         try:
