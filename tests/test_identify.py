@@ -20,6 +20,14 @@ from flexantenna.params import SystemParams, load_params
 
 BASE = SystemParams()
 
+ATOL_ROUTES_OF_MAX = 1e-6
+"""Two routes to the free rod's torque (60 modes), compared to this fraction of the
+signal's largest value: both go through the stiffness matrix, whose condition number is
+6e7, so each carries ``eps * cond(K)`` ~ 1e-8 of that scale (measured: 1.8e-8 with the
+Haswell kernels, 1.0e-8 with Sandybridge's; the samples near zero are off by 4e-6 of
+themselves, which is why the comparison is not pointwise relative).  A 0.1 % error in
+the damping gives 4e-4, one of 0.01 % in the time scale 1.4e-3: far above it."""
+
 
 def _rod(**kw: float) -> SystemParams:
     return dataclasses.replace(
@@ -38,7 +46,7 @@ def test_the_modal_filters_predict_what_the_full_model_does() -> None:
     fast = _prediction([sweep], T, zeta, rho_l3, ts)[0]
     full = DiscreteFreeRod.of(uniform_free_model(60), ts / T, rho_l3 / T**2, zeta)
     slow = full.torque_nm(angles) - full.torque_nm(np.full(300, angles[0]))
-    assert fast == pytest.approx(slow, rel=1e-6, abs=1e-12 * np.abs(slow).max())
+    assert fast == pytest.approx(slow, rel=0, abs=ATOL_ROUTES_OF_MAX * np.abs(slow).max())
 
 
 @pytest.mark.parametrize("axis", ["azimuth", "elevation"])
