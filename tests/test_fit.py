@@ -27,6 +27,10 @@ from flexantenna.params import LumpedLayout
 
 ATOL_PAPER_MSE = 5e-5  # acceptance: 0.00802 within 0.00005
 RTOL_KERNELS = 1e-9  # eigvalsh vs characteristic polynomial + Newton
+RTOL_GRID_MINIMUM = 1e-9
+"""The grid's minimum MSE (its kernel: characteristic polynomials and Newton) against the
+least of every candidate's by the explicit models (eigenvalues): the same sums of ~100
+squared frequency errors, by two routes each within RTOL_KERNELS of the other."""
 
 
 def test_paper_model_scores_0_00802() -> None:
@@ -91,10 +95,17 @@ def test_grid_ranges_are_the_papers() -> None:
 
 
 def test_optimizer_beats_grid_for_two_masses() -> None:
+    """The grid's answer is what defines it, the least MSE of all its 99 x 99 layouts
+    (computed here by the explicit models), and the optimizer does at least as well."""
     grid = fit_layout(2, method="grid")
     opt = fit_layout(2)
     assert opt.mse <= grid.mse
-    assert grid.layout == LumpedLayout((0.89, 0.11), (0.71, 1.0))
+    masses, positions = _grid_masses(2), _grid_positions(2)
+    lc, w1 = exact_w1_table(0.01)
+    every = np.mean((model_w1(masses[None], positions[:, None], lc) - w1) ** 2, axis=-1)
+    assert grid.mse == pytest.approx(every.min(), rel=RTOL_GRID_MINIMUM)
+    assert grid.layout.masses in {tuple(m) for m in masses}
+    assert grid.layout.positions in {tuple(p) for p in positions}
 
 
 def test_three_masses_optimizer_vs_grid_vs_paper() -> None:
