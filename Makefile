@@ -3,6 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 OUT := out
+# The suite in parallel (pytest-xdist): one process per core, at most 4 (each test may
+# start processes of its own: a pool, a Dask cluster, a served twin).  A module whose
+# tests share an expensive module-scoped fixture keeps them on one worker
+# (xdist_group, honoured by --dist loadgroup).  TEST_PARALLEL= runs it in one process.
+TEST_PARALLEL ?= -n auto --maxprocesses 4 --dist loadgroup
 
 .PHONY: demo test bench lint clean
 
@@ -27,7 +32,7 @@ test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(TEST_PARALLEL)
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/run.py --out $(OUT)/bench.json

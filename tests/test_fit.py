@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -31,6 +32,12 @@ RTOL_GRID_MINIMUM = 1e-9
 """The grid's minimum MSE (its kernel: characteristic polynomials and Newton) against the
 least of every candidate's by the explicit models (eigenvalues): the same sums of ~100
 squared frequency errors, by two routes each within RTOL_KERNELS of the other."""
+
+
+_fitted = functools.cache(fit_layout)
+"""The fits several tests compare (each n fitted once per process; the module's tests
+that use it share an xdist group, so once per run too)."""
+FITS = pytest.mark.xdist_group("test_fit.fits")
 
 
 def test_paper_model_scores_0_00802() -> None:
@@ -94,11 +101,12 @@ def test_grid_ranges_are_the_papers() -> None:
         fit_layout(4, method="grid")
 
 
+@FITS
 def test_optimizer_beats_grid_for_two_masses() -> None:
     """The grid's answer is what defines it, the least MSE of all its 99 x 99 layouts
     (computed here by the explicit models), and the optimizer does at least as well."""
-    grid = fit_layout(2, method="grid")
-    opt = fit_layout(2)
+    grid = _fitted(2, method="grid")
+    opt = _fitted(2)
     assert opt.mse <= grid.mse
     masses, positions = _grid_masses(2), _grid_positions(2)
     lc, w1 = exact_w1_table(0.01)
@@ -108,20 +116,22 @@ def test_optimizer_beats_grid_for_two_masses() -> None:
     assert grid.layout.positions in {tuple(p) for p in positions}
 
 
+@FITS
 def test_three_masses_optimizer_vs_grid_vs_paper() -> None:
     """The acceptance criterion: fit <= grid <= paper, on the paper's own criterion."""
-    grid = fit_layout(3, method="grid")
-    opt = fit_layout(3)
+    grid = _fitted(3, method="grid")
+    opt = _fitted(3)
     paper = score_layout(LumpedLayout())
     assert opt.mse <= grid.mse <= paper
     # Not an artefact of the 0.01 contact sampling: the fine grid tells the same story.
     assert opt.mse_fine <= grid.mse_fine <= score_layout(LumpedLayout(), step=FINE_GRID_STEP)
 
 
+@FITS
 @pytest.mark.parametrize("n", [4, 5])
 def test_more_masses_fit_better(n: int) -> None:
-    lower = fit_layout(n - 1)
-    result = fit_layout(n)
+    lower = _fitted(n - 1)
+    result = _fitted(n)
     assert result.mse < lower.mse
     assert result.layout.n == n and math.isclose(sum(result.layout.masses), 1.0)
 

@@ -13,10 +13,23 @@ import numpy as np
 import pytest
 
 from flexantenna.cli import main
+from flexantenna.design.tables import DesignTables
 from flexantenna.experiments import paper_data
 from flexantenna.experiments.paper_tables import paper_campaign, table4, table5, table6
-from flexantenna.params import BeamParams
+from flexantenna.params import BeamParams, SystemParams
 from flexantenna.reports.render import render_html
+
+# One worker runs the module under xdist: its tests share one reproduce run (126
+# experiments) through the module-scoped fixture, and one of them runs it again.
+pytestmark = pytest.mark.xdist_group("test_reproduce.reproduced")
+
+RTOL_TABLE = 1e-9
+"""A candidate put back through the table gives the measured frequency: piecewise-linear
+interpolation inverted and applied again, exact but for round-off of the table's values."""
+AT_THE_PEAK_MM = 0.05 * 475
+"""The contact error allowed at lc = 0.8, where the table's w1(lc) is flat (its peak, 64.80
+Hz at 0.791): the candidates of a frequency 0.3 Hz below the peak lie within 12 mm of the
+contact, of one 2 Hz below within 24 mm (5 % of L), the bound of the static estimate."""
 
 FIGURES = {
     "fig4_w1_vs_contact.png",
@@ -243,6 +256,14 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         row6 = next(r for r in t6 if r["lambda_c"] == str(lc))
         assert float(row6["el_F0.1_s"]) == pytest.approx(float(cell[0]["settling_time_s"]))
         assert float(row6["el_F0.1_s_paper"]) == paper_data.TABLE6_S[lc]["elevation"][1]
+    # The paper's table (its lumped model's w1(lc)), which the raw grid inverts.
+    tables = DesignTables.compute(SystemParams(), theta_step_deg=90.0)
+    L_mm = 1e3 * tables.params.beam.length_m
+    peak_mm = L_mm * float(tables.contact_nd[np.argmax(tables.w1_rad_s)])
+
+    def w1_table(contact_mm: float) -> float:
+        return float(np.interp(contact_mm / L_mm, tables.contact_nd, tables.w1_rad_s))
+
     # Issue D's bounds on force, settling and contact, on every experiment of the grid.
     for r in raw:
         assert r["settled"] == "true" and float(r["settling_time_s"]) <= 0.5
@@ -252,19 +273,25 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         est, true = float(r["contact_estimate_mm"]), float(r["contact_true_mm"])
         if float(r["contact_nd"]) != 0.8:
             assert abs(est - true) <= 9.5  # 2 % of L
+            continue
+        # At lc = 0.8, beside the peak of the table's w1(lc) (0.791 on the paper's lumped
+        # table), one frequency gives two candidates, one on each side of the peak, and the
+        # estimate is one of them (Table 5 shows the error this leaves, as the paper's
+        # does); or, with no candidate or one the lever arm contradicts, the static
+        # estimate.  Whether the candidates bracket the contact is a decision on a
+        # boundary (the frequency measured against w1(0.8), 0.1 Hz below the peak; one
+        # rounding flips it), so it is tested as what it is, the same both ways.
+        cands = [float(c) for c in r["contact_candidates_mm"].split(";") if c]
+        if r["estimate_source"] == "frequency":
+            w1 = 2 * math.pi * float(r["frequency_hz"])
+            assert len(cands) == 2 and min(cands) <= peak_mm <= max(cands)
+            assert [w1_table(c) for c in cands] == pytest.approx([w1, w1], rel=RTOL_TABLE)
+            assert (min(cands) < true < max(cands)) == (w1 < w1_table(true))
+            assert min(abs(est - c) for c in cands) < 2e-3
         else:
-            # At lc = 0.8, beside the peak of w1(lc) (0.78), one frequency gives two
-            # candidates 10-30 mm apart on either side of the contact, and the estimate is
-            # one of them (Table 5 shows the error this leaves, as the paper's does); or,
-            # with no candidate or one the lever arm contradicts, the static estimate.
-            cands = [float(c) for c in r["contact_candidates_mm"].split(";") if c]
-            if r["estimate_source"] == "frequency":
-                assert len(cands) == 2 and min(cands) < true < max(cands)
-                assert min(abs(est - c) for c in cands) < 2e-3
-            else:
-                assert r["estimate_source"].startswith("static")
-                assert est == pytest.approx(float(r["contact_static_mm"]))
-                assert abs(est - true) <= 0.05 * 475
+            assert r["estimate_source"].startswith("static")
+            assert est == pytest.approx(float(r["contact_static_mm"]))
+        assert abs(est - true) <= AT_THE_PEAK_MM
 
 
 def test_reproduce_again_reuses_every_experiment(
