@@ -13,6 +13,11 @@ from flexantenna.params import BeamParams
 
 RTOL_STATIC = 1e-10  # Hermite cubics are exact for point loads at nodes
 RTOL_SAG = 1e-10  # and for a uniform load with consistent nodal forces
+EIG_ROUNDOFF = 1e-7
+"""Round-off of a mesh's lowest frequencies (relative): cond(K) reaches 3e10 at 32 elements,
+and across OpenBLAS kernels the error of the first pinned frequency at 32 elements (its
+discretisation part: 3.7e-8) came out anywhere from 0.9e-8 to 6.4e-8.  Below this, an
+error is round-off, not the discretisation's."""
 
 
 def test_tip_load(beam: BeamParams) -> None:
@@ -44,10 +49,12 @@ def test_convergence_is_monotone_from_above(beam: BeamParams) -> None:
         w = beam.scales.to_nd(mesh.frequencies_rad_s(pinned_at_m=0.4 * beam.length_m), "frequency")
         errors.append(w / exact - 1)
     errors_arr = np.asarray(errors)
-    assert np.all(errors_arr > -1e-12)  # consistent mass FEM is an upper bound
+    assert np.all(errors_arr > -EIG_ROUNDOFF)  # consistent mass FEM is an upper bound
     assert np.all(np.diff(errors_arr[:, 0]) < 0)
-    # h^4 convergence of frequencies: halving h divides the error by about 16.
-    assert errors_arr[-2, 0] / errors_arr[-1, 0] > 10
+    # h^4 convergence of frequencies: halving h divides the error by about 16.  Measured
+    # from 8 to 16 elements, where the error (6e-7 at 16) is well above the round-off: at
+    # 32 it is at the round-off floor, and the ratio 16 -> 32 came out 9-64.
+    assert errors_arr[-3, 0] / errors_arr[-2, 0] > 10
 
 
 def test_bad_mesh() -> None:

@@ -25,6 +25,11 @@ from flexantenna.twin import Cylinder, DigitalTwin, place_cylinder, twin_frequen
 from flexantenna.twin.plane import PlaneModel
 
 RTOL_FREQ = 1e-3  # issue C: within 0.1 % of exact
+RTOL_EIGH_LOWEST = 1e-7
+"""Two eigen-solves of the rod's mesh (cond(K) ~ 6e9) compared: the lowest frequency
+carries up to eps cond(K) / 2 ~ 7e-7 of round-off (first-order bound); across OpenBLAS
+kernels the exact sqrt(EI / rho) scaling came out 1.7e-10 to 1.1e-9 off.  A wrong rod
+(the controller's instead of the twin's) is 7 % off."""
 PAPER_NOTES_W1 = {
     0.3: 5.9945,
     0.4: 7.5413,
@@ -519,7 +524,7 @@ def test_the_twins_own_rod_differs_from_the_controllers_by_its_rod_section() -> 
         )
         w1 = twin_frequencies_nd(stiff, lc, modes=2)
         if lc is None:
-            assert w1 == pytest.approx(w0 * np.sqrt(1.15 / 0.85), rel=1e-9)
+            assert w1 == pytest.approx(w0 * np.sqrt(1.15 / 0.85), rel=RTOL_EIGH_LOWEST)
         else:  # the contact spring is the same, so pinned modes scale only nearly
             assert w1 == pytest.approx(w0 * np.sqrt(1.15 / 0.85), rel=2e-3)
         assert stiff.beam == base.beam
