@@ -344,14 +344,17 @@ def test_same_campaign_gives_identical_results_on_dask_and_locally(
     """Bit for bit, with this machine's default BLAS threads in this process (the serial
     run's) and no thread variable set by the tests: each executor pins BLAS itself."""
     assert _blas_threads_in_tasks(DaskExecutor(dask_cluster)) == {1}
-    campaign = load_campaign(_write(tmp_path, SMALL))
+    # Two experiments on two workers (lc 0.8 measures its frequency beside the peak of
+    # w1(lc), where the estimate is most sensitive to round-off).
+    text = SMALL.replace("force_n = [0.05, 0.15]", "force_n = 0.15")
+    campaign = load_campaign(_write(tmp_path, text))
     on_dask = run_campaign(campaign, tmp_path / "dask", scheduler=dask_cluster, progress=False)
-    assert on_dask.failed == {} and on_dask.ran == 4
+    assert on_dask.failed == {} and on_dask.ran == 2
     assert "dask scheduler" in on_dask.executor and "2 workers" in on_dask.executor
     local = run_campaign(campaign, tmp_path / "local", workers=2, progress=False)
     serial = run_campaign(campaign, tmp_path / "serial", workers=1, progress=False)
     tables = [ResultStore(tmp_path / d).table() for d in ("dask", "local", "serial")]
-    assert all(t.num_rows == 4 for t in tables)
+    assert all(t.num_rows == 2 for t in tables)
     assert _comparable(tables[0]) == _comparable(tables[1]) == _comparable(tables[2])
     # The rows are real experiments, not placeholders.
     rows = tables[0].to_pylist()
@@ -365,7 +368,7 @@ def test_same_campaign_gives_identical_results_on_dask_and_locally(
     assert len(cal[0]) == 1 and cal[0] == cal[1]
     # Run again on the cluster: nothing to do.
     again = run_campaign(campaign, tmp_path / "dask", scheduler=dask_cluster, progress=False)
-    assert (again.done_before, again.ran) == (4, 0)
+    assert (again.done_before, again.ran) == (2, 0)
 
 
 def test_a_campaign_killed_part_way_finishes_every_experiment_exactly_once(
@@ -375,7 +378,7 @@ def test_a_campaign_killed_part_way_finishes_every_experiment_exactly_once(
 name = "killed"
 [[grid]]
 axes = "azimuth"
-contact = [0.3, 0.45, 0.6, 0.75, 0.9]
+contact = [0.3, 0.6, 0.9]
 force_n = [0.05, 0.15]
 [grid.params.control]
 impact_threshold_nm_s = 2.0

@@ -12,7 +12,13 @@ import numpy as np
 import pytest
 
 from flexantenna.cli import main
-from flexantenna.control.identify import DiscreteFreeRod, _prediction, _Sweep, uniform_free_model
+from flexantenna.control.identify import (
+    DiscreteFreeRod,
+    RodIdentification,
+    _prediction,
+    _Sweep,
+    uniform_free_model,
+)
 from flexantenna.control.settings import ExperimentSettings
 from flexantenna.experiments import Scenario, calibrated_params, run_scenario
 from flexantenna.experiments.identify import identified_params, identify_on
@@ -49,16 +55,10 @@ def test_the_modal_filters_predict_what_the_full_model_does() -> None:
     assert fast == pytest.approx(slow, rel=0, abs=ATOL_ROUTES_OF_MAX * np.abs(slow).max())
 
 
-@pytest.mark.parametrize("axis", ["azimuth", "elevation"])
-@pytest.mark.parametrize(
-    "rod", [{"flexural_rigidity_n_m2": 1.15 * 0.08671}, {"linear_density_kg_m": 0.85 * 0.005}]
-)
-def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
+def _assert_identifies(params: SystemParams, ident: RodIdentification) -> None:
     """Measured: T within 0.06 % of the truth (its standard deviation: 0.06-0.07 %), the
     density within 1.4 %, the damping within 0.002, the residual at the sensor's noise (the
     model explains the sweep)."""
-    params = _rod(**rod)
-    ident = identify_on(params, axis=axis)  # type: ignore[arg-type]
     truth = params.twin_beam
     assert ident.time_scale_s == pytest.approx(truth.scales.time_s, rel=1.5e-3)
     assert ident.density_kg_m == pytest.approx(truth.linear_density_kg_m, rel=2e-2)
@@ -72,12 +72,28 @@ def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
     assert ident_params.beam.flexural_rigidity_nm2 == pytest.approx(ident.flexural_rigidity_n_m2)
 
 
+STIFF_ROD = {"flexural_rigidity_n_m2": 1.15 * 0.08671}
+LIGHT_ROD = {"linear_density_kg_m": 0.85 * 0.005}
+
+
+@pytest.mark.parametrize(
+    ("axis", "rod"),
+    [("elevation", STIFF_ROD), ("azimuth", LIGHT_ROD), ("elevation", LIGHT_ROD)],
+    ids=["stiff-elevation", "light-azimuth", "light-elevation"],
+)
+def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
+    """Both axes, on a rod stiffer or lighter than the model (the stiff rod on the azimuth
+    is identified through the command line, in the next test)."""
+    params = _rod(**rod)
+    _assert_identifies(params, identify_on(params, axis=axis))  # type: ignore[arg-type]
+
+
 def test_a_model_that_knows_its_rod_finds_the_contact(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The rod 15 % stiffer than the model: 11 mm off at lc 0.5 with the model, within 2 mm
-    (issue I's goal on a rod unlike the model) with the identified rod, through the
-    command line and its file."""
+    """The rod 15 % stiffer than the model, identified on the azimuth through the command
+    line (as well as the other rods and axes are); then 11 mm off at lc 0.5 with the model,
+    within 2 mm (issue I's goal on a rod unlike the model) with the identified rod's file."""
     (tmp_path / "stiff.toml").write_text("[twin.rod]\nflexural_rigidity_n_m2 = 0.0997165\n")
     out = tmp_path / "rod.toml"
     assert (
@@ -87,6 +103,11 @@ def test_a_model_that_knows_its_rod_finds_the_contact(
     summary = json.loads(capsys.readouterr().out)
     assert summary["rod_identified"] is True
     stiff, known = load_params(tmp_path / "stiff.toml"), load_params(out)
+    same = _rod(**STIFF_ROD).twin_beam  # the rod of the other rods' test
+    assert stiff.twin_beam.flexural_rigidity_nm2 == pytest.approx(same.flexural_rigidity_nm2)
+    assert stiff.twin_beam.linear_density_kg_m == same.linear_density_kg_m
+    fields = {f.name for f in dataclasses.fields(RodIdentification)}
+    _assert_identifies(stiff, RodIdentification(**{k: summary[k] for k in fields}))
     assert known.twin_beam.flexural_rigidity_nm2 == pytest.approx(
         stiff.twin_beam.flexural_rigidity_nm2
     )
