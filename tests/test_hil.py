@@ -244,18 +244,36 @@ def test_the_served_twins_watchdog_zeroes_the_drives_after_50_ms() -> None:
         sock.send(ml.pack_hello())
         states: list[tuple[float, ml.State]] = []
         seq, t0 = 0, time.monotonic()
-        while time.monotonic() - t0 < 0.3:
-            if time.monotonic() - t0 < 0.1:  # commands for 0.1 s, then silence
+        sent: dict[int, float] = {}
+        # Commands for 0.1 s, then silence; read on until a tripped state has come (this
+        # process may lag the server's 1 kHz states on a loaded machine), within 0.9 s,
+        # before the server ends a silent run.
+        while time.monotonic() - t0 < 0.1 + 0.9:
+            if time.monotonic() - t0 < 0.1:
                 seq += 1
                 sock.send(ml.pack_command(ml.Command(seq, 0.8, 0.0)))
+                sent[seq] = time.monotonic()
             msg = ml.decode(sock.recv(65536))
             if msg is not None and msg[0] == "FAS1":
                 assert isinstance(msg[1], ml.State)
-                states.append((time.monotonic() - t0, msg[1]))
+                states.append((time.monotonic(), msg[1]))
+                if msg[1].seq_applied == seq and msg[1].flags & ml.FLAG_WATCHDOG:
+                    break
         sock.send(ml.pack_bye())
         sock.close()
-    flagged = [t for t, s in states if s.flags & ml.FLAG_WATCHDOG]
-    assert flagged, "the watchdog never tripped"
-    assert 0.1 + ml.WATCHDOG_S - 0.005 <= flagged[0] <= 0.1 + ml.WATCHDOG_S + 0.03
-    assert all(not s.flags for t, s in states if t < 0.1)
-    assert states[-1][1].seq_applied == seq  # the last command was applied before it
+    # The trip after the last command, timed so that neither process's lag can fail it: it
+    # comes no sooner than the window after this process sent that command (receiving
+    # late only adds to it), and no later than the window after the server applied it, on
+    # the server's own clock (its samples, which a late tick only holds back).
+    trip = next(
+        ((t, s) for t, s in states if s.seq_applied == seq and s.flags & ml.FLAG_WATCHDOG), None
+    )
+    assert trip is not None, "the watchdog never tripped after the last command"
+    received, tripped = trip
+    applied = next(s for _, s in states if s.seq_applied == seq)
+    assert received - sent[seq] >= ml.WATCHDOG_S - 0.005
+    assert tripped.time_s - applied.time_s <= ml.WATCHDOG_S + 0.03
+    # While commands came, it tripped only where this process left a gap of the window.
+    for _, s in states:
+        if s.flags & ml.FLAG_WATCHDOG and 0 < s.seq_applied < seq:
+            assert sent[s.seq_applied + 1] - sent[s.seq_applied] >= ml.WATCHDOG_S - 0.005
