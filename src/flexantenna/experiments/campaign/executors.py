@@ -77,8 +77,8 @@ def one_blas_thread(fn: Task, *args: Any) -> Any:
     ----------
     fn : callable
         The task.
-    *args
-        Its arguments.
+    args : tuple
+        Its arguments (``fn(*args)``).
     """
     with threadpool_limits(limits=1):
         return fn(*args)
