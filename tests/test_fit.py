@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -27,6 +28,16 @@ from flexantenna.params import LumpedLayout
 
 ATOL_PAPER_MSE = 5e-5  # acceptance: 0.00802 within 0.00005
 RTOL_KERNELS = 1e-9  # eigvalsh vs characteristic polynomial + Newton
+RTOL_GRID_MINIMUM = 1e-9
+"""The grid's minimum MSE (its kernel: characteristic polynomials and Newton) against the
+least of every candidate's by the explicit models (eigenvalues): the same sums of ~100
+squared frequency errors, by two routes each within RTOL_KERNELS of the other."""
+
+
+_fitted = functools.cache(fit_layout)
+"""The fits several tests compare (each n fitted once per process; the module's tests
+that use it share an xdist group, so once per run too)."""
+FITS = pytest.mark.xdist_group("test_fit.fits")
 
 
 def test_paper_model_scores_0_00802() -> None:
@@ -90,27 +101,37 @@ def test_grid_ranges_are_the_papers() -> None:
         fit_layout(4, method="grid")
 
 
+@FITS
 def test_optimizer_beats_grid_for_two_masses() -> None:
-    grid = fit_layout(2, method="grid")
-    opt = fit_layout(2)
+    """The grid's answer is what defines it, the least MSE of all its 99 x 99 layouts
+    (computed here by the explicit models), and the optimizer does at least as well."""
+    grid = _fitted(2, method="grid")
+    opt = _fitted(2)
     assert opt.mse <= grid.mse
-    assert grid.layout == LumpedLayout((0.89, 0.11), (0.71, 1.0))
+    masses, positions = _grid_masses(2), _grid_positions(2)
+    lc, w1 = exact_w1_table(0.01)
+    every = np.mean((model_w1(masses[None], positions[:, None], lc) - w1) ** 2, axis=-1)
+    assert grid.mse == pytest.approx(every.min(), rel=RTOL_GRID_MINIMUM)
+    assert grid.layout.masses in {tuple(m) for m in masses}
+    assert grid.layout.positions in {tuple(p) for p in positions}
 
 
+@FITS
 def test_three_masses_optimizer_vs_grid_vs_paper() -> None:
     """The acceptance criterion: fit <= grid <= paper, on the paper's own criterion."""
-    grid = fit_layout(3, method="grid")
-    opt = fit_layout(3)
+    grid = _fitted(3, method="grid")
+    opt = _fitted(3)
     paper = score_layout(LumpedLayout())
     assert opt.mse <= grid.mse <= paper
     # Not an artefact of the 0.01 contact sampling: the fine grid tells the same story.
     assert opt.mse_fine <= grid.mse_fine <= score_layout(LumpedLayout(), step=FINE_GRID_STEP)
 
 
+@FITS
 @pytest.mark.parametrize("n", [4, 5])
 def test_more_masses_fit_better(n: int) -> None:
-    lower = fit_layout(n - 1)
-    result = fit_layout(n)
+    lower = _fitted(n - 1)
+    result = _fitted(n)
     assert result.mse < lower.mse
     assert result.layout.n == n and math.isclose(sum(result.layout.masses), 1.0)
 
