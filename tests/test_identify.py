@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from flexantenna.cli import main
+from flexantenna.control.background import BACKGROUND_SAMPLES
 from flexantenna.control.identify import (
     DiscreteFreeRod,
     RodIdentification,
@@ -119,8 +120,38 @@ def test_a_model_that_knows_its_rod_finds_the_contact(
         )
         assert r.metrics.final_state == "completed"
         assert r.metrics.rod_identified is (name == "identified")
-        # The estimate is made at the end of the hold window (0.7 s after the impact).
-        assert r.metrics.estimation_window_s == pytest.approx(p.control.window_s, abs=2e-3)
+        # Stage 3 starts at the end of the hold window (0.7 s after the impact), once the
+        # estimate and then the force law, each computed beside the loop, are taken.
+        beside = 2 * BACKGROUND_SAMPLES * p.control.sample_time_s
+        assert r.metrics.estimation_window_s == pytest.approx(
+            p.control.window_s + beside, abs=2e-3
+        )
         errors[name] = abs(r.metrics.contact_error_mm)
     assert errors["identified"] < 2.0 < 8.0 < errors["model"]
     assert not math.isnan(summary["time_scale_std_s"])
+
+
+def test_the_batched_modal_filters_are_each_modes_exact_discretisation() -> None:
+    """All modes in one batch of exponentials, each transfer function from its trace and
+    determinant, against one mode at a time through ``DiscreteFreeRod.from_matrices`` and
+    scipy's ``ss2tf`` (an independent route), at two time scales and dampings."""
+    import scipy.signal
+
+    from flexantenna.control import identify as ident
+    from flexantenna.control.impact import DiscreteFreeRod
+
+    for T, zeta, rho_l3 in ((0.012, 0.02, 0.05), (0.03, 0.005, 0.3)):
+        got = ident._modal_filters(T, zeta, rho_l3, 1e-3)
+        d = ident._D * (rho_l3 / T**2)
+        assert len(got) == ident._W2.size
+        for (num, den), wi2, bi, di in zip(got, ident._W2, ident._B, d, strict=True):
+            rod = DiscreteFreeRod.from_matrices(
+                np.array([[wi2]]), np.array([bi]), np.array([di]), 0.0, 1e-3 / T, 1.0, zeta
+            )
+            P, g0, g1, c = rod.phi, rod.g0, rod.g1, rod.c
+            D = np.array([[float(c @ g1)]])
+            ref_num, ref_den = scipy.signal.ss2tf(P, (P @ g1 + g0)[:, None], c[None, :], D)
+            # Coefficients of order one; the eigenvalue route of ss2tf rounds to ~1e-15.
+            np.testing.assert_allclose(den, ref_den, rtol=0, atol=1e-12)
+            scale = max(1.0, float(np.max(np.abs(ref_num))))
+            np.testing.assert_allclose(num, ref_num[0], rtol=0, atol=1e-12 * scale)

@@ -97,30 +97,49 @@ class _Sweep:
 
 
 _MODEL = uniform_free_model(N_MASSES)
+_W2, _V = (a.real for a in np.linalg.eig(_MODEL.K))
+_B = np.linalg.solve(_V, _MODEL.k_m)  # modal inputs
+_D = _MODEL.c_q @ _V  # modal outputs (times rho L^3 / T^2: N m)
+_FREE_RAD_ND = np.sort(np.sqrt(np.linalg.eigvals(_MODEL.K).real))  # free frequencies
 
 
 def _modal_filters(
     T: float, zeta: float, rho_l3: float, ts: float
 ) -> list[tuple[FloatArray, FloatArray]]:
     """The free rod's torque response to the motor angle, one second-order IIR filter per
-    mode (each discretised exactly for a first-order hold on the angle)."""
-    model = _MODEL
-    w2, V = np.linalg.eig(model.K)
-    w2, V = w2.real, V.real
-    b = np.linalg.solve(V, model.k_m)  # modal inputs
-    d = model.c_q @ V * (rho_l3 / T**2)  # modal outputs, N m
+    mode (each discretised exactly for a first-order hold on the angle, as
+    :meth:`~.impact.DiscreteFreeRod.from_matrices` does one mode: all modes in one batch of
+    matrix exponentials, and each transfer function from its 2 x 2 state matrix's trace and
+    determinant)."""
     h = ts / T
-    out = []
-    for wi2, bi, di in zip(w2, b, d, strict=True):
-        rod = DiscreteFreeRod.from_matrices(
-            np.array([[wi2]]), np.array([bi]), np.array([di]), 0.0, h, 1.0, zeta
-        )
-        # x+ = P x + g0 u_k + g1 u_k+1 with y = c x: in standard form with xi = x - g1 u.
-        P, g0, g1, c = rod.phi, rod.g0, rod.g1, rod.c
-        D = np.array([[float(c @ g1)]])
-        num, den = scipy.signal.ss2tf(P, (P @ g1 + g0)[:, None], c[None, :], D)
-        out.append((np.asarray(num[0], dtype=np.float64), np.asarray(den, dtype=np.float64)))
-    return out
+    w2, b, d = _W2, _B, _D * (rho_l3 / T**2)
+    damp = 2 * zeta * np.sqrt(w2)  # each mode's damping, on the motion relative to the base
+    n = w2.size
+    aug = np.zeros((n, 4, 4))
+    aug[:, 0, 1] = h
+    aug[:, 1, 0] = -w2 * h
+    aug[:, 1, 1] = -damp * h
+    aug[:, 1, 2] = b * h
+    aug[:, 1, 3] = damp * (b / w2)
+    aug[:, 2, 3] = 1.0
+    E = scipy.linalg.expm(aug)
+    P, g2 = E[:, :2, :2], E[:, :2, 3]
+    g0 = E[:, :2, 2] - g2
+    # x+ = P x + g0 u_k + g2 u_k+1 with y = c x, c = (d, 0): in standard form with
+    # xi = x - g2 u, the input vector is P g2 + g0 and the feedthrough d g2[0].
+    Bs = np.einsum("nij,nj->ni", P, g2) + g0
+    feed = d * g2[:, 0]
+
+    def char(M: FloatArray) -> FloatArray:  # (1, -trace, det) of each 2 x 2
+        tr = M[:, 0, 0] + M[:, 1, 1]
+        det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+        return np.stack([np.ones(n), -tr, det], axis=1)
+
+    den = char(P)
+    closed = P.copy()
+    closed[:, :, 0] -= Bs * d[:, None]  # P - B c, c = (d, 0)
+    num = char(closed) + (feed - 1.0)[:, None] * den
+    return [(num[i], den[i]) for i in range(n)]
 
 
 def _prediction(
@@ -158,7 +177,7 @@ def _residual(
     without them."""
     T, zeta = float(x[0]), float(x[1])
     preds = _prediction(sweeps, T, zeta, rho_l3, ts)
-    w = np.sort(np.sqrt(np.linalg.eigvals(_MODEL.K).real))[:free_ring] / T
+    w = _FREE_RAD_ND[:free_ring] / T
     per = 3 + 2 * free_ring
     cols, rhs, blocks = [], [], []
     for i, (s, p) in enumerate(zip(sweeps, preds, strict=True)):
