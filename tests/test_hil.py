@@ -107,11 +107,18 @@ def _safe_end(s: dict[str, Any]) -> bool:
     return s["final_state"] == "completed" or (s["ended_out_of_contact"] and s["ended_at_rest"])
 
 
+def _end(s: dict[str, Any]) -> dict[str, Any]:
+    """What a failed safe-end check needs to be read (the summary is long)."""
+    keys = ("final_state", "reaction", "trip_time_s", "trip_value", "trip_limit",
+            "ended_out_of_contact", "ended_at_rest", "samples_missed", "late_ticks")  # fmt: skip
+    return {k: s.get(k) for k in keys}
+
+
 def test_dropped_records_are_counted_and_the_run_ends_safely(tmp_path: Path) -> None:
     with served("--drop", "0.01") as ports:
         _, s = run_hil_cli(ports, tmp_path / "run")
     assert s["sensor_records_lost"] > 0
-    assert _safe_end(s), s
+    assert _safe_end(s), _end(s)
 
 
 def test_controller_stalls_are_reported_and_the_run_ends_safely(tmp_path: Path) -> None:
@@ -129,7 +136,7 @@ def test_controller_stalls_are_reported_and_the_run_ends_safely(tmp_path: Path) 
         )
     s = result.summary
     assert s["samples_missed"] >= 2 and s["late_ticks"] >= 1
-    assert _safe_end(s), s
+    assert _safe_end(s), _end(s)
 
 
 def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Path) -> None:
