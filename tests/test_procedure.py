@@ -231,3 +231,23 @@ def test_the_first_sweep_sample_is_tared_however_large_the_sensors_bias(
         sweep = sup.log.arrays()["stage"] == STAGES.index("sweep")
         residual = sup.log.arrays()["residual_nm"][sweep]
         assert np.max(np.abs(residual)) < settings.drift_limit_nm / 2
+
+
+def test_work_beside_the_loop_is_taken_a_fixed_number_of_ticks_later() -> None:
+    """The result is due on the same tick however fast the job was, and a job's error
+    reaches the loop's thread at the pick-up (not lost on the worker)."""
+    from flexantenna.control.background import BACKGROUND_SAMPLES, BackgroundJob
+
+    job = BackgroundJob(lambda: 42)
+    job.result()  # finished long before it is due
+    assert [job.due() for _ in range(BACKGROUND_SAMPLES)] == [False] * (
+        BACKGROUND_SAMPLES - 1
+    ) + [True]
+    assert job.result() == 42
+
+    def fails() -> int:
+        raise ValueError("the estimate failed")
+
+    bad = BackgroundJob(fails)
+    with pytest.raises(ValueError, match="the estimate failed"):
+        bad.result()

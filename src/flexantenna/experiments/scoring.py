@@ -149,6 +149,7 @@ def controller_metrics(
     *,
     calibrated_here: bool,
     estimate: ContactEstimate | None,
+    with_measured: bool = True,
 ) -> RunMetrics:
     """The metrics the controller's own record gives, without a ground truth (a rig's run).
 
@@ -170,12 +171,13 @@ def controller_metrics(
         Whether the threshold was calibrated for this run.
     estimate : ContactEstimate or None
         The supervisor's estimate with its uncertainty (:func:`scored_estimate`).
+    with_measured : bool
+        Compute ``measured`` (a twin's run computes its own, on the true pinned period).
     """
     est = estimate
     trip = sup.trip
     t_det = sup.impact_time_s
-    log = sup.log.arrays()
-    torque = log["torque_measured_nm"] * settings.direction if log else np.zeros(0)
+    last_torque = sup.log.columns.get("torque_measured_nm", [math.nan])[-1]
     metrics = RunMetrics(
         final_state=sup.final_state,
         impact_threshold_nm_s=params.control.impact_threshold_nm_s,
@@ -202,11 +204,14 @@ def controller_metrics(
         else math.nan,
         contact_uncertainty_mm=est.uncertainty_m * 1e3 if est is not None else math.nan,
         rod_identified=params.beam.identified,
-        ended_out_of_contact=bool(torque.size and abs(torque[-1]) < settings.release_torque_nm),
+        ended_out_of_contact=bool(abs(last_torque) < settings.release_torque_nm),
         ended_at_rest=sup.ctx.rest_samples >= REST_SAMPLES,
     )
-    if est is None or sup.force_start_s is None or sup.final_state != "completed":
+    completed = sup.final_state == "completed"
+    if not (with_measured and completed) or est is None or sup.force_start_s is None:
         return metrics
+    log = sup.log.arrays()
+    torque = log["torque_measured_nm"] * settings.direction
     t = log["time_s"]
     last = t > t[-1] - FINAL_WINDOW_S
     force = torque / est.contact_m
@@ -279,7 +284,10 @@ def score_run(
     angles = truth.motor_angle_rad[-REST_SAMPLES:]
     count_rad = 2 * math.pi / params.twin.counts_per_rev
     base = dataclasses.replace(
-        controller_metrics(params, settings, sup, calibrated_here=calibrated_here, estimate=est),
+        controller_metrics(
+            params, settings, sup, calibrated_here=calibrated_here, estimate=est,
+            with_measured=False,
+        ),
         impact_delay_ms=delay,
         false_impacts=false_impacts,
         contact_true_mm=contact_true * 1e3,
@@ -290,7 +298,6 @@ def score_run(
         time_over_limit_ms=longest_run(over) * ts * 1e3,
         ended_out_of_contact=not bool(truth.in_contact[-1].any()),
         ended_at_rest=bool(np.all(np.ptp(angles, axis=0) <= REST_COUNTS * count_rad)),
-        measured=MeasuredMetrics(),
     )
     if sup.force_start_s is None:
         return base, (t_avg, f_avg)
