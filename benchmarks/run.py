@@ -28,6 +28,9 @@ Benchmark = Callable[[], dict[str, float]]
 GOALS = {
     "fit_n3_optimize_s": ("<=", 2.0),
     "fit_n3_grid_s": ("<=", 120.0),
+    # The fit beats the paper's exhaustive grid, and the grid the paper's layout.
+    "fit_n3_optimize_over_grid_mse": ("<=", 1.0),
+    "fit_n3_grid_over_paper_mse": ("<=", 1.0),
     "twin_realtime_factor": (">=", 100.0),
     "twin_event_step_max_us": ("<=", 500.0),  # half the sample time
     "tick_mean_us": ("<=", 50.0),
@@ -72,6 +75,8 @@ def bench_fit() -> dict[str, float]:
         "fit_n3_optimize_mse": opt.mse,
         "fit_n3_grid_mse": grid.mse,
         "paper_n3_mse": score_layout(LumpedLayout()),
+        "fit_n3_optimize_over_grid_mse": opt.mse / grid.mse,
+        "fit_n3_grid_over_paper_mse": grid.mse / score_layout(LumpedLayout()),
     }
 
 

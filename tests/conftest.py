@@ -1,13 +1,53 @@
-"""Shared fixtures: several beams (never only the prototype, never only L = 1)."""
+"""Shared fixtures: several beams (never only the prototype, never only L = 1); one BLAS
+thread in each worker of a parallel run."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 import pytest
 
 from flexantenna.params import BeamParams
+
+BLAS_THREAD_VARIABLES = (
+    "OPENBLAS_NUM_THREADS",
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+)
+_blas_limit: list[Any] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Each worker of a parallel run (pytest-xdist) computes on one BLAS thread: the
+    workers already share the cores, and small products on threads that contend for them
+    run several times slower.  A thread count set in the environment is kept (the suite
+    is also run on two BLAS threads per process that way)."""
+    if os.environ.get("PYTEST_XDIST_WORKER") and not any(
+        v in os.environ for v in BLAS_THREAD_VARIABLES
+    ):
+        import scipy.linalg  # noqa: F401  (its own BLAS, loaded now so it is limited too)
+        from threadpoolctl import threadpool_limits
+
+        _blas_limit.append(threadpool_limits(limits=1, user_api="blas"))
+
+
+@pytest.fixture
+def machine_blas_threads() -> Iterator[None]:
+    """The machine's default BLAS threads for one test, in a worker of a parallel run as
+    in a serial one (a test of what happens whatever they are)."""
+    if not _blas_limit:
+        yield
+        return
+    from threadpoolctl import threadpool_limits
+
+    original = _blas_limit[0].get_original_num_threads()["blas"]
+    with threadpool_limits(limits=original, user_api="blas"):
+        yield
+
 
 BEAMS = {
     "prototype": BeamParams(),

@@ -247,7 +247,9 @@ def _blas_threads_in_tasks(executor: Executor) -> set[int]:
 
 
 @pytest.mark.parametrize("executor", [SerialExecutor(), PoolExecutor(2)], ids=["serial", "pool"])
-def test_executors_run_every_task_on_one_blas_thread(executor: Executor) -> None:
+def test_executors_run_every_task_on_one_blas_thread(
+    executor: Executor, machine_blas_threads: None
+) -> None:
     """Whatever this process's BLAS threads (no environment variable set): one in each
     task, and this process's own setting back after."""
     before = threadpool_info()
@@ -339,7 +341,7 @@ def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 
 def test_same_campaign_gives_identical_results_on_dask_and_locally(
-    tmp_path: Path, dask_cluster: str
+    tmp_path: Path, dask_cluster: str, machine_blas_threads: None
 ) -> None:
     """Bit for bit, with this machine's default BLAS threads in this process (the serial
     run's) and no thread variable set by the tests: each executor pins BLAS itself."""

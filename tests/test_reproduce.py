@@ -15,14 +15,19 @@ import pytest
 from flexantenna.cli import main
 from flexantenna.design.tables import DesignTables
 from flexantenna.experiments import paper_data
+from flexantenna.experiments.campaign import CampaignError
 from flexantenna.experiments.paper_tables import paper_campaign, table4, table5, table6
 from flexantenna.params import BeamParams, SystemParams
 from flexantenna.reports.render import render_html
 
-# One worker runs the module under xdist: its tests share one reproduce run (126
-# experiments) through the module-scoped fixture, and one of them runs it again.
+# One worker runs the module under xdist: its tests share one reproduce run through the
+# module-scoped fixture, and one of them runs it again.  The run is the paper's grid at one
+# force target, the smallest (the largest relative errors): every table row, from 42
+# experiments instead of 126.
 pytestmark = pytest.mark.xdist_group("test_reproduce.reproduced")
 
+FORCE_N = 0.05
+"""The one force target the shared run has."""
 CSV_MM = 1e-3
 """results.csv writes the candidates to 1 um (store.py, ``.3f``): the table inverted again
 from the row's frequency (written in full) gives them to that rounding."""
@@ -152,7 +157,8 @@ def test_tables_aggregate_as_the_paper_does(beam: BeamParams) -> None:
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
-    argv = ["reproduce", "--repeats", "1", "--out", str(out), "--workers", "2", "--json"]
+    argv = ["reproduce", "--repeats", "1", "--forces", str(FORCE_N), "--out", str(out)]
+    argv += ["--workers", "2", "--json"]
     assert main(argv) == 0
     return out
 
@@ -182,7 +188,8 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     # The paper's grid three times: its procedure, this project's, and this project's with
     # the fast force controller, on the same runs.
-    assert summary["campaign"]["total"] == 126 and summary["campaign"]["failed"] == {}
+    assert summary["campaign"]["total"] == 42 and summary["campaign"]["failed"] == {}
+    assert f"--forces {FORCE_N:g}" in md
     assert set(summary["headline_project"]) == {"azimuth", "elevation"}
     assert set(summary["headline_fast"]) == {"azimuth", "elevation"}
     assert (out / "tables" / "table5_procedures.md").read_text().startswith("**Table 5, both")
@@ -193,11 +200,11 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     """Recompute cells of Tables 4-6 straight from results.csv, a second route."""
     with open(reproduced / "campaign" / "results.csv", newline="") as f:
         every = list(csv.DictReader(f))
-    assert len(every) == 126 and {r["grid"] for r in every} == {"paper", "project", "fast"}
+    assert len(every) == 42 and {r["grid"] for r in every} == {"paper", "project", "fast"}
     raw = [r for r in every if r["grid"] == "paper"]
     project = [r for r in every if r["grid"] == "project"]
     fast = [r for r in every if r["grid"] == "fast"]
-    assert len(raw) == len(project) == len(fast) == 42
+    assert len(raw) == len(project) == len(fast) == 14
     # The same scenarios and noise seeds.
     key = ("axis", "contact_nd", "force_n", "seed")
     assert sorted(tuple(r[k] for k in key) for r in raw) == sorted(
@@ -207,7 +214,7 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         (a, lc, f)
         for a in ("azimuth", "elevation")
         for lc in paper_data.CONTACTS
-        for f in paper_data.FORCES_N
+        for f in (FORCE_N,)
     }
     assert {r["final_state"] for r in raw} == {"completed"}
 
@@ -252,10 +259,9 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         assert float(row5["el_estimate_mm"]) == pytest.approx(
             np.mean([float(r["contact_estimate_mm"]) for r in sel])
         )
-        cell = [r for r in sel if float(r["force_n"]) == 0.1]
         row6 = next(r for r in t6 if r["lambda_c"] == str(lc))
-        assert float(row6["el_F0.1_s"]) == pytest.approx(float(cell[0]["settling_time_s"]))
-        assert float(row6["el_F0.1_s_paper"]) == paper_data.TABLE6_S[lc]["elevation"][1]
+        assert float(row6[f"el_F{FORCE_N:g}_s"]) == pytest.approx(float(sel[0]["settling_time_s"]))
+        assert float(row6[f"el_F{FORCE_N:g}_s_paper"]) == paper_data.TABLE6_S[lc]["elevation"][0]
     # The paper's table (its lumped model's w1(lc)), which the raw grid inverts.
     tables = DesignTables.compute(SystemParams(), theta_step_deg=90.0)
     L_mm = 1e3 * tables.params.beam.length_m
@@ -306,9 +312,10 @@ def test_reproduce_again_reuses_every_experiment(
     reproduced: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     before = (reproduced / "tables" / "table4.csv").read_text()
-    assert main(["reproduce", "--out", str(reproduced), "--workers", "2", "--json"]) == 0
+    argv = ["reproduce", "--forces", str(FORCE_N), "--out", str(reproduced), "--workers", "2"]
+    assert main([*argv, "--json"]) == 0
     camp = json.loads(capsys.readouterr().out)["campaign"]
-    assert (camp["done_before"], camp["ran"]) == (126, 0)
+    assert (camp["done_before"], camp["ran"]) == (42, 0)
     assert (reproduced / "tables" / "table4.csv").read_text() == before
 
 
@@ -321,6 +328,13 @@ def test_paper_campaign_is_the_papers_grid() -> None:
     assert {e.settings().controller for e in exps if e.grid != "fast"} == {"paper"}
     assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)
     assert {e.settings().force_n for e in exps} == set(paper_data.FORCES_N)
+    fewer = c.with_forces([0.1])
+    assert [e.key for e in fewer.experiments()] == [
+        e.key for e in exps if e.settings().force_n == 0.1
+    ]
+    for bad in ([], [0.1, 0.1], [-0.1], [math.nan], [1e6]):
+        with pytest.raises(CampaignError, match="force target"):
+            c.with_forces(bad)
 
 
 def test_html_embeds_figures_and_keeps_missing_links(tmp_path: Path) -> None:

@@ -177,6 +177,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     headless()
     one_executor(args)
     argv = ["flexantenna reproduce", f"--repeats {args.repeats}", f"--out {args.out}"]
+    if args.forces:
+        argv.append("--forces " + " ".join(f"{f:g}" for f in args.forces))
     if args.scheduler:
         argv.append(f"--scheduler {args.scheduler}")
     if args.workers:
@@ -187,6 +189,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         summary = reproduce(
             args.out,
             repeats=args.repeats,
+            forces_n=args.forces,
             workers=args.workers,
             scheduler=args.scheduler,
             params=params_of(args),
@@ -363,6 +366,11 @@ def add_commands(
     p.add_argument(
         "--repeats", type=positive_int, default=1, metavar="N", help="repetitions per cell"
     )
+    p.add_argument(
+        "--forces", type=float, nargs="+", metavar="N",
+        help="force targets to run (N; default: the paper's 0.05 0.10 0.15); every table "
+        "keeps its rows, each the mean of fewer experiments",
+    )  # fmt: skip
     _campaign_options(p, "out/reproduce")
     p.add_argument("--json", action="store_true", help="print summary.json at the end")
     p.set_defaults(func=_cmd_reproduce, out_default=Path("out/reproduce"))

@@ -228,6 +228,7 @@ def reproduce(
     out_dir: str | Path,
     *,
     repeats: int = 1,
+    forces_n: Sequence[float] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     params: SystemParams | None = None,
@@ -246,6 +247,9 @@ def reproduce(
         The output directory (see the module docstring).
     repeats : int
         Repetitions per cell of the paper's grid.
+    forces_n : sequence of float, optional
+        The force targets of the paper's grid to run (N; default: the paper's three).
+        Every table keeps its rows with fewer: their means are over fewer experiments.
     workers : int, optional
         Local processes.
     scheduler : str, optional
@@ -263,6 +267,8 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     params = params if params is not None else SystemParams()
     campaign = campaign if campaign is not None else paper_campaign(repeats, params)
+    if forces_n is not None:
+        campaign = campaign.with_forces(forces_n)
     report = run_campaign(
         campaign, out / "campaign", workers=workers, scheduler=scheduler, progress=progress
     )

@@ -12,6 +12,8 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -288,6 +290,27 @@ class Campaign:
             for exp in grid.experiments(self.name):
                 seen.setdefault(exp.key, exp)
         return list(seen.values())
+
+    def with_forces(self, forces_n: Sequence[float]) -> Campaign:
+        """The same campaign with every grid's force targets replaced by ``forces_n``.
+
+        Parameters
+        ----------
+        forces_n : sequence of float
+            The force targets (N), each > 0 and finite, none repeated.
+        """
+        forces = tuple(float(f) for f in forces_n)
+        if not forces or any(not (math.isfinite(f) and f > 0.0) for f in forces):
+            raise CampaignError(f"force targets {list(forces_n)!r} must be finite and > 0 N")
+        if len(set(forces)) != len(forces):
+            raise CampaignError(f"force targets {list(forces_n)!r} repeat a value")
+        for f in forces:  # the settings' own range check
+            try:
+                ExperimentSettings(force_n=f)
+            except (UserError, ValueError) as exc:
+                raise CampaignError(f"force target {f!r} N: {exc}") from exc
+        grids = tuple(dataclasses.replace(g, force_n=forces) for g in self.grids)
+        return dataclasses.replace(self, grids=grids)
 
     def with_repetitions(self, repetitions: int) -> Campaign:
         """The same campaign with every grid repeated ``repetitions`` times.
