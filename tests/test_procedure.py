@@ -251,3 +251,42 @@ def test_work_beside_the_loop_is_taken_a_fixed_number_of_ticks_later() -> None:
     bad = BackgroundJob(fails)
     with pytest.raises(ValueError, match="the estimate failed"):
         bad.result()
+    # One worker thread serves every job, in order, and keeps serving after a failure.
+    import threading
+
+    names: list[str] = []
+    jobs = [BackgroundJob(lambda i=i: names.append(threading.current_thread().name) or i)
+            for i in range(5)]  # fmt: skip
+    assert [j.result() for j in jobs] == list(range(5))
+    assert set(names) == {"flexantenna-background"}
+
+
+@pytest.mark.parametrize("maxlen", [1, 7, 150])
+def test_the_recent_window_mean_is_numpys_mean_of_its_values(maxlen: int) -> None:
+    """Over thousands of values (the window turns over many times), with NaN and
+    infinities entering and leaving: the running mean against numpy's of the same values,
+    within round-off scaled to the values' size."""
+    from flexantenna.control.force import RecentWindow
+
+    rng = np.random.default_rng(maxlen)
+    values = 0.1 + 1e-3 * rng.standard_normal(3000)
+    for start, bad in ((500, math.nan), (1200, math.inf), (1900, -math.inf), (2500, math.inf)):
+        values[start : start + 3] = bad
+    values[2501] = -math.inf  # both infinities at once: NaN
+    window = RecentWindow(maxlen)
+    kinds = set()
+    for k, v in enumerate(values):
+        window.append(float(v))
+        with np.errstate(invalid="ignore"):  # inf - inf
+            expected = float(np.mean(values[max(0, k + 1 - maxlen) : k + 1]))
+        got = window.mean()
+        assert window.full == (k + 1 >= maxlen) and len(window) == min(k + 1, maxlen)
+        if math.isfinite(expected):
+            assert got == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        else:
+            assert (math.isnan(got) and math.isnan(expected)) or got == expected
+            kinds.add("nan" if math.isnan(expected) else expected)
+    assert kinds == {"nan", math.inf, -math.inf}
+    assert math.isnan(RecentWindow(3).mean())
+    with pytest.raises(ValueError, match="maxlen"):
+        RecentWindow(0)

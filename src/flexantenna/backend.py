@@ -21,9 +21,8 @@ axial force.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from types import TracebackType
-from typing import Literal, Protocol, get_args, runtime_checkable
+from typing import Literal, NamedTuple, Protocol, get_args, runtime_checkable
 
 __all__ = [
     "AXES",
@@ -50,9 +49,9 @@ AXIS_CHANNELS = ((1, 3), (0, 4))
 coupling torque (:func:`shear_forces_n`, :func:`coupling_torques_nm`)."""
 
 
-@dataclass(frozen=True, slots=True)
-class Sample:
-    """One sample of a backend.
+class Sample(NamedTuple):
+    """One sample of a backend (immutable; a named tuple, the cheapest record to make
+    once a sample on the twin's hot path).
 
     Attributes
     ----------

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
@@ -217,6 +217,6 @@ class FaultyBackend(Backend):
             else:
                 continue
             self._count(f.kind)
-        out = replace(sample, ft=tuple(ft), encoder_counts=(counts[0], counts[1]))  # type: ignore[arg-type]
+        out = sample._replace(ft=tuple(ft), encoder_counts=(counts[0], counts[1]))  # type: ignore[arg-type]
         self._last = out
         return out

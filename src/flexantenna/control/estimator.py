@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -406,8 +405,8 @@ def choose_estimate(
 
 
 def lever_arm_drifted(
-    torque_nm: Sequence[float],
-    force_n: Sequence[float],
+    torque_mean_nm: float,
+    force_mean_n: float,
     direction: int,
     estimate_m: float,
     fraction: float | None,
@@ -418,8 +417,8 @@ def lever_arm_drifted(
 
     Parameters
     ----------
-    torque_nm, force_n : sequence of float
-        The recent measured torque (N m) and force (N).
+    torque_mean_nm, force_mean_n : float
+        The recent measured torque's mean (N m) and force's (N); NaN for none.
     direction : {+1, -1}
         The push direction (the sign of a pushing load).
     estimate_m : float
@@ -429,10 +428,10 @@ def lever_arm_drifted(
     length_m : float
         The rod's length L (m).
     """
-    if fraction is None or not len(force_n):
+    if fraction is None or math.isnan(force_mean_n):
         return False
-    force = float(np.mean(force_n)) * direction
+    force = force_mean_n * direction
     if force <= 0:
         return False
-    lever = float(np.mean(torque_nm)) * direction / force
+    lever = torque_mean_nm * direction / force
     return abs(lever - estimate_m) > fraction * length_m

@@ -18,7 +18,74 @@ from .estimator import lever_arm_drifted
 from .settings import FinalState
 from .stage_settings import ForceSettings
 
-__all__ = ["DiscreteForcePI", "ForceCommand", "missed_target", "stage3_verdict"]
+__all__ = ["DiscreteForcePI", "ForceCommand", "RecentWindow", "missed_target", "stage3_verdict"]
+
+
+class RecentWindow:
+    """The last ``maxlen`` values of a signal and their mean, at a constant cost a sample:
+    the sum follows the values in and out, and is summed anew (exactly) each time the
+    window has turned over, so that round-off does not build up.  The mean is what
+    ``numpy.mean`` gives for the values, non-finite ones included (NaN, or an infinity).
+
+    Parameters
+    ----------
+    maxlen : int
+        The window's length (samples), >= 1.
+    """
+
+    def __init__(self, maxlen: int) -> None:
+        if maxlen < 1:
+            raise ValueError(f"RecentWindow: maxlen={maxlen!r} must be >= 1")
+        self.maxlen = maxlen
+        self.values: deque[float] = deque(maxlen=maxlen)
+        self._sum = 0.0  # of the finite values
+        self._since = 0  # values in since the sum was last made anew
+        self._nan = self._pos_inf = self._neg_inf = 0  # the non-finite values, by kind
+
+    def _count(self, value: float, step: int) -> bool:
+        """Count a non-finite value in (``step`` 1) or out (-1); False for a finite one."""
+        if value != value:
+            self._nan += step
+        elif value == math.inf:
+            self._pos_inf += step
+        elif value == -math.inf:
+            self._neg_inf += step
+        else:
+            return False
+        return True
+
+    def append(self, value: float) -> None:
+        """Add the newest value (the oldest leaves a full window)."""
+        values = self.values
+        if len(values) == self.maxlen:
+            old = values[0]
+            if not self._count(old, -1):
+                self._sum -= old
+        values.append(value)
+        if not self._count(value, 1):
+            self._sum += value
+        self._since += 1
+        if self._since >= self.maxlen:
+            self._sum = math.fsum(v for v in values if math.isfinite(v))
+            self._since = 0
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @property
+    def full(self) -> bool:
+        """Whether the window holds ``maxlen`` values."""
+        return len(self.values) == self.maxlen
+
+    def mean(self) -> float:
+        """The mean of the values (NaN for none)."""
+        if not self.values or self._nan or (self._pos_inf and self._neg_inf):
+            return math.nan
+        if self._pos_inf:
+            return math.inf
+        if self._neg_inf:
+            return -math.inf
+        return self._sum / len(self.values)
 
 
 @dataclass(frozen=True)
@@ -114,8 +181,8 @@ def missed_target(
 def stage3_verdict(
     settings: ForceSettings,
     tau_s: float,
-    torque_nm: deque[float],
-    force_n: deque[float],
+    torque_nm: RecentWindow,
+    force_n: RecentWindow,
     torque_target_nm: float,
     lever_m: float,
     length_m: float,
@@ -134,8 +201,8 @@ def stage3_verdict(
         Stage 3's settings.
     tau_s : float
         Time in stage 3 (s).
-    torque_nm, force_n : deque of float
-        The recent measured torque (N m) and force (N), bounded by ``maxlen``.
+    torque_nm, force_n : RecentWindow
+        The recent measured torque (N m) and force (N).
     torque_target_nm : float
         ``Gamma*`` (N m).
     lever_m : float
@@ -148,16 +215,15 @@ def stage3_verdict(
     """
     st = settings
     force_target = st.force_n if force_target_n is None else force_target_n
-    full = len(force_n) == force_n.maxlen
-    frac = st.consistency_fraction if full and tau_s >= CONTACT_LOST_GRACE_S else None
-    if lever_arm_drifted(torque_nm, force_n, st.direction, lever_m, frac, length_m):
-        lever = float(np.mean(torque_nm)) / float(np.mean(force_n))
-        return "estimate_inconsistent", lever, lever_m
+    frac = st.consistency_fraction if force_n.full and tau_s >= CONTACT_LOST_GRACE_S else None
+    torque_mean, force_mean = torque_nm.mean(), force_n.mean()
+    if lever_arm_drifted(torque_mean, force_mean, st.direction, lever_m, frac, length_m):
+        return "estimate_inconsistent", torque_mean / force_mean, lever_m
     if tau_s >= st.force_s:
         # Completed only if the torque and the measured force got to their targets.
         missed = missed_target(
-            torque_nm, torque_target_nm, force_n, force_target, st.direction, TARGET_BAND,
-            st.force_check_n,
+            torque_nm.values, torque_target_nm, force_n.values, force_target, st.direction,
+            TARGET_BAND, st.force_check_n,
         )  # fmt: skip
         if missed is not None:
             return "target_not_reached", *missed

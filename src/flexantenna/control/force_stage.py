@@ -6,12 +6,11 @@ clock (``force_start_s``) starts when it is ready."""
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from .background import BackgroundJob
 from .constants import CONTACT_LOST_GRACE_S, MAX_CONTACT_FRACTION, TARGET_CHECK_S
 from .context import Outcome, RunContext
-from .force import stage3_verdict
+from .force import RecentWindow, stage3_verdict
 from .laws import FastForce, PaperForce, force_law
 from .measure import Measure
 from .settings import StageName
@@ -42,8 +41,7 @@ class Force(StageBase):
         self._target_nm = self._lever_m = math.nan
         self._from = self._t0 = 0.0
         self._lost = 0
-        self._torque: deque[float] = deque()
-        self._force: deque[float] = deque()
+        self._torque, self._force = RecentWindow(1), RecentWindow(1)
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Schedule the law on the estimate; refuse one that is not on the rod.
@@ -65,7 +63,10 @@ class Force(StageBase):
         theta_e = m.angles[k] if k == 1 else 0.0
         target = st.direction * st.force_n * lc_m
         config, frequency_hz, dampers, noise = (
-            ctx.config, est.frequency_hz, ctx.dampers, ctx.torque_noise_nm
+            ctx.config,
+            est.frequency_hz,
+            ctx.dampers,
+            ctx.torque_noise_nm,
         )
 
         def design() -> PaperForce | FastForce:
@@ -78,7 +79,7 @@ class Force(StageBase):
         self._target_nm, self._lever_m = target, lc_m
         self._lost = 0
         n = max(1, round(TARGET_CHECK_S / ctx.sample_time_s))
-        self._torque, self._force = deque(maxlen=n), deque(maxlen=n)
+        self._torque, self._force = RecentWindow(n), RecentWindow(n)
         return None
 
     def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:

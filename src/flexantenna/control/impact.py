@@ -255,19 +255,20 @@ class ImpactDetector:
             return self.test.update(self.residual_nm)
         return abs(self.rate_nm_s) > self.threshold_nm_s
 
-    def learn_noise(self, torque_nm: NDArray[np.float64]) -> None:
-        """Scale the test by the noise of the torque read at rest (the tare), with the free
-        model's calibrated error (``control.impact_model_error_nm``) added in quadrature;
-        no effect on the paper's test.
+    def learn_noise(self, noise_nm: float) -> None:
+        """Scale the test by the noise of the torque read at rest (the tare's,
+        :func:`~.cusum.noise_from_samples`), with the free model's calibrated error
+        (``control.impact_model_error_nm``) added in quadrature; no effect on the paper's
+        test.
 
         Parameters
         ----------
-        torque_nm : ndarray, shape (n,)
-            The axis's torque over the tare (N m).
+        noise_nm : float
+            The axis's torque noise at rest (N m).
         """
         if self.test is not None:
             model_error = self.params.control.impact_model_error_nm
-            self.test.set_noise(math.hypot(noise_from_samples(torque_nm), model_error))
+            self.test.set_noise(math.hypot(noise_nm, model_error))
 
 
 def impact_detector(

@@ -292,4 +292,3 @@ class Retract:
             The run.
         """
         self.reflex = False
-

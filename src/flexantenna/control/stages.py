@@ -16,6 +16,7 @@ procedure more than once and a procedure can serve many runs one after another.
 from __future__ import annotations
 
 import dataclasses
+from array import array
 from typing import Protocol
 
 import numpy as np
@@ -114,7 +115,7 @@ class Tare(StageBase):
 
     def __init__(self, tare_s: float) -> None:
         self.tare_s = tare_s
-        self._rows: list[tuple[float, ...]] = []
+        self._rows = array("d")  # the raw readings, flat (made an array at once at the end)
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Start averaging.
@@ -126,7 +127,7 @@ class Tare(StageBase):
         m : Measure
             The first sample.
         """
-        self._rows = []
+        self._rows = array("d")
         return None
 
     def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
@@ -141,13 +142,13 @@ class Tare(StageBase):
         tau_s : float
             Time since the tare began (s).
         """
-        self._rows.append(m.raw_ft)
+        self._rows.extend(m.raw_ft)
         if tau_s < self.tare_s:
             return None
-        rows = np.asarray(self._rows)
+        rows = np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
         torque = rows[:, AXIS_CHANNELS[ctx.axis_index][1]]
-        ctx.detector.learn_noise(torque)
         ctx.torque_noise_nm = noise_from_samples(torque)
+        ctx.detector.learn_noise(ctx.torque_noise_nm)
         mean = np.mean(rows, axis=0)
         expected = rod_weight_load(ctx.robot, m.angles[1])
         ctx.offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
@@ -233,8 +234,7 @@ class Hold(StageBase):
         self.estimate_scale = estimate_scale
         self._from = self._to = 0.0
         self._capped = False
-        self._torque: list[float] = []
-        self._force: list[float] = []
+        self._torque, self._force = array("d"), array("d")  # the window (see Tare)
         self._job: BackgroundJob[tuple[ContactEstimate, EstimateSource]] | None = None
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
@@ -251,7 +251,7 @@ class Hold(StageBase):
         self._from = m.angles[k]
         self._to = m.angles[k] + self.settings.direction * self.settings.push_rad
         self._capped = False
-        self._torque, self._force = [], []
+        self._torque, self._force = array("d"), array("d")
         self._job = None
         return None
 
@@ -288,11 +288,11 @@ class Hold(StageBase):
             return None
         # Confirm the contact: the rod must bear a static load over the window's second
         # half (in the air, after a false impact, the torque is noise about zero).
-        half = self._torque[len(self._torque) // 2 :]
-        load = st.direction * float(np.mean(half))
+        torque, force = np.frombuffer(self._torque), np.frombuffer(self._force)
+        load = st.direction * float(np.mean(torque[torque.size // 2 :]))
         if load < st.release_torque_nm:
             return Outcome("false_impact", load, st.release_torque_nm)
-        window = ctx.hold_window = np.asarray(self._torque), np.asarray(self._force)
+        window = ctx.hold_window = torque, force
         tables, ts, L = ctx.config.tables, ctx.sample_time_s, ctx.robot.beam.length_m
         scale = self.estimate_scale
 
