@@ -21,6 +21,7 @@ from flexantenna.design import (
     required_voltage,
     sample_robustness,
     smooth_ramp,
+    smooth_ramp_at,
     symbolic_proof,
     torque_reference_nm,
     violating_example,
@@ -116,6 +117,12 @@ def test_smooth_ramp() -> None:
     v = np.gradient(x, t)
     assert x[0] == 0 and v[-1] == pytest.approx(0.5, rel=1e-6)
     assert np.all(np.diff(v) >= -1e-9)
+    # The sweep's scalar form gives the same reference, before, through and after the ramp.
+    for speed, ramp in ((0.5, 0.4), (2.0, 0.05)):
+        ref = smooth_ramp(t, speed_rad_s=speed, ramp_time_s=ramp)
+        one = [smooth_ramp_at(float(s), speed_rad_s=speed, ramp_time_s=ramp) for s in t]
+        assert one == pytest.approx(ref, rel=1e-12, abs=1e-15 * speed)
+        assert smooth_ramp_at(-0.1, speed_rad_s=speed, ramp_time_s=ramp) == 0.0
 
 
 # ------------------------------------------------------------------------ force PI

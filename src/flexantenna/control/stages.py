@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from ..backend import AXIS_CHANNELS
-from ..design.inner_loop import smooth_ramp
+from ..design.inner_loop import smooth_ramp_at
 from .background import BackgroundJob
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
@@ -201,8 +201,8 @@ class Sweep(StageBase):
             Time since the sweep began (s).
         """
         st, k = self.settings, ctx.axis_index
-        ramp = smooth_ramp(tau_s, speed_rad_s=st.sweep_speed_rad_s, ramp_time_s=st.sweep_ramp_s)
-        ctx.reference_rad[k] = self._origin + st.direction * float(ramp)
+        ramp = smooth_ramp_at(tau_s, speed_rad_s=st.sweep_speed_rad_s, ramp_time_s=st.sweep_ramp_s)
+        ctx.reference_rad[k] = self._origin + st.direction * ramp
         if ctx.detector.update(m.angles[k], m.torque, m.angles[1], steps=ctx.steps):
             ctx.impact_time_s = m.t
             ctx.contact_angle_rad = m.angles[k]

@@ -20,6 +20,7 @@ from .inner_loop import (
     discrete_check,
     required_voltage,
     smooth_ramp,
+    smooth_ramp_at,
 )
 from .point import DesignPoint, design_point
 from .robustness import (
@@ -59,6 +60,7 @@ __all__ = [
     "sample_robustness",
     "settling_time_s",
     "smooth_ramp",
+    "smooth_ramp_at",
     "symbolic_proof",
     "torque_reference_nm",
     "violating_example",

@@ -40,6 +40,7 @@ __all__ = [
     "discrete_check",
     "required_voltage",
     "smooth_ramp",
+    "smooth_ramp_at",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -258,6 +259,25 @@ def smooth_ramp(t_s: ArrayLike, *, speed_rad_s: float, ramp_time_s: float) -> Fl
     ramp_pos = speed_rad_s * tr * (x**3 - 0.5 * x**4)
     out: FloatArray = np.where(t < tr, ramp_pos, speed_rad_s * tr * 0.5 + speed_rad_s * (t - tr))
     return out
+
+
+def smooth_ramp_at(t_s: float, *, speed_rad_s: float, ramp_time_s: float) -> float:
+    """:func:`smooth_ramp` at one time, in plain floats (the sweep's tick; rad).
+
+    Parameters
+    ----------
+    t_s : float
+        Time since the start (s).
+    speed_rad_s : float
+        The cruise speed (rad/s).
+    ramp_time_s : float
+        Duration of the smooth start (s).
+    """
+    tr = ramp_time_s
+    if t_s >= tr:
+        return speed_rad_s * tr * 0.5 + speed_rad_s * (t_s - tr)
+    x = max(0.0, t_s / tr)
+    return speed_rad_s * tr * (x**3 - 0.5 * x**4)
 
 
 @dataclass(frozen=True)
