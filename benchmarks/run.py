@@ -25,7 +25,7 @@ from flexantenna.twin import DigitalTwin, place_cylinder
 
 Benchmark = Callable[[], dict[str, float]]
 
-GOALS = {
+GOALS: dict[str, tuple[str, float | tuple[float, float]]] = {
     "fit_n3_optimize_s": ("<=", 2.0),
     "fit_n3_grid_s": ("<=", 120.0),
     # The fit beats the paper's exhaustive grid, and the grid the paper's layout.
@@ -52,6 +52,13 @@ GOALS = {
     "force_fast_rod_0.005_settling_max_s": ("<=", 0.2),
     "force_kick_below_half_bound_runs": ("<=", 0.0),
     "force_robustness_unstable": ("<=", 0.0),
+    # The static probe on the fine grid (contact estimate_probe): every run within 1 mm, the
+    # reported uncertainty honest (90-98 % within two of it), ready soon after the impact,
+    # the force within 1 %.
+    "contact_probe_max_error_mm": ("<=", 1.0),
+    "contact_probe_within_2sigma": ("in", (0.90, 0.98)),
+    "contact_probe_ready_max_s": ("<=", 0.3),
+    "contact_probe_force_error_max_pct": ("<=", 1.0),
     "cli_help_s": ("<=", 0.5),
     "cli_help_slowest_command_s": ("<=", 0.5),
 }
@@ -410,7 +417,60 @@ def bench_cli(runs: int = 5) -> dict[str, float]:
     return {"cli_help_s": median_s([]), "cli_help_slowest_command_s": slowest}
 
 
+def bench_contact() -> dict[str, float]:
+    """The static probe's contact estimate over the fine grid (``estimation.toml``'s
+    ``probe`` grid, one repetition, both axes, 0.05 and 0.3 N): each channel's largest
+    error, how many runs lie within two of their reported uncertainty, when the estimate
+    was ready, the force error."""
+    import dataclasses
+    import importlib.resources
+    import tempfile
+
+    import numpy as np
+
+    from flexantenna.experiments.campaign import ResultStore, load_campaign
+
+    ref = importlib.resources.files("flexantenna") / "campaigns" / "estimation.toml"
+    with importlib.resources.as_file(ref) as path:
+        full = load_campaign(path)
+    campaign = dataclasses.replace(
+        full, grids=tuple(g for g in full.grids if g.name == "probe")
+    ).with_repetitions(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        report = run_campaign(campaign, tmp, progress=True)
+        rows = ResultStore(tmp).table().to_pylist()
+    done = [r for r in rows if r["final_state"] == "completed"]
+
+    def column(name: str, sel: list[dict[str, object]]) -> np.ndarray:
+        values = [r[name] for r in sel]
+        return np.array([math.nan if v is None else v for v in values], dtype=float)
+
+    true = column("contact_true_mm", rows)
+    err = column("contact_error_mm", rows)
+    sigma = column("contact_uncertainty_mm", rows)
+    out = {
+        "contact_probe_runs": float(len(rows)),
+        "contact_probe_completed_fraction": len(done) / max(len(rows), 1),
+        "contact_probe_failed": float(len(report.failed)),
+        "contact_probe_max_error_mm": float(np.nanmax(np.abs(err))),
+        "contact_probe_mean_error_mm": float(np.nanmean(np.abs(err))),
+        "contact_probe_within_2sigma": float(np.mean(np.abs(err) <= 2 * sigma)),
+        "contact_probe_ready_max_s": float(np.nanmax(column("estimate_ready_s", rows))),
+        "contact_probe_force_error_max_pct": float(
+            np.nanmax(np.abs(column("force_error_pct", done)))
+        ),
+        "contact_probe_agree_fraction": float(np.mean([bool(r["channels_agree"]) for r in rows])),
+    }
+    for channel in ("frequency", "lever", "compliance"):
+        e = column(f"contact_{channel}_mm", rows) - true
+        out[f"contact_probe_{channel}_max_error_mm"] = float(np.nanmax(np.abs(e)))
+    peak = (true >= 0.74 * 475) & (true <= 0.84 * 475)
+    out["contact_probe_peak_max_error_mm"] = float(np.nanmax(np.abs(err[peak])))
+    return out
+
+
 BENCHMARKS: dict[str, Benchmark] = {
+    "contact": bench_contact,
     "force": bench_force,
     "detection": bench_detection,
     "loop": bench_loop,
@@ -443,8 +503,13 @@ def main() -> int:
         verdict = ""
         if goal is not None:
             op, target = goal
-            ok = value <= target if op == "<=" else value >= target
-            verdict = f"   goal {op} {target:g}: {'met' if ok else 'MISSED'}"
+            if isinstance(target, tuple):
+                ok = target[0] <= value <= target[1]
+                text = f"in [{target[0]:g}, {target[1]:g}]"
+            else:
+                ok = value <= target if op == "<=" else value >= target
+                text = f"{op} {target:g}"
+            verdict = f"   goal {text}: {'met' if ok else 'MISSED'}"
         print(f"  {key:28s} {value:12.6g}{verdict}")
     print(f"[bench] wrote {args.out}")
     return 0

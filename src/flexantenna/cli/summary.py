@@ -33,6 +33,21 @@ def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
         if truth:
             line += f", true {m.contact_true_mm:.1f} mm (error {m.contact_error_mm:+.1f} mm)"
         print(line)
+        if m.fused_channels:
+            print(
+                f"  channels        frequency {m.contact_frequency_mm:.1f} mm, lever arm "
+                f"{m.contact_lever_mm:.1f} +- {m.contact_lever_uncertainty_mm:.1f} mm, "
+                f"compliance {m.contact_compliance_mm:.1f} +- "
+                f"{m.contact_compliance_uncertainty_mm:.1f} mm; fused: "
+                f"{m.fused_channels.replace(';', ', ')}"
+                + ("" if m.channels_agree else " (they disagree: a contact that slid?)")
+            )
+            k_min = m.object_stiffness_min_n_per_m
+            print(
+                f"  object          rigid (stiffer than {k_min:.0f} N/m)"
+                if m.object_rigid
+                else f"  object          {m.object_stiffness_n_per_m:.0f} N/m"
+            )
     elif truth:
         print(f"contact point     not estimated (true {m.contact_true_mm:.1f} mm)")
     else:

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from ..design.config import ControllerConfig
 from ..design.damper_table import DamperTable
 from ..params.robot import RobotParams
+from .channels import ContactChannels
 from .estimator import ContactEstimate
 from .force import ForceCommand
 from .impact import ImpactDetector
@@ -107,6 +108,10 @@ class RunContext:
         The last detected impact and the angle it was detected at (s, rad).
     hold_window : tuple of ndarray, shape (n,) each, or None
         The last hold's torque and force (N m, N).
+    hold_angle_rad : ndarray, shape (n,), or None
+        The pushing axis's angle over the last hold (rad).
+    channels : ContactChannels or None
+        The last static probe's channels and their fusion.
     estimate : ContactEstimate or None
         The last contact estimate (``estimate_source`` says which).
     estimate_lever_m : float
@@ -141,6 +146,8 @@ class RunContext:
     impact_time_s: float | None = None
     contact_angle_rad: float | None = None
     hold_window: tuple[FloatArray, FloatArray] | None = None
+    hold_angle_rad: FloatArray | None = None
+    channels: ContactChannels | None = None
     estimate: ContactEstimate | None = None
     estimate_source: EstimateSource = "none"
     estimate_lever_m: float = float("nan")

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from .force_stage import Force
+from .probe import Probe
 from .settings import ExperimentSettings, SettingsError
 from .stage_settings import SweepSettings
 from .stages import Hold, Stage, Sweep, Tare
@@ -104,7 +105,8 @@ class Procedure:
 
 def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0) -> Procedure:
     """The paper's experiment (Sec. 7): tare, sweep until the impact, hold and estimate,
-    force control; done.
+    force control; done.  With ``probe_force_n`` set, the static probe between the hold and
+    the force stage (not in the paper).
 
     Parameters
     ----------
@@ -113,14 +115,16 @@ def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0
     estimate_scale : float
         Fault injection: stage 3 uses the contact estimate times this (1: as estimated).
     """
+    probe = settings.probe
     return Procedure(
         [
             Tare(settings.tare_s),
             Sweep(settings.sweep),
             Hold(settings.hold, estimate_scale=estimate_scale),
+            *([Probe(probe)] if probe is not None else []),
             Force(settings.force),
         ],
-        name="paper",
+        name="paper" if probe is None else "paper with the static probe",
     )
 
 

@@ -43,6 +43,9 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "max_late_ticks": (1, 1000, "int"),
     "drift_limit_nm": (0.0, 10.0, "float"),
     "false_alarm_rate_per_s": (0.0, 1.0, "float"),
+    "probe_move_s": (0.0, 10.0, "float"),
+    "probe_settle_s": (0.0, 10.0, "float"),
+    "probe_average_s": (0.0, 10.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
 ``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a

@@ -17,6 +17,7 @@ from .ranges import SETTING_RANGES, SettingsError, check_range
 from .stage_settings import (
     ForceSettings,
     HoldSettings,
+    ProbeSettings,
     RetractSettings,
     SafetySettings,
     SweepSettings,
@@ -39,10 +40,11 @@ __all__ = [
 ]
 
 
-StageName = Literal["tare", "sweep", "hold", "force", "retract", "done"]
+StageName = Literal["tare", "sweep", "hold", "force", "retract", "done", "probe"]
 STAGES: tuple[StageName, ...] = get_args(StageName)
 """The kinds of stage (:mod:`.stages`); a run's ``stage`` column holds the index into this
-tuple (``done``: the procedure has ended)."""
+tuple (``done``: the procedure has ended; new kinds are added at the end, so that the
+codes of a stored run keep their meaning)."""
 
 FinalState = Literal[
     "running",
@@ -68,7 +70,12 @@ FinalState = Literal[
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
 
 EstimateSource = Literal[
-    "none", "frequency", "static (no frequency candidate)", "static (frequency inconsistent)"
+    "none",
+    "frequency",
+    "static (no frequency candidate)",
+    "static (frequency inconsistent)",
+    "fused",
+    "lever arm (compliant object)",
 ]
 """Which estimate of the contact point stage 3 used (``none``: stage 2 never ended)."""
 ESTIMATE_SOURCES: tuple[EstimateSource, ...] = get_args(EstimateSource)
@@ -244,6 +251,10 @@ class ExperimentSettings:
     profile_frequency_hz: float = 1.0
     false_alarm_rate_per_s: float = 1e-4
     consistency_fraction: float | None = 0.2
+    probe_force_n: float = 0.0
+    probe_move_s: float = 0.05
+    probe_settle_s: float = 0.05
+    probe_average_s: float = 0.15
 
     def __post_init__(self) -> None:
         owner = "ExperimentSettings"
@@ -255,6 +266,14 @@ class ExperimentSettings:
             raise SettingsError(
                 f"{owner}: force_n={self.force_n!r} must be below "
                 f"force_limit_n={self.force_limit_n!r} (the target would trip the limit)"
+            )
+        probe = self.probe_force_n
+        if isinstance(probe, bool) or not isinstance(probe, int | float):
+            raise SettingsError(f"{owner}: probe_force_n={probe!r} must be a number (N)")
+        if probe != 0 and not 0 < probe < self.force_limit_n:
+            raise SettingsError(
+                f"{owner}: probe_force_n={probe!r} must be 0 (no probe) or lie in "
+                f"(0, force_limit_n={self.force_limit_n!r})"
             )
         if not self.release_torque_nm < self.torque_limit_nm:
             raise SettingsError(
@@ -318,6 +337,11 @@ class ExperimentSettings:
         return self._group(HoldSettings)
 
     @property
+    def probe(self) -> ProbeSettings | None:
+        """The static probe's settings (None: no probe)."""
+        return self._group(ProbeSettings) if self.probe_force_n else None
+
+    @property
     def force(self) -> ForceSettings:
         """Stage 3's settings."""
         return self._group(ForceSettings)
@@ -333,4 +357,6 @@ class ExperimentSettings:
         return self._group(SafetySettings)
 
 
-_G = TypeVar("_G", SweepSettings, HoldSettings, ForceSettings, RetractSettings, SafetySettings)
+_G = TypeVar(
+    "_G", SweepSettings, HoldSettings, ProbeSettings, ForceSettings, RetractSettings, SafetySettings
+)

@@ -19,6 +19,7 @@ from .ranges import SETTING_RANGES, SettingsError, check_range
 __all__ = [
     "ForceSettings",
     "HoldSettings",
+    "ProbeSettings",
     "RetractSettings",
     "SafetySettings",
     "SweepSettings",
@@ -95,6 +96,48 @@ class HoldSettings:
 
     def __post_init__(self) -> None:
         _check(self)
+
+
+@dataclass(frozen=True)
+class ProbeSettings:
+    """The static probe after the hold: a second, larger load on the same contact, then
+    back to the hold's, for the lever arm and the rotational compliance
+    (:mod:`.channels`).
+
+    Parameters
+    ----------
+    direction : {+1, -1}
+        Towards the object.
+    probe_force_n : float
+        The second load's shear force (N), > 0 and below ``force_limit_n``.
+    probe_move_s, probe_settle_s, probe_average_s : float
+        The shortest move to the second load (s; a longer turn takes longer, see
+        ``sweep_speed_rad_s``), how long the ring is let decay there, and how long the load
+        is measured (s).
+    sweep_speed_rad_s : float
+        The press's top speed (rad/s): no faster than the sweep.
+    force_limit_n : float
+        The safety limit the press stays below (N).
+    estimator : {"exact", "paper"}
+        The ``w1 -> lc`` table the fusion uses (``ExperimentSettings``).
+    """
+
+    direction: int
+    probe_force_n: float
+    probe_move_s: float
+    probe_settle_s: float
+    probe_average_s: float
+    sweep_speed_rad_s: float
+    force_limit_n: float
+    estimator: Literal["exact", "paper"]
+
+    def __post_init__(self) -> None:
+        _check(self)
+        if not 0.0 < self.probe_force_n < self.force_limit_n:
+            raise SettingsError(
+                f"ProbeSettings: probe_force_n={self.probe_force_n!r} must lie in "
+                f"(0, force_limit_n={self.force_limit_n!r})"
+            )
 
 
 @dataclass(frozen=True)

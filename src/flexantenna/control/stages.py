@@ -235,6 +235,7 @@ class Hold(StageBase):
         self._from = self._to = 0.0
         self._capped = False
         self._torque, self._force = array("d"), array("d")  # the window (see Tare)
+        self._angle = array("d")
         self._job: BackgroundJob[tuple[ContactEstimate, EstimateSource]] | None = None
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
@@ -252,6 +253,7 @@ class Hold(StageBase):
         self._to = m.angles[k] + self.settings.direction * self.settings.push_rad
         self._capped = False
         self._torque, self._force = array("d"), array("d")
+        self._angle = array("d")
         self._job = None
         return None
 
@@ -284,6 +286,7 @@ class Hold(StageBase):
             return Outcome("done")
         self._torque.append(m.torque_c)
         self._force.append(m.force_c)
+        self._angle.append(m.angles[k])
         if tau_s < ctx.robot.control.window_s:
             return None
         # Confirm the contact: the rod must bear a static load over the window's second
@@ -293,6 +296,7 @@ class Hold(StageBase):
         if load < st.release_torque_nm:
             return Outcome("false_impact", load, st.release_torque_nm)
         window = ctx.hold_window = torque, force
+        ctx.hold_angle_rad = np.frombuffer(self._angle)
         tables, ts, L = ctx.config.tables, ctx.sample_time_s, ctx.robot.beam.length_m
         scale = self.estimate_scale
 

@@ -21,6 +21,7 @@ from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.damper_table import damper_table
 from .background import start_worker
+from .channels import ContactChannels
 from .context import Outcome, RunContext
 from .estimator import ContactEstimate
 from .impact import ImpactDetector, impact_detector
@@ -182,6 +183,11 @@ class Supervisor:
     def hold_window(self) -> tuple[FloatArray, FloatArray] | None:
         """The last hold's torque and force (N m, N)."""
         return self.ctx.hold_window
+
+    @property
+    def channels(self) -> ContactChannels | None:
+        """The last static probe's channels and fusion (None: no probe ran to its end)."""
+        return self.ctx.channels
 
     @property
     def estimate_source(self) -> EstimateSource:

@@ -167,6 +167,31 @@ class RunMetrics:
         What feedback of the coupling torque can add to it: through a perfect position
         source (the collocated bound) and through this drive within its noise budget, on
         the controller's model at the estimated contact (``docs/force-control.md``).
+    contact_frequency_mm : float
+        The ring's frequency channel: its candidate nearest the estimate stage 3 used (mm;
+        NaN where it gave none).
+    contact_lever_mm, contact_lever_uncertainty_mm : float
+        The static probe's lever arm ``d tau / d F`` and its standard deviation (mm; NaN
+        without the probe).
+    contact_compliance_mm, contact_compliance_uncertainty_mm : float
+        The contact point the probe's rotational compliance gives on a rigid object, and
+        its standard deviation (mm).
+    fused_channels : str
+        The channels the estimate fused, ``;``-separated (``frequency;lever;compliance``;
+        empty without the probe).
+    channels_agree : bool
+        Every fused channel within three of its deviations of the estimate (False without
+        the probe); a contact that slid or an object that moved makes them disagree.
+    object_rigid : bool
+        The object's compliance is below what the probe resolves.
+    object_stiffness_n_per_m : float
+        The object's stiffness where its compliance is resolved (N/m; NaN if rigid or
+        without the probe).
+    object_stiffness_min_n_per_m : float
+        A lower bound on it (N/m).
+    estimate_ready_s : float
+        From the impact to the contact estimate stage 3 uses (s): the hold's window, and
+        the probe's press where there is one.
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -210,6 +235,17 @@ class RunMetrics:
     rod_damping_ratio: float = math.nan
     damping_bound_ideal: float = math.nan
     damping_bound_actuator: float = math.nan
+    contact_frequency_mm: float = math.nan
+    contact_lever_mm: float = math.nan
+    contact_lever_uncertainty_mm: float = math.nan
+    contact_compliance_mm: float = math.nan
+    contact_compliance_uncertainty_mm: float = math.nan
+    fused_channels: str = ""
+    channels_agree: bool = False
+    object_rigid: bool = False
+    object_stiffness_n_per_m: float = math.nan
+    object_stiffness_min_n_per_m: float = math.nan
+    estimate_ready_s: float = math.nan
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

@@ -1,0 +1,417 @@
+"""Where the rod touches, from static and dynamic information together.
+
+Between two static loads on the same contact, the base torque ``tau``, the shear force
+``F`` and the motor angle ``theta`` change together (a rod pinned at ``lc`` on an object of
+stiffness ``k_o``, clamped to the hub through a rotational compliance ``c_clamp``):
+
+- the **lever arm** ``d tau / d F = lc``, whatever the rod, the object or the sensor's tare
+  (the bias cancels in the difference);
+- the **rotational compliance** ``d theta / d tau = lc / (3 EI) + 1 / (k_o lc^2) + c_clamp``
+  (Kaneko's active antenna): on a rigid object it gives ``lc`` through the rod's ``EI``;
+  with the lever arm, the object's stiffness.
+
+Each load level is the constant of a fit through the window (the ring of the pinned mode,
+decaying, fitted and taken out), with its standard error.  The channels are fused with
+the ring's frequency by likelihood over ``lc`` (:func:`fuse_contact`): the frequency's two
+branches about the peak of ``w1(lc)`` are told apart by the static channels, and where
+``w1`` is flat the static channels carry the estimate.  ``docs/estimation.md`` derives the
+channels and gives their errors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "AGREE_SIGMAS",
+    "COMPLIANCE_FLOOR",
+    "LEVER_FLOOR",
+    "ContactChannels",
+    "ContactFusion",
+    "LoadLevel",
+    "StaticChannels",
+    "fuse_contact",
+    "levels_through_ring",
+    "load_level",
+    "static_channels",
+]
+
+FloatArray = NDArray[np.float64]
+
+AGREE_SIGMAS = 3.0
+"""Channels agree when each lies within this many of its standard deviations of the
+fused estimate (beyond it: a contact that slid, an object that moved, a soft object read
+as rigid)."""
+LEVER_FLOOR = 1e-3
+"""Relative error of the lever arm that no averaging removes (the sensor's cross-talk and
+the rod's finite slope at the contact; measured on the twin: docs/estimation.md)."""
+COMPLIANCE_FLOOR = 1e-3
+"""The same for the rotational compliance (the motor held by its loop, not clamped)."""
+_DECAYS = 10
+"""Decay rates the ring's fit tries (a geometric grid up to 0.3 of its frequency)."""
+
+
+@dataclass(frozen=True)
+class LoadLevel:
+    """One static load on the contact: the levels of the three signals, with their
+    standard errors.
+
+    Attributes
+    ----------
+    torque_nm, torque_std_nm : float
+        The coupling torque's level (N m).
+    force_n, force_std_n : float
+        The shear force's level (N).
+    angle_rad, angle_std_rad : float
+        The motor angle's level (rad).
+    samples : int
+        How many samples the window held.
+    """
+
+    torque_nm: float
+    torque_std_nm: float
+    force_n: float
+    force_std_n: float
+    angle_rad: float
+    angle_std_rad: float
+    samples: int
+
+
+def levels_through_ring(
+    signals: FloatArray, sample_time_s: float, w_rad_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """The levels of the signals of one window at its middle, under the same decaying ring
+    at ``w_rad_s``, and their standard errors.
+
+    Each signal is fitted by least squares with ``c + d (t - t_mid) + e (t - t_mid)^2 +
+    exp(-s t) (a cos wt + b sin wt)``: the quadratic takes up a load that still creeps (the
+    motor's loop settling against the contact), so that every signal is read at the same
+    instant, ``t_mid``; the decay ``s`` is one for all the signals, from a grid, the one
+    that leaves the least residual summed over the signals (each relative to its own
+    spread).  The noise is taken white, from each residual.  Without a frequency (NaN) the
+    ring is left out.
+
+    Parameters
+    ----------
+    signals : ndarray, shape (n, m)
+        The window's ``m`` signals, n >= 4 samples.
+    sample_time_s : float
+        Sampling time (s).
+    w_rad_s : float
+        The ring's frequency (rad/s), or NaN.
+    """
+    y = np.asarray(signals, dtype=float)
+    if y.ndim != 2 or y.shape[0] < 4:
+        raise ValueError(f"levels_through_ring: signals of shape {y.shape}; (n >= 4, m) needed")
+    n = y.shape[0]
+    t = np.arange(n) * sample_time_s
+    u = t - t[-1] / 2
+    base = [np.ones(n), u, u * u]
+    with_ring = math.isfinite(w_rad_s) and w_rad_s > 0 and n >= 8
+    decays = np.geomspace(0.2, 0.3 * w_rad_s, _DECAYS) if with_ring else np.array([])
+    bases = [np.column_stack(base)] + [
+        np.column_stack(
+            [*base, np.exp(-d * t) * np.cos(w_rad_s * t), np.exp(-d * t) * np.sin(w_rad_s * t)]
+        )
+        for d in np.concatenate([[0.0], decays]) if with_ring
+    ]  # fmt: skip
+    spread = np.maximum(np.var(y, axis=0), np.finfo(float).tiny)
+    best: tuple[float, FloatArray, FloatArray] | None = None  # score, levels, errors
+    for a in bases:
+        try:
+            inv = np.linalg.inv(a.T @ a)
+        except np.linalg.LinAlgError:
+            continue
+        coef = inv @ (a.T @ y)
+        r = y - a @ coef
+        noise_var = np.sum(r * r, axis=0) / max(n - a.shape[1], 1)
+        score = float(np.sum(noise_var / spread))
+        if best is None or score < best[0]:
+            best = (score, coef[0], np.sqrt(noise_var * inv[0, 0]))
+    assert best is not None  # (the quadratic alone is well posed for n >= 4)
+    return best[1], best[2]
+
+
+def load_level(
+    torque_nm: FloatArray,
+    force_n: FloatArray,
+    angle_rad: FloatArray,
+    sample_time_s: float,
+    w_rad_s: float,
+) -> LoadLevel:
+    """The three signals' levels over one window (:func:`levels_through_ring`).
+
+    Parameters
+    ----------
+    torque_nm, force_n, angle_rad : ndarray, shape (n,)
+        The coupling torque (N m), shear force (N) and motor angle (rad) over the window.
+    sample_time_s : float
+        Sampling time (s).
+    w_rad_s : float
+        The ring's frequency (rad/s), or NaN.
+    """
+    sizes = {np.size(torque_nm), np.size(force_n), np.size(angle_rad)}
+    if len(sizes) != 1:
+        raise ValueError(f"load_level: the three signals differ in length ({sorted(sizes)})")
+    levels, errors = levels_through_ring(
+        np.column_stack([torque_nm, force_n, angle_rad]), sample_time_s, w_rad_s
+    )
+    return LoadLevel(
+        float(levels[0]), float(errors[0]), float(levels[1]), float(errors[1]),
+        float(levels[2]), float(errors[2]), samples=int(np.size(torque_nm)),
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class StaticChannels:
+    """What two static loads on one contact say.
+
+    Attributes
+    ----------
+    lever_m, lever_std_m : float
+        ``d tau / d F`` (m); NaN where the force did not change measurably.
+    compliance_rad_per_nm, compliance_std_rad_per_nm : float
+        ``d theta / d tau`` (rad / N m).
+    contact_compliance_m, contact_compliance_std_m : float
+        The contact point the compliance gives on a rigid object,
+        ``3 EI (d theta / d tau - c_clamp)`` (m).
+    object_compliance_m_per_n, object_compliance_std_m_per_n : float
+        ``1 / k_o``: what the compliance holds beyond the rod's at the lever arm and the
+        clamp's, ``(d theta / d tau - c_clamp) lever^2 - lever^3 / (3 EI)`` (m/N).
+    object_stiffness_n_per_m : float
+        ``k_o`` where its compliance is resolved (more than :data:`AGREE_SIGMAS` standard
+        deviations above zero); ``inf`` where the object reads as rigid.
+    object_stiffness_min_n_per_m : float
+        A lower bound on ``k_o`` (its compliance plus :data:`AGREE_SIGMAS` deviations).
+    delta_force_n : float
+        The change of the shear force between the two loads (N).
+    """
+
+    lever_m: float
+    lever_std_m: float
+    compliance_rad_per_nm: float
+    compliance_std_rad_per_nm: float
+    contact_compliance_m: float
+    contact_compliance_std_m: float
+    object_compliance_m_per_n: float
+    object_compliance_std_m_per_n: float
+    object_stiffness_n_per_m: float
+    object_stiffness_min_n_per_m: float
+    delta_force_n: float
+
+    @property
+    def object_rigid(self) -> bool:
+        """The object's compliance is below what the two loads resolve."""
+        return math.isinf(self.object_stiffness_n_per_m)
+
+
+def _ratio(num: float, num_std: float, den: float, den_std: float) -> tuple[float, float]:
+    """``num / den`` and its standard deviation (first order; NaN unless ``den`` is
+    resolved, beyond three of its deviations)."""
+    if not (math.isfinite(den) and abs(den) > 3.0 * den_std and den != 0.0):
+        return math.nan, math.nan
+    r = num / den
+    return r, math.hypot(num_std / den, r * den_std / den)
+
+
+def static_channels(
+    a: LoadLevel,
+    b: LoadLevel,
+    flexural_rigidity_nm2: float,
+    *,
+    clamp_compliance_rad_per_nm: float = 0.0,
+) -> StaticChannels:
+    """The lever arm, the rotational compliance and the object's stiffness between two
+    loads on the same contact.
+
+    Parameters
+    ----------
+    a, b : LoadLevel
+        The two loads (either order).
+    flexural_rigidity_nm2 : float
+        The rod's ``EI`` (N m^2).
+    clamp_compliance_rad_per_nm : float
+        The clamp's rotational compliance (rad / N m; 0: rigid).
+    """
+    ei = flexural_rigidity_nm2
+    d_tau = b.torque_nm - a.torque_nm
+    d_tau_std = math.hypot(a.torque_std_nm, b.torque_std_nm)
+    d_f = b.force_n - a.force_n
+    d_f_std = math.hypot(a.force_std_n, b.force_std_n)
+    d_th = b.angle_rad - a.angle_rad
+    d_th_std = math.hypot(a.angle_std_rad, b.angle_std_rad)
+    lever, lever_std = _ratio(d_tau, d_tau_std, d_f, d_f_std)
+    lever_std = math.hypot(lever_std, LEVER_FLOOR * lever)
+    comp, comp_std = _ratio(d_th, d_th_std, d_tau, d_tau_std)
+    comp_std = math.hypot(comp_std, COMPLIANCE_FLOOR * comp)
+    rod_comp = comp - clamp_compliance_rad_per_nm
+    # 1/k_o = rod_comp lever^2 - lever^3 / (3 EI); its deviation to first order.
+    obj = rod_comp * lever**2 - lever**3 / (3.0 * ei)
+    d_lever = 2.0 * rod_comp * lever - lever**2 / ei
+    obj_std = math.hypot(lever**2 * comp_std, d_lever * lever_std)
+    if not (math.isfinite(obj) and math.isfinite(obj_std)):
+        stiffness = stiffness_min = math.nan
+    else:
+        stiffness = 1.0 / obj if obj > AGREE_SIGMAS * obj_std else math.inf
+        upper = obj + AGREE_SIGMAS * obj_std
+        stiffness_min = 1.0 / upper if upper > 0 else math.inf
+    return StaticChannels(
+        lever_m=lever,
+        lever_std_m=lever_std,
+        compliance_rad_per_nm=comp,
+        compliance_std_rad_per_nm=comp_std,
+        contact_compliance_m=3.0 * ei * rod_comp,
+        contact_compliance_std_m=3.0 * ei * comp_std,
+        object_compliance_m_per_n=obj,
+        object_compliance_std_m_per_n=obj_std,
+        object_stiffness_n_per_m=stiffness,
+        object_stiffness_min_n_per_m=stiffness_min,
+        delta_force_n=d_f,
+    )
+
+
+@dataclass(frozen=True)
+class ContactFusion:
+    """The contact point from every channel at hand.
+
+    Attributes
+    ----------
+    contact_m : float
+        The most likely ``lc`` (m); NaN if no channel gave one.
+    uncertainty_m : float
+        Its standard deviation (m): the posterior's spread over the contact grid, or the
+        curvature's at the estimate where that is narrower than the grid can show.
+    channels : tuple of str
+        The channels fused (``frequency``, ``lever``, ``compliance``).
+    agree : bool
+        Every fused channel lies within :data:`AGREE_SIGMAS` of its deviations of the
+        estimate.
+    normalized_residuals : tuple of float
+        Each fused channel's residual at the estimate over its deviation, in ``channels``'
+        order.
+    """
+
+    contact_m: float
+    uncertainty_m: float
+    channels: tuple[str, ...]
+    agree: bool
+    normalized_residuals: tuple[float, ...]
+
+
+def fuse_contact(
+    contact_grid_m: FloatArray,
+    w1_grid_rad_s: FloatArray,
+    *,
+    frequency_rad_s: float = math.nan,
+    frequency_std_rad_s: float = math.nan,
+    lever_m: float = math.nan,
+    lever_std_m: float = math.nan,
+    compliance_m: float = math.nan,
+    compliance_std_m: float = math.nan,
+) -> ContactFusion:
+    """The most likely contact point given the channels, each Gaussian in what it measures:
+    the frequency through the table ``w1(lc)`` (two branches about its peak), the lever
+    arm and the compliance's contact point directly.  A channel left NaN (or with no
+    finite, positive deviation) is left out.
+
+    Parameters
+    ----------
+    contact_grid_m : ndarray, shape (C,)
+        The contact points of the table (m), increasing.
+    w1_grid_rad_s : ndarray, shape (C,)
+        The first pinned frequency at each (rad/s).
+    frequency_rad_s, frequency_std_rad_s : float
+        The ring's measured frequency and its deviation (rad/s).
+    lever_m, lever_std_m : float
+        The lever arm and its deviation (m).
+    compliance_m, compliance_std_m : float
+        The compliance's contact point and its deviation (m), on a rigid object.
+    """
+    lc = np.asarray(contact_grid_m, dtype=float)
+    w1 = np.asarray(w1_grid_rad_s, dtype=float)
+    if lc.shape != w1.shape or lc.ndim != 1 or lc.size < 3 or np.any(np.diff(lc) <= 0):
+        raise ValueError("fuse_contact: the table's contact points must increase, 3 or more")
+
+    def usable(value: float, std: float) -> bool:
+        return math.isfinite(value) and math.isfinite(std) and std > 0
+
+    terms: list[tuple[str, float, float]] = []  # name, measured, deviation
+    if usable(frequency_rad_s, frequency_std_rad_s):
+        terms.append(("frequency", frequency_rad_s, frequency_std_rad_s))
+    if usable(lever_m, lever_std_m):
+        terms.append(("lever", lever_m, lever_std_m))
+    if usable(compliance_m, compliance_std_m):
+        terms.append(("compliance", compliance_m, compliance_std_m))
+    if not terms:
+        return ContactFusion(math.nan, math.nan, (), False, ())
+
+    def model(name: str, x: FloatArray) -> FloatArray:
+        return np.interp(x, lc, w1) if name == "frequency" else x
+
+    def log_like(x: FloatArray) -> FloatArray:
+        out = np.zeros_like(x)
+        for name, value, std in terms:
+            out -= 0.5 * ((model(name, x) - value) / std) ** 2
+        return out
+
+    # The modes on the table's grid, then each refined on a fine grid about it.
+    ll = log_like(lc)
+    i = int(np.argmax(ll))
+    lo, hi = lc[max(i - 1, 0)], lc[min(i + 1, lc.size - 1)]
+    fine = np.linspace(lo, hi, 401)
+    ll_fine = log_like(fine)
+    best = float(fine[int(np.argmax(ll_fine))])
+    # The spread: the posterior over the table's grid (two modes, a flat frequency), or
+    # the curvature at the estimate, whichever is the wider.
+    p = np.exp(ll - ll.max())
+    p /= p.sum()
+    grid_std = math.sqrt(float(np.sum(p * (lc - best) ** 2)))
+    h = 1e-6 * float(lc[-1])
+    info = 0.0
+    for name, _, std in terms:
+        slope = (
+            float(model(name, np.array([best + h]))[0] - model(name, np.array([best - h]))[0])
+            / (2 * h)
+        )
+        info += (slope / std) ** 2
+    curvature_std = 1.0 / math.sqrt(info) if info > 0 else math.inf
+    spacing = float(np.median(np.diff(lc)))
+    uncertainty = curvature_std if grid_std <= spacing else max(grid_std, curvature_std)
+    residuals = tuple(
+        float((model(name, np.array([best]))[0] - value) / std) for name, value, std in terms
+    )
+    agree = all(abs(r) <= AGREE_SIGMAS for r in residuals)
+    return ContactFusion(best, uncertainty, tuple(n for n, _, _ in terms), agree, residuals)
+
+
+@dataclass(frozen=True)
+class ContactChannels:
+    """A static probe's record: its two loads, what they say, and the fusion.
+
+    Attributes
+    ----------
+    hold, press : LoadLevel
+        The hold's load and the probe's larger one.
+    static : StaticChannels
+        The lever arm, the compliance, the object's stiffness.
+    fusion : ContactFusion
+        The contact point from the channels used.
+    frequency_contact_m : float
+        The frequency's candidate nearest the fused estimate (m; NaN: none).
+    frequency_std_rad_s : float
+        The ring frequency's standard deviation (rad/s).
+    ready_s : float
+        When the fused estimate was taken up (s, the run's clock).
+    """
+
+    hold: LoadLevel
+    press: LoadLevel
+    static: StaticChannels
+    fusion: ContactFusion
+    frequency_contact_m: float
+    frequency_std_rad_s: float
+    ready_s: float

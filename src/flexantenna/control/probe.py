@@ -1,0 +1,287 @@
+"""The static probe: after the hold, a second, larger load on the same contact, measured,
+and back to the hold's load; the lever arm and the rotational compliance between the two
+loads, fused with the ring's frequency (:mod:`.channels`), become the contact estimate the
+force stage uses.
+
+The press is designed from the hold: the force the hold's push gave per radian beyond the
+detected contact angle says how far to turn for the probe's force (the rod's model, where
+the hold cannot say).  It stops short where the measured force reaches the hold's own cap
+(:data:`~.constants.PUSH_FORCE_FRACTION` of the force limit), and the safety layer guards
+every tick.  The fit and the fusion run beside the loop (:mod:`.background`) while the
+motor goes back to the hold's reference, so that the force stage starts where it would
+without the probe.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from array import array
+
+import numpy as np
+
+from .background import BackgroundJob
+from .channels import ContactChannels, fuse_contact, load_level, static_channels
+from .constants import PUSH_FORCE_FRACTION
+from .context import Outcome, RunContext
+from .estimator import ContactEstimate, ring_frequency_std_rad_s
+from .measure import Measure
+from .retract import smoothstep
+from .settings import EstimateSource, StageName
+from .stage_settings import ProbeSettings
+from .stages import StageBase
+
+__all__ = ["Probe", "probe_channels"]
+
+HOLD_LEVEL_S = 0.3
+"""The hold's load is measured over the last 0.3 s of its window (the ring has decayed
+most there)."""
+PRESS_MARGIN = 0.5
+"""Where the hold already presses harder than the probe's force, the probe presses this
+fraction of its force more than the hold."""
+
+
+class Probe(StageBase):
+    """Press to a second load, measure it, go back; fuse the channels.
+
+    Parameters
+    ----------
+    settings : ProbeSettings
+        The press and its timing.
+    """
+
+    kind: StageName = "probe"
+    guarded = True
+
+    def __init__(self, settings: ProbeSettings) -> None:
+        self.settings = settings
+        self._from = self._to = self._reached = 0.0
+        self._capped = False
+        self._torque, self._force, self._angle = array("d"), array("d"), array("d")
+        self._job: BackgroundJob[ContactChannels | None] | None = None
+        self._back_s = math.inf
+        self._move_s = settings.probe_move_s
+
+    def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
+        """Design the press from the hold's load.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run (its ``estimate``, ``hold_window``, ``hold_angle_rad`` and
+            ``contact_angle_rad``).
+        m : Measure
+            The sample at which the probe begins.
+        """
+        st, k = self.settings, ctx.axis_index
+        est, window, angles = ctx.estimate, ctx.hold_window, ctx.hold_angle_rad
+        if est is None or window is None or angles is None:
+            return Outcome("estimation_failed")
+        n = max(3, round(HOLD_LEVEL_S / ctx.sample_time_s))
+        force_a = st.direction * float(np.mean(window[1][-n:]))
+        angle_a = float(np.mean(angles[-n:]))
+        target = max(st.probe_force_n, force_a + PRESS_MARGIN * st.probe_force_n)
+        target = min(target, PUSH_FORCE_FRACTION * st.force_limit_n)
+        # The force per radian beyond the detected contact, as the hold found it; where it
+        # cannot tell (no contact angle, no load), the rod's model pinned at the estimate.
+        beyond = (
+            st.direction * (angle_a - ctx.contact_angle_rad)
+            if ctx.contact_angle_rad is not None
+            else math.nan
+        )
+        per_rad = force_a / beyond if beyond > 0 and force_a > 0 else math.nan
+        if not math.isfinite(per_rad):
+            lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
+            per_rad = 3.0 * ctx.robot.beam.flexural_rigidity_nm2 / lc**2
+        self._from = ctx.reference_rad[k]
+        self._to = self._from + st.direction * max(target - force_a, 0.0) / per_rad
+        self._reached = self._to
+        # A smoothstep's top speed is 1.5 x its mean: no faster than the sweep.
+        self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.sweep_speed_rad_s)
+        self._capped = False
+        self._torque, self._force, self._angle = array("d"), array("d"), array("d")
+        self._job = None
+        self._back_s = math.inf
+        return None
+
+    def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
+        """Move, settle, measure; then go back while the channels are fused.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        m : Measure
+            This tick's sample.
+        tau_s : float
+            Time since the probe began (s).
+        """
+        st, k, move_s = self.settings, ctx.axis_index, self._move_s
+        if tau_s < move_s:
+            if not self._capped:
+                blend = smoothstep(tau_s / move_s)
+                ctx.reference_rad[k] = self._from + (self._to - self._from) * blend
+                self._capped = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
+                if self._capped:  # pressing harder than the hold may: stay where it is
+                    self._reached = ctx.reference_rad[k] = m.angles[k]
+            return None
+        measured_from = move_s + st.probe_settle_s
+        if tau_s < measured_from:
+            ctx.reference_rad[k] = self._reached
+            return None
+        if self._job is None:
+            self._torque.append(m.torque_c)
+            self._force.append(m.force_c)
+            self._angle.append(m.angles[k])
+            if tau_s < measured_from + st.probe_average_s:
+                return None
+            press = (
+                np.frombuffer(self._torque),
+                np.frombuffer(self._force),
+                np.frombuffer(self._angle),
+            )
+            job_inputs = _ProbeInputs.of(ctx, press, st)
+            self._job = BackgroundJob(job_inputs.run, "flexantenna-probe")
+            self._back_s = tau_s
+        # Back to the hold's reference while the job runs.
+        back = min((tau_s - self._back_s) / move_s, 1.0)
+        ctx.reference_rad[k] = self._reached + (self._from - self._reached) * smoothstep(back)
+        if not self._job.due():
+            return None
+        if back < 1.0 or tau_s < self._back_s + move_s + st.probe_settle_s:
+            return None  # back, and the ring of the move let decay
+        channels = self._job.result()
+        if channels is not None:
+            channels = dataclasses.replace(channels, ready_s=m.t)
+            ctx.channels = channels
+            ctx.estimate, ctx.estimate_source = _adopted(ctx.estimate, channels)
+        return Outcome("done")
+
+
+@dataclasses.dataclass(frozen=True)
+class _ProbeInputs:
+    """What the job beside the loop reads (copies: the loop changes nothing of it)."""
+
+    estimate: ContactEstimate
+    hold: tuple[np.ndarray, np.ndarray, np.ndarray]
+    press: tuple[np.ndarray, np.ndarray, np.ndarray]
+    sample_time_s: float
+    contact_grid_m: np.ndarray
+    w1_rad_s: np.ndarray
+    flexural_rigidity_nm2: float
+
+    @classmethod
+    def of(
+        cls,
+        ctx: RunContext,
+        press: tuple[np.ndarray, np.ndarray, np.ndarray],
+        st: ProbeSettings,
+    ) -> _ProbeInputs:
+        assert ctx.estimate is not None and ctx.hold_window is not None
+        assert ctx.hold_angle_rad is not None
+        tables = ctx.config.tables
+        n = max(3, round(HOLD_LEVEL_S / ctx.sample_time_s))
+        torque, force = ctx.hold_window
+        hold = (torque, force, ctx.hold_angle_rad)
+        w1 = tables.w1_exact_rad_s if st.estimator == "exact" else tables.w1_rad_s
+        return cls(
+            estimate=ctx.estimate,
+            hold=(hold[0], hold[1][-n:], hold[2][-n:]),
+            press=press,
+            sample_time_s=ctx.sample_time_s,
+            contact_grid_m=tables.contact_nd * tables.params.beam.length_m,
+            w1_rad_s=w1,
+            flexural_rigidity_nm2=ctx.robot.beam.flexural_rigidity_nm2,
+        )
+
+    def run(self) -> ContactChannels | None:
+        return probe_channels(
+            self.estimate,
+            self.hold,
+            self.press,
+            self.sample_time_s,
+            self.contact_grid_m,
+            self.w1_rad_s,
+            self.flexural_rigidity_nm2,
+        )
+
+
+def probe_channels(
+    estimate: ContactEstimate,
+    hold: tuple[np.ndarray, np.ndarray, np.ndarray],
+    press: tuple[np.ndarray, np.ndarray, np.ndarray],
+    sample_time_s: float,
+    contact_grid_m: np.ndarray,
+    w1_rad_s: np.ndarray,
+    flexural_rigidity_nm2: float,
+) -> ContactChannels | None:
+    """The probe's channels and their fusion (beside the loop).
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The hold's estimate (its frequency and candidates).
+    hold : tuple of ndarray
+        The hold window's whole torque (for the frequency's deviation), and its last part's
+        force and angle; the torque's last part is taken to match them.
+    press : tuple of ndarray
+        The probe's torque (N m), force (N) and angle (rad) over its measurement.
+    sample_time_s : float
+        Sampling time (s).
+    contact_grid_m, w1_rad_s : ndarray, shape (C,)
+        The frequency table: contact points (m) and first pinned frequencies (rad/s).
+    flexural_rigidity_nm2 : float
+        The rod's ``EI`` of the controller's model (N m^2).
+    """
+    torque_hold, force_hold, angle_hold = hold
+    n = force_hold.size
+    w = 2 * math.pi * estimate.frequency_hz
+    a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
+    b = load_level(*press, sample_time_s, w)
+    static = static_channels(a, b, flexural_rigidity_nm2)
+    sigma_w = (
+        ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
+        if math.isfinite(w) and w > 0
+        else math.nan
+    )
+    # All three channels on an object that reads as rigid; where they disagree, the
+    # frequency is left out first (a soft or moving contact shifts the ring, whose table
+    # pins the rod rigidly), then the compliance (it holds the object's too): the lever
+    # arm, which holds neither, is left.  A compliant object: the lever arm alone.
+    rigid = static.object_rigid
+    lever = {"lever_m": static.lever_m, "lever_std_m": static.lever_std_m}
+    compliance = {
+        "compliance_m": static.contact_compliance_m,
+        "compliance_std_m": static.contact_compliance_std_m,
+    }
+    frequency = {"frequency_rad_s": w, "frequency_std_rad_s": sigma_w}
+    tries = [{**frequency, **lever, **compliance}, {**lever, **compliance}] if rigid else []
+    fusion = None
+    for channels in [*tries, lever]:
+        fusion = fuse_contact(contact_grid_m, w1_rad_s, **channels)
+        if fusion.agree:
+            break
+    assert fusion is not None
+    if not math.isfinite(fusion.contact_m):
+        return None
+    cands = estimate.candidates_m
+    freq_contact = min(cands, key=lambda c: abs(c - fusion.contact_m)) if cands else math.nan
+    return ContactChannels(a, b, static, fusion, freq_contact, sigma_w, math.nan)
+
+
+def _adopted(
+    estimate: ContactEstimate | None, channels: ContactChannels
+) -> tuple[ContactEstimate | None, EstimateSource]:
+    """The hold's estimate with the fused contact point and its uncertainty."""
+    fusion = channels.fusion
+    source: EstimateSource = (
+        "fused" if channels.static.object_rigid else "lever arm (compliant object)"
+    )
+    if estimate is None:
+        return None, "none"
+    return (
+        dataclasses.replace(
+            estimate, contact_m=fusion.contact_m, uncertainty_m=fusion.uncertainty_m
+        ),
+        source,
+    )

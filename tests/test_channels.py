@@ -1,0 +1,228 @@
+"""The contact channels: the lever arm and the rotational compliance against a finite
+element press (several beams, a rigid or a soft object, a compliant clamp), the levels
+fitted through a ring, the fusion with the frequency, and the static probe on the twin."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from flexantenna.beam.fem import BeamMesh, element_matrices
+from flexantenna.control.channels import (
+    AGREE_SIGMAS,
+    LoadLevel,
+    fuse_contact,
+    levels_through_ring,
+    static_channels,
+)
+from flexantenna.control.settings import ExperimentSettings
+from flexantenna.experiments.prepare import calibrated_params
+from flexantenna.experiments.run import run_scenario
+from flexantenna.experiments.scenario import Scenario
+from flexantenna.params import BeamParams, SystemParams
+
+RTOL_FEM = 1e-8
+"""Hermite cubics are exact for a point load at a node: the press's reactions are the
+closed form's to round-off (cond(K) ~ 1e8 at 12 elements)."""
+
+
+def _press(
+    beam: BeamParams, lc_m: float, k_obj: float, clamp: float, theta_rad: float
+) -> LoadLevel:
+    """A finite element rod turned by ``theta_rad`` at the motor onto a spring ``k_obj``
+    at ``lc_m`` (its surface where the undeformed rod is at ``theta_rad = 0.01``),
+    through a clamp of rotational compliance ``clamp``: the clamp's moment and shear
+    from the first element's stiffness, the motor angle as given."""
+    mesh = BeamMesh.build(beam, 12, extra_nodes_m=[lc_m])
+    node = mesh.node_index(lc_m)
+    dof = mesh.dof_v(node)
+    z0 = 0.01 * lc_m
+
+    def reactions(root_rad: float) -> tuple[float, float]:
+        # The rod's root turned by root_rad; elastic DOFs q relative to that rigid turn.
+        # Spring on the contact node: f = -k (root lc + q_c - z0) when pressing.
+        k = mesh.stiffness.copy()
+        k[dof, dof] += k_obj
+        load = np.zeros(k.shape[0])
+        load[dof] = -k_obj * (root_rad * lc_m - z0)
+        q = np.linalg.solve(k, load)
+        ke, _ = element_matrices(mesh.nodes_m[1], beam.flexural_rigidity_nm2, 1.0)
+        shear, moment = ke[0:2, 2:4] @ q[0:2]  # the rod's load on the clamp, as pressed
+        return float(shear), float(moment)
+
+    # The root's angle, with the clamp: root = theta - clamp * moment(root), linear in root.
+    _, m0 = reactions(0.0)
+    _, m1 = reactions(1.0)
+    root = (theta_rad - clamp * m0) / (1.0 + clamp * (m1 - m0))
+    shear, moment = reactions(root)
+    return LoadLevel(moment, 0.0, shear, 0.0, theta_rad, 0.0, samples=1)
+
+
+@pytest.mark.parametrize("lc_nd", [0.3, 0.8, 1.0])
+@pytest.mark.parametrize("k_ratio", [math.inf, 0.2])
+@pytest.mark.parametrize("clamp_ratio", [0.0, 0.05])
+def test_the_channels_are_the_finite_element_press(
+    beam: BeamParams, lc_nd: float, k_ratio: float, clamp_ratio: float
+) -> None:
+    """Lever arm, compliance and the object's stiffness from two presses of the same rod:
+    a rigid object (a spring a million times stiffer than the rod at the contact) and one
+    five times softer, a rigid and a compliant clamp."""
+    L, ei = beam.length_m, beam.flexural_rigidity_nm2
+    lc = lc_nd * L
+    rod = 3 * ei / lc**3  # the rod's stiffness at the contact (N/m)
+    k_obj = 1e6 * rod if math.isinf(k_ratio) else k_ratio * rod
+    clamp = clamp_ratio * lc / (3 * ei)  # a share of the rod's rotational compliance
+    a = _press(beam, lc, k_obj, clamp, 0.02)
+    b = _press(beam, lc, k_obj, clamp, 0.03)
+    assert b.force_n > a.force_n > 0 and b.torque_nm > a.torque_nm > 0
+    ch = static_channels(a, b, ei, clamp_compliance_rad_per_nm=clamp)
+    assert ch.lever_m == pytest.approx(lc, rel=RTOL_FEM)
+    expected = lc / (3 * ei) + 1 / (k_obj * lc**2) + clamp
+    assert ch.compliance_rad_per_nm == pytest.approx(expected, rel=RTOL_FEM)
+    assert ch.object_compliance_m_per_n == pytest.approx(
+        1 / k_obj, rel=1e-5, abs=RTOL_FEM * lc**3 / ei
+    )
+    if math.isinf(k_ratio):
+        assert ch.contact_compliance_m == pytest.approx(lc, rel=1e-5)
+    else:
+        assert not ch.object_rigid
+        assert ch.object_stiffness_n_per_m == pytest.approx(k_obj, rel=1e-5)
+
+
+def test_a_soft_object_read_with_noise_is_resolved_or_bounded() -> None:
+    """With the levels' errors, a compliance well above its deviation gives the stiffness;
+    one within it, a lower bound that the true stiffness exceeds."""
+    beam = BeamParams()
+    ei, lc = beam.flexural_rigidity_nm2, 0.4 * beam.length_m
+    for k_obj, resolved in ((30.0, True), (1e5, False)):
+        a = _press(beam, lc, k_obj, 0.0, 0.02)
+        b = _press(beam, lc, k_obj, 0.0, 0.03)
+        noisy = [dataclasses.replace(x, force_std_n=1e-4, torque_std_nm=1e-5) for x in (a, b)]
+        ch = static_channels(*noisy, ei)
+        assert ch.object_rigid is not resolved
+        assert ch.object_stiffness_min_n_per_m < k_obj
+        if resolved:
+            assert ch.object_stiffness_n_per_m == pytest.approx(k_obj, rel=0.05)
+
+
+def test_levels_are_read_through_a_decaying_ring_and_a_creep() -> None:
+    """The level at the window's middle, within its reported error: three signals sharing
+    a ring (as the torque, the force and the angle of one window do), over 200 seeds; the
+    reported error matches the spread of the errors."""
+    ts, n, w = 1e-3, 300, 2 * math.pi * 64.0
+    t = np.arange(n) * ts
+    u = t - t[-1] / 2
+    truth = np.array([0.05, 0.2, 0.3])
+    z = []
+    reported = []
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        ring = np.exp(-6.0 * t) * np.cos(w * t + rng.uniform(0, 2 * np.pi))
+        creep = 0.02 * u - 0.5 * u**2
+        noise = np.array([5e-4, 15e-3, 1e-5])
+        y = truth + np.outer(ring, [0.01, 0.03, 1e-4]) + np.outer(creep, [0.1, 0.3, 0.01])
+        y = y + rng.standard_normal((n, 3)) * noise
+        level, err = levels_through_ring(y, ts, w)
+        z.append((level - truth) / err)
+        reported.append(err / noise * math.sqrt(n))
+    z_arr = np.asarray(z)
+    assert np.mean(np.abs(z_arr) <= 2.0, axis=0) == pytest.approx(0.95, abs=0.05)
+    assert np.std(z_arr, axis=0) == pytest.approx(1.0, abs=0.2)
+    # A constant of white noise alone: the mean's error, near noise / sqrt(n) (the creep
+    # and the ring's columns widen it a little).
+    assert np.all(np.asarray(reported) > 0.9) and np.all(np.asarray(reported) < 3.0)
+
+
+def _peaked_table() -> tuple[np.ndarray, np.ndarray]:
+    """A ``w1(lc)`` like the rod's: rising, a flat peak at 0.8, falling (rad/s)."""
+    lc = np.linspace(0.01, 0.475, 1000)
+    return lc, 400.0 - 2.0e4 * (lc - 0.38) ** 2
+
+
+def test_the_static_channels_choose_the_branch_and_carry_the_peak() -> None:
+    lc, w1 = _peaked_table()
+    w_meas = float(np.interp(0.3, lc, w1))  # branches at 0.30 and 0.46
+    for lever, expected in ((0.30, 0.30), (0.46, 0.46)):
+        f = fuse_contact(
+            lc, w1, frequency_rad_s=w_meas, frequency_std_rad_s=0.4,
+            lever_m=lever + 0.002, lever_std_m=0.005,
+        )  # fmt: skip
+        assert f.contact_m == pytest.approx(expected, abs=1e-3)
+        assert f.agree and f.channels == ("frequency", "lever")
+    # At the peak the frequency says little: the lever arm and the compliance carry it,
+    # with their combined deviation.
+    f = fuse_contact(
+        lc, w1, frequency_rad_s=400.0, frequency_std_rad_s=0.4,
+        lever_m=0.381, lever_std_m=0.003, compliance_m=0.379, compliance_std_m=0.001,
+    )  # fmt: skip
+    combined = 1 / math.sqrt(1 / 0.003**2 + 1 / 0.001**2)
+    weighted = (0.381 / 0.003**2 + 0.379 / 0.001**2) * combined**2
+    assert f.contact_m == pytest.approx(weighted, abs=2e-4)
+    assert f.uncertainty_m == pytest.approx(combined, rel=0.3)
+    assert f.uncertainty_m <= 0.001
+    # Two channels far apart: the fusion says they disagree.
+    f = fuse_contact(lc, w1, lever_m=0.30, lever_std_m=0.001, compliance_m=0.32,
+                     compliance_std_m=0.001)  # fmt: skip
+    assert not f.agree and max(map(abs, f.normalized_residuals)) > AGREE_SIGMAS
+    # No channel, no estimate; a bad table is refused.
+    assert math.isnan(fuse_contact(lc, w1).contact_m)
+    with pytest.raises(ValueError, match="increase"):
+        fuse_contact(lc[::-1], w1, lever_m=0.3, lever_std_m=0.01)
+
+
+PROBE = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_average_s=0.3)
+
+
+@pytest.fixture(scope="module")
+def calibrated() -> SystemParams:
+    params, _ = calibrated_params(SystemParams())
+    return params
+
+
+@pytest.mark.parametrize(("axis", "lc"), [("azimuth", 0.8), ("elevation", 0.3)])
+def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
+    calibrated: SystemParams, axis: str, lc: float
+) -> None:
+    """On the twin: the fused estimate within a millimetre and within three of its
+    deviations, the three channels fused and in agreement, the object rigid, the force
+    held at its target; at lc 0.8 the frequency alone is off by several millimetres."""
+    scenario = Scenario(axis=axis, contact_nd=lc, seed=2)  # type: ignore[arg-type]
+    r = run_scenario(calibrated, scenario, settings=PROBE)
+    m = r.metrics
+    assert m.final_state == "completed" and m.estimate_source == "fused"
+    assert m.fused_channels == "frequency;lever;compliance" and m.channels_agree
+    assert abs(m.contact_error_mm) <= min(1.0, 3 * m.contact_uncertainty_mm)
+    assert m.object_rigid and math.isnan(m.object_stiffness_n_per_m)
+    assert abs(m.force_error_pct) < 2.0
+    assert 0.7 < m.estimate_ready_s < 3.0  # the hold's window, then the press
+    stage = r.series["stage"]
+    assert np.any(stage == 6)  # the probe ran (its code, after the older kinds)
+
+
+def test_the_probe_reads_a_soft_objects_stiffness(calibrated: SystemParams) -> None:
+    """A 300 N/m object at lc 0.4: its stiffness within 15 %, the contact from the lever
+    arm alone (the ring's frequency and the compliance both hold the object's)."""
+    from flexantenna.twin import place_cylinder
+
+    obj = place_cylinder(calibrated, "azimuth", 0.4, theta_e_rad=0.08)
+    soft = dataclasses.replace(obj, stiffness_n_m=300.0)
+    assert soft.stiffness_n_m == 300.0
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin
+
+    twin = DigitalTwin(calibrated, [soft], seed=3)
+    sup = Supervisor(controller_config(calibrated), PROBE, axis="azimuth")
+    run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, PROBE))
+    ch = sup.channels
+    assert ch is not None and sup.final_state == "completed"
+    assert not ch.static.object_rigid
+    assert ch.static.object_stiffness_n_per_m == pytest.approx(300.0, rel=0.15)
+    assert ch.fusion.channels == ("lever",)
+    assert sup.estimate_source == "lever arm (compliant object)"
+    L = calibrated.beam.length_m
+    assert abs(ch.fusion.contact_m - 0.4 * L) <= 3 * ch.fusion.uncertainty_m
