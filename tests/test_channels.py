@@ -30,35 +30,51 @@ closed form's to round-off (cond(K) ~ 1e8 at 12 elements)."""
 
 
 def _press(
-    beam: BeamParams, lc_m: float, k_obj: float, clamp: float, theta_rad: float
+    beam: BeamParams,
+    lc_m: float,
+    k_obj: float,
+    clamp: float,
+    theta_rad: float,
+    *,
+    weight_n_per_m: float = 0.0,
+    touch_rad: float = 0.01,
 ) -> LoadLevel:
     """A finite element rod turned by ``theta_rad`` at the motor onto a spring ``k_obj``
-    at ``lc_m`` (its surface where the undeformed rod is at ``theta_rad = 0.01``),
-    through a clamp of rotational compliance ``clamp``: the clamp's moment and shear
-    from the first element's stiffness, the motor angle as given."""
+    at ``lc_m`` (its surface where the undeformed rod is at ``touch_rad``), through a
+    clamp of rotational compliance ``clamp``, its weight ``weight_n_per_m cos(theta)``
+    across it: the clamp's moment and shear from the first element's stiffness, the free
+    rod's weight taken out (as the controller does), the motor angle as given."""
     mesh = BeamMesh.build(beam, 12, extra_nodes_m=[lc_m])
     node = mesh.node_index(lc_m)
     dof = mesh.dof_v(node)
-    z0 = 0.01 * lc_m
+    z0 = touch_rad * lc_m
+    weight = weight_n_per_m * math.cos(theta_rad) / beam.linear_density_kg_m
 
-    def reactions(root_rad: float) -> tuple[float, float]:
+    def reactions(root_rad: float, k_spring: float = k_obj) -> tuple[float, float]:
         # The rod's root turned by root_rad; elastic DOFs q relative to that rigid turn.
-        # Spring on the contact node: f = -k (root lc + q_c - z0) when pressing.
+        # Spring on the contact node: f = -k (root lc + q_c - z0) when pressing; the
+        # weight pulls the other way.
         k = mesh.stiffness.copy()
-        k[dof, dof] += k_obj
-        load = np.zeros(k.shape[0])
-        load[dof] = -k_obj * (root_rad * lc_m - z0)
+        k[dof, dof] += k_spring
+        load = -mesh.gravity_load_n(weight)
+        load[dof] -= k_spring * (root_rad * lc_m - z0)
         q = np.linalg.solve(k, load)
         ke, _ = element_matrices(mesh.nodes_m[1], beam.flexural_rigidity_nm2, 1.0)
         shear, moment = ke[0:2, 2:4] @ q[0:2]  # the rod's load on the clamp, as pressed
+        # (The first element's own weight acts on the clamp directly: it is in the free
+        # rod's as well, and cancels below.)
         return float(shear), float(moment)
+
+    free_shear, free_moment = reactions(0.0, 0.0)
 
     # The root's angle, with the clamp: root = theta - clamp * moment(root), linear in root.
     _, m0 = reactions(0.0)
     _, m1 = reactions(1.0)
     root = (theta_rad - clamp * m0) / (1.0 + clamp * (m1 - m0))
     shear, moment = reactions(root)
-    return LoadLevel(moment, 0.0, shear, 0.0, theta_rad, 0.0, samples=1)
+    return LoadLevel(
+        moment - free_moment, 0.0, shear - free_shear, 0.0, theta_rad, 0.0, samples=1
+    )
 
 
 @pytest.mark.parametrize("lc_nd", [0.3, 0.8, 1.0])
@@ -90,6 +106,26 @@ def test_the_channels_are_the_finite_element_press(
     else:
         assert not ch.object_rigid
         assert ch.object_stiffness_n_per_m == pytest.approx(k_obj, rel=1e-5)
+
+
+@pytest.mark.parametrize("lc_nd", [0.5, 1.0])
+def test_the_rods_weight_is_given_back_to_the_compliance(beam: BeamParams, lc_nd: float) -> None:
+    """Turned far against gravity (as the elevation is), the rod weighs less across it at
+    the second load and sags less: the compliance reads short unless that is given back;
+    the lever arm does not see it (the weight's share on the object acts at the contact)."""
+    from flexantenna.control.channels import weight_shift_rad
+
+    L, ei = beam.length_m, beam.flexural_rigidity_nm2
+    lc = lc_nd * L
+    k_obj = 1e6 * 3 * ei / lc**3
+    w = 100 * beam.linear_density_kg_m * 9.81  # heavy, so the effect is plain
+    a, b = (_press(beam, lc, k_obj, 0.0, th, weight_n_per_m=w, touch_rad=0.25) for th in (0.3, 0.6))
+    plain = static_channels(a, b, ei)
+    assert plain.lever_m == pytest.approx(lc, rel=RTOL_FEM)
+    assert abs(plain.contact_compliance_m / lc - 1) > 1e-4
+    shift = weight_shift_rad(lc, L, ei, w * math.cos(0.3), w * math.cos(0.6))
+    given_back = static_channels(a, b, ei, weight_shift_rad=shift)
+    assert given_back.contact_compliance_m == pytest.approx(lc, rel=1e-5)
 
 
 def test_a_soft_object_read_with_noise_is_resolved_or_bounded() -> None:

@@ -277,7 +277,9 @@ def test_deadline_timer_counts_an_injected_stall_and_realigns() -> None:
     time.sleep(0.004)  # the plant's step overran
     woke += [plant.wait(), plant.wait()]
     assert plant.stats.late_ticks == 1
-    assert woke[2] - woke[1] >= 0.9e-3  # no burst after the stall
+    # No burst after the stall: a burst would wake twice at once (a gap near 0); the gap is
+    # a period less the second wake-up's own lateness (0.1-0.3 ms on a loaded machine).
+    assert woke[2] - woke[1] >= 0.5e-3
 
 
 # --------------------------------------------------------------------- the [hardware] section

@@ -44,6 +44,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = load_settings(args.settings) if args.settings else ExperimentSettings()
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
+    if args.probe is not None:
+        settings = dataclasses.replace(settings, probe_force_n=args.probe)
     if args.hardware is not None:
         return run_on_rig_cli(args, settings)
     if args.hil is not None:
@@ -313,6 +315,14 @@ def add_commands(
         type=number,
         metavar="N",
         help="force target (N); default: the settings' (0.15 N unless --settings says)",
+    )
+    p.add_argument(
+        "--probe",
+        type=number,
+        metavar="N",
+        help="the static probe after the hold, pressing to this force (N; 0: none): the "
+        "contact point from the lever arm and the rotational compliance with the frequency, "
+        "and the object's stiffness",
     )
     p.add_argument(
         "--settings",

@@ -38,6 +38,7 @@ __all__ = [
     "levels_through_ring",
     "load_level",
     "static_channels",
+    "weight_shift_rad",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -218,12 +219,41 @@ def _ratio(num: float, num_std: float, den: float, den_std: float) -> tuple[floa
     return r, math.hypot(num_std / den, r * den_std / den)
 
 
+def weight_shift_rad(
+    contact_m: float,
+    length_m: float,
+    flexural_rigidity_nm2: float,
+    weight_a_n_per_m: float,
+    weight_b_n_per_m: float,
+) -> float:
+    """How much less the motor turns between two loads because the rod's own weight across
+    it changed (the elevation's ``rho g cos(theta)``): the cantilever's sag under a uniform
+    load, at the contact, ``q lc^2 (6 L^2 - 4 L lc + lc^2) / (24 EI)``, over ``lc`` (rad;
+    positive where the rod weighs less at the second load).
+
+    Parameters
+    ----------
+    contact_m : float
+        The contact point (m).
+    length_m : float
+        The rod's length (m).
+    flexural_rigidity_nm2 : float
+        Its ``EI`` (N m^2).
+    weight_a_n_per_m, weight_b_n_per_m : float
+        The weight per length across the rod at the two loads (N/m).
+    """
+    lc, L = contact_m, length_m
+    shape = lc * (6 * L * L - 4 * L * lc + lc * lc) / (24 * flexural_rigidity_nm2)
+    return (weight_a_n_per_m - weight_b_n_per_m) * shape
+
+
 def static_channels(
     a: LoadLevel,
     b: LoadLevel,
     flexural_rigidity_nm2: float,
     *,
     clamp_compliance_rad_per_nm: float = 0.0,
+    weight_shift_rad: float = 0.0,
 ) -> StaticChannels:
     """The lever arm, the rotational compliance and the object's stiffness between two
     loads on the same contact.
@@ -236,13 +266,16 @@ def static_channels(
         The rod's ``EI`` (N m^2).
     clamp_compliance_rad_per_nm : float
         The clamp's rotational compliance (rad / N m; 0: rigid).
+    weight_shift_rad : float
+        What the rod's own weight saved the motor's turn from ``a`` to ``b``
+        (:func:`weight_shift_rad`; 0 on the azimuth).
     """
     ei = flexural_rigidity_nm2
     d_tau = b.torque_nm - a.torque_nm
     d_tau_std = math.hypot(a.torque_std_nm, b.torque_std_nm)
     d_f = b.force_n - a.force_n
     d_f_std = math.hypot(a.force_std_n, b.force_std_n)
-    d_th = b.angle_rad - a.angle_rad
+    d_th = b.angle_rad - a.angle_rad + weight_shift_rad
     d_th_std = math.hypot(a.angle_std_rad, b.angle_std_rad)
     lever, lever_std = _ratio(d_tau, d_tau_std, d_f, d_f_std)
     lever_std = math.hypot(lever_std, LEVER_FLOOR * lever)

@@ -21,7 +21,13 @@ from array import array
 import numpy as np
 
 from .background import BackgroundJob
-from .channels import ContactChannels, fuse_contact, load_level, static_channels
+from .channels import (
+    ContactChannels,
+    fuse_contact,
+    load_level,
+    static_channels,
+    weight_shift_rad,
+)
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
 from .estimator import ContactEstimate, ring_frequency_std_rad_s
@@ -169,6 +175,8 @@ class _ProbeInputs:
     contact_grid_m: np.ndarray
     w1_rad_s: np.ndarray
     flexural_rigidity_nm2: float
+    length_m: float
+    weight_n_per_m: float
 
     @classmethod
     def of(
@@ -192,6 +200,12 @@ class _ProbeInputs:
             contact_grid_m=tables.contact_nd * tables.params.beam.length_m,
             w1_rad_s=w1,
             flexural_rigidity_nm2=ctx.robot.beam.flexural_rigidity_nm2,
+            length_m=ctx.robot.beam.length_m,
+            weight_n_per_m=(
+                ctx.robot.beam.linear_density_kg_m * ctx.robot.gravity_m_s2
+                if ctx.axis_index == 1
+                else 0.0
+            ),
         )
 
     def run(self) -> ContactChannels | None:
@@ -203,6 +217,8 @@ class _ProbeInputs:
             self.contact_grid_m,
             self.w1_rad_s,
             self.flexural_rigidity_nm2,
+            length_m=self.length_m,
+            weight_n_per_m=self.weight_n_per_m,
         )
 
 
@@ -214,6 +230,9 @@ def probe_channels(
     contact_grid_m: np.ndarray,
     w1_rad_s: np.ndarray,
     flexural_rigidity_nm2: float,
+    *,
+    length_m: float = math.nan,
+    weight_n_per_m: float = 0.0,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
 
@@ -232,6 +251,12 @@ def probe_channels(
         The frequency table: contact points (m) and first pinned frequencies (rad/s).
     flexural_rigidity_nm2 : float
         The rod's ``EI`` of the controller's model (N m^2).
+    length_m : float
+        Its length (m), for the weight's share.
+    weight_n_per_m : float
+        Its weight per length where the probe turns it against gravity (the elevation's
+        ``rho g``; N/m), 0 where not: the sag the weight's change between the loads
+        takes away from the turn (:func:`~.channels.weight_shift_rad`) is given back.
     """
     torque_hold, force_hold, angle_hold = hold
     n = force_hold.size
@@ -239,6 +264,14 @@ def probe_channels(
     a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
     b = load_level(*press, sample_time_s, w)
     static = static_channels(a, b, flexural_rigidity_nm2)
+    if weight_n_per_m:
+        # The weight's sag at the contact the compliance gives, once (its share is small).
+        shift = weight_shift_rad(
+            static.contact_compliance_m, length_m, flexural_rigidity_nm2,
+            weight_n_per_m * math.cos(a.angle_rad), weight_n_per_m * math.cos(b.angle_rad),
+        )  # fmt: skip
+        if math.isfinite(shift):
+            static = static_channels(a, b, flexural_rigidity_nm2, weight_shift_rad=shift)
     sigma_w = (
         ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
         if math.isfinite(w) and w > 0

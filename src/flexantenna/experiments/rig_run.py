@@ -27,9 +27,10 @@ from ..files import staging, write_atomic, write_text
 from ..jsonutil import jsonable
 from ..params import SystemParams
 from ..rig.rtloop import realtime
+from .contact_scoring import scored_estimate
 from .prepare import controller_config, max_run_time_s
 from .results import RAW_COLUMNS, RunMetrics
-from .scoring import controller_metrics, scored_estimate
+from .scoring import controller_metrics
 
 __all__ = ["NO_TRUTH", "RigRun", "calibrate_on_rig", "run_on_rig", "write_rig_run"]
 

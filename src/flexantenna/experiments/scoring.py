@@ -13,17 +13,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.estimator import ContactEstimate, with_uncertainty
+from ..control.estimator import ContactEstimate
 from ..control.retract import REST_SAMPLES
 from ..control.settings import ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import GroundTruth, twin_frequencies_nd
+from .contact_scoring import channel_metrics, scored_estimate
 from .results import MeasuredMetrics, RunMetrics
 from .scenario import Scenario
 
@@ -41,7 +41,6 @@ __all__ = [
     "over_limit_after_trip_ms",
     "period_mean",
     "score_run",
-    "scored_estimate",
     "settling_time",
     "tracking_errors",
 ]
@@ -53,22 +52,6 @@ FINAL_WINDOW_S = 0.5
 """The final value is the mean of the last 0.5 s."""
 REST_COUNTS = 2
 """At rest at the end: each motor within two encoder counts over the last REST_SAMPLES."""
-
-
-def scored_estimate(sup: Supervisor) -> ContactEstimate | None:
-    """The supervisor's contact estimate with its uncertainty, computed from the hold
-    window after the run (the real-time tick leaves it out).
-
-    Parameters
-    ----------
-    sup : Supervisor
-        The controller after the run.
-    """
-    est = sup.estimate
-    if est is None or sup.hold_window is None or math.isfinite(est.uncertainty_m):
-        return est  # none to compute, or the static probe's fusion gave it
-    torque = sup.hold_window[0]
-    return with_uncertainty(sup.config.tables, est, torque, sup.ts, table=sup.settings.estimator)
 
 
 def longest_run(flags: NDArray[np.bool_]) -> int:
@@ -229,42 +212,6 @@ def controller_metrics(
         settled=settled,
     )
     return dataclasses.replace(metrics, measured=measured)
-
-
-def channel_metrics(sup: Supervisor) -> dict[str, Any]:
-    """The contact channels' fields of :class:`RunMetrics` (the static probe's, where it
-    ran; the frequency's alone otherwise).
-
-    Parameters
-    ----------
-    sup : Supervisor
-        The controller after the run.
-    """
-    est, ch, t_det = sup.estimate, sup.channels, sup.impact_time_s
-    hold_ready = (
-        sup.force_start_s - t_det
-        if ch is None and sup.force_start_s is not None and t_det is not None
-        else math.nan
-    )
-    if ch is None:
-        frequency = (
-            est.contact_m if est is not None and sup.estimate_source == "frequency" else math.nan
-        )
-        return {"contact_frequency_mm": frequency * 1e3, "estimate_ready_s": hold_ready}
-    st, fu = ch.static, ch.fusion
-    return {
-        "contact_frequency_mm": ch.frequency_contact_m * 1e3,
-        "contact_lever_mm": st.lever_m * 1e3,
-        "contact_lever_uncertainty_mm": st.lever_std_m * 1e3,
-        "contact_compliance_mm": st.contact_compliance_m * 1e3,
-        "contact_compliance_uncertainty_mm": st.contact_compliance_std_m * 1e3,
-        "fused_channels": ";".join(fu.channels),
-        "channels_agree": fu.agree,
-        "object_rigid": st.object_rigid,
-        "object_stiffness_n_per_m": math.nan if st.object_rigid else st.object_stiffness_n_per_m,
-        "object_stiffness_min_n_per_m": st.object_stiffness_min_n_per_m,
-        "estimate_ready_s": ch.ready_s - t_det if t_det is not None else math.nan,
-    }
 
 
 def score_run(

@@ -18,6 +18,7 @@ RUN_FIGURES = (
     "fig10_stage1_free_motion.png",
     "fig12_stage2_post_impact.png",
     "fig14_stage3_force_control.png",
+    "probe_static_press.png",
 )
 """Every figure :func:`plot_run_figures` may draw (a stage the run never reached has none)."""
 
@@ -25,6 +26,7 @@ _STAGE_COLORS = {
     "tare": "0.92",
     "sweep": "#dbe9f6",
     "hold": "#fde7c8",
+    "probe": "#eadcf4",
     "force": "#dff2da",
     "retract": "#f6d5d5",
 }
@@ -56,6 +58,7 @@ def plot_run(
         "tare": "tare",
         "sweep": "1: sweep",
         "hold": "2: hold",
+        "probe": "probe",
         "force": "3: force",
         "retract": "retract",
     }
@@ -175,6 +178,7 @@ def plot_run_figures(result: RunResult) -> dict[str, Figure]:
         ("fig10_stage1_free_motion.png", "sweep", "Stage 1: free motion and impact (Fig. 10)"),
         ("fig12_stage2_post_impact.png", "hold", "Stage 2: post-impact hold (Fig. 12)"),
         ("fig14_stage3_force_control.png", "force", "Stage 3: force control (Fig. 14)"),
+        ("probe_static_press.png", "probe", "The static probe: a second load on the contact"),
     )
     for name, stage_name, label in views:
         window = span(stage_name, 0.02)
