@@ -11,13 +11,8 @@ import numpy as np
 import pytest
 
 from flexantenna.beam.fem import BeamMesh, element_matrices
-from flexantenna.control.channels import (
-    AGREE_SIGMAS,
-    LoadLevel,
-    fuse_contact,
-    levels_through_ring,
-    static_channels,
-)
+from flexantenna.control.channels import LoadLevel, levels_through_ring, static_channels
+from flexantenna.control.fusion import AGREE_SIGMAS, fuse_contact
 from flexantenna.control.settings import ExperimentSettings
 from flexantenna.experiments.prepare import calibrated_params
 from flexantenna.experiments.run import run_scenario

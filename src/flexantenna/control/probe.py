@@ -21,16 +21,11 @@ from array import array
 import numpy as np
 
 from .background import BackgroundJob
-from .channels import (
-    ContactChannels,
-    fuse_contact,
-    load_level,
-    static_channels,
-    weight_shift_rad,
-)
+from .channels import ContactChannels, load_level, static_channels, weight_shift_rad
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
 from .estimator import ContactEstimate, ring_frequency_std_rad_s
+from .fusion import fuse_contact
 from .measure import Measure
 from .retract import smoothstep
 from .settings import EstimateSource, StageName

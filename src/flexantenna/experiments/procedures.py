@@ -122,8 +122,9 @@ def _number(value: Any) -> float:
 
 def contact_errors_by_grid(rows: Sequence[Row]) -> dict[str, dict[str, float]]:
     """Per grid: how many estimates, their mean and largest absolute error (mm), the
-    fractions within 1 and 2 mm, the share the estimator's own uncertainty covers, and the
-    mean estimation window (s).
+    fractions within 1 and 2 mm, the share the estimator's own uncertainty covers (and
+    twice it), the mean estimation window (s); and, where the static probe ran, each
+    channel's mean and largest error alone (``frequency_``, ``lever_``, ``compliance_``).
 
     Parameters
     ----------
@@ -149,6 +150,23 @@ def contact_errors_by_grid(rows: Sequence[Row]) -> dict[str, dict[str, float]]:
             "covered_by_uncertainty": float(np.mean(np.abs(raw[ok]) <= unc[ok]))
             if ok.any()
             else float("nan"),
+            "covered_by_twice_the_uncertainty": float(np.mean(np.abs(raw[ok]) <= 2 * unc[ok]))
+            if ok.any()
+            else float("nan"),
             "estimation_window_s": float(np.mean(win)) if win else float("nan"),
         }
+        if any(r.get("fused_channels") for r in sel):
+            true = np.array([_number(r.get("contact_true_mm")) for r in sel], dtype=float)
+            for channel in ("frequency", "lever", "compliance"):
+                alone = np.array(
+                    [_number(r.get(f"contact_{channel}_mm")) for r in sel], dtype=float
+                )
+                e = np.abs(alone - true)
+                e = e[np.isfinite(e)]
+                out[grid][f"{channel}_mean_abs_error_mm"] = (
+                    float(np.mean(e)) if e.size else float("nan")
+                )
+                out[grid][f"{channel}_max_abs_error_mm"] = (
+                    float(np.max(e)) if e.size else float("nan")
+                )
     return out

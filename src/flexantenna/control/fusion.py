@@ -1,0 +1,133 @@
+"""The contact point from every channel at hand, by likelihood over ``lc``: the ring's
+frequency through the table ``w1(lc)`` (two branches about its peak), the static probe's
+lever arm and compliance directly (:mod:`.channels`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["AGREE_SIGMAS", "ContactFusion", "fuse_contact"]
+
+FloatArray = NDArray[np.float64]
+
+AGREE_SIGMAS = 3.0
+"""Channels agree when each lies within this many of its standard deviations of the
+fused estimate (beyond it: a contact that slid, an object that moved, a soft object read
+as rigid)."""
+
+@dataclass(frozen=True)
+class ContactFusion:
+    """The contact point from every channel at hand.
+
+    Attributes
+    ----------
+    contact_m : float
+        The most likely ``lc`` (m); NaN if no channel gave one.
+    uncertainty_m : float
+        Its standard deviation (m): the posterior's spread over the contact grid, or the
+        curvature's at the estimate where that is narrower than the grid can show.
+    channels : tuple of str
+        The channels fused (``frequency``, ``lever``, ``compliance``).
+    agree : bool
+        Every fused channel lies within :data:`AGREE_SIGMAS` of its deviations of the
+        estimate.
+    normalized_residuals : tuple of float
+        Each fused channel's residual at the estimate over its deviation, in ``channels``'
+        order.
+    """
+
+    contact_m: float
+    uncertainty_m: float
+    channels: tuple[str, ...]
+    agree: bool
+    normalized_residuals: tuple[float, ...]
+
+
+def fuse_contact(
+    contact_grid_m: FloatArray,
+    w1_grid_rad_s: FloatArray,
+    *,
+    frequency_rad_s: float = math.nan,
+    frequency_std_rad_s: float = math.nan,
+    lever_m: float = math.nan,
+    lever_std_m: float = math.nan,
+    compliance_m: float = math.nan,
+    compliance_std_m: float = math.nan,
+) -> ContactFusion:
+    """The most likely contact point given the channels, each Gaussian in what it measures:
+    the frequency through the table ``w1(lc)`` (two branches about its peak), the lever
+    arm and the compliance's contact point directly.  A channel left NaN (or with no
+    finite, positive deviation) is left out.
+
+    Parameters
+    ----------
+    contact_grid_m : ndarray, shape (C,)
+        The contact points of the table (m), increasing.
+    w1_grid_rad_s : ndarray, shape (C,)
+        The first pinned frequency at each (rad/s).
+    frequency_rad_s, frequency_std_rad_s : float
+        The ring's measured frequency and its deviation (rad/s).
+    lever_m, lever_std_m : float
+        The lever arm and its deviation (m).
+    compliance_m, compliance_std_m : float
+        The compliance's contact point and its deviation (m), on a rigid object.
+    """
+    lc = np.asarray(contact_grid_m, dtype=float)
+    w1 = np.asarray(w1_grid_rad_s, dtype=float)
+    if lc.shape != w1.shape or lc.ndim != 1 or lc.size < 3 or np.any(np.diff(lc) <= 0):
+        raise ValueError("fuse_contact: the table's contact points must increase, 3 or more")
+
+    def usable(value: float, std: float) -> bool:
+        return math.isfinite(value) and math.isfinite(std) and std > 0
+
+    terms: list[tuple[str, float, float]] = []  # name, measured, deviation
+    if usable(frequency_rad_s, frequency_std_rad_s):
+        terms.append(("frequency", frequency_rad_s, frequency_std_rad_s))
+    if usable(lever_m, lever_std_m):
+        terms.append(("lever", lever_m, lever_std_m))
+    if usable(compliance_m, compliance_std_m):
+        terms.append(("compliance", compliance_m, compliance_std_m))
+    if not terms:
+        return ContactFusion(math.nan, math.nan, (), False, ())
+
+    def model(name: str, x: FloatArray) -> FloatArray:
+        return np.interp(x, lc, w1) if name == "frequency" else x
+
+    def log_like(x: FloatArray) -> FloatArray:
+        out = np.zeros_like(x)
+        for name, value, std in terms:
+            out -= 0.5 * ((model(name, x) - value) / std) ** 2
+        return out
+
+    # The modes on the table's grid, then each refined on a fine grid about it.
+    ll = log_like(lc)
+    i = int(np.argmax(ll))
+    lo, hi = lc[max(i - 1, 0)], lc[min(i + 1, lc.size - 1)]
+    fine = np.linspace(lo, hi, 401)
+    ll_fine = log_like(fine)
+    best = float(fine[int(np.argmax(ll_fine))])
+    # The spread: the posterior over the table's grid (two modes, a flat frequency), or
+    # the curvature at the estimate, whichever is the wider.
+    p = np.exp(ll - ll.max())
+    p /= p.sum()
+    grid_std = math.sqrt(float(np.sum(p * (lc - best) ** 2)))
+    h = 1e-6 * float(lc[-1])
+    info = 0.0
+    for name, _, std in terms:
+        slope = (
+            float(model(name, np.array([best + h]))[0] - model(name, np.array([best - h]))[0])
+            / (2 * h)
+        )
+        info += (slope / std) ** 2
+    curvature_std = 1.0 / math.sqrt(info) if info > 0 else math.inf
+    spacing = float(np.median(np.diff(lc)))
+    uncertainty = curvature_std if grid_std <= spacing else max(grid_std, curvature_std)
+    residuals = tuple(
+        float((model(name, np.array([best]))[0] - value) / std) for name, value, std in terms
+    )
+    agree = all(abs(r) <= AGREE_SIGMAS for r in residuals)
+    return ContactFusion(best, uncertainty, tuple(n for n, _, _ in terms), agree, residuals)
