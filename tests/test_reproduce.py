@@ -22,8 +22,8 @@ from flexantenna.reports.render import render_html
 
 # One worker runs the module under xdist: its tests share one reproduce run through the
 # module-scoped fixture, and one of them runs it again.  The run is the paper's grid at one
-# force target, the smallest (the largest relative errors): every table row, from 42
-# experiments instead of 126.
+# force target, the smallest (the largest relative errors): every table row, from 56
+# experiments instead of 168.
 pytestmark = pytest.mark.xdist_group("test_reproduce.reproduced")
 
 FORCE_N = 0.05
@@ -188,10 +188,12 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     # The paper's grid three times: its procedure, this project's, and this project's with
     # the fast force controller, on the same runs.
-    assert summary["campaign"]["total"] == 42 and summary["campaign"]["failed"] == {}
+    assert summary["campaign"]["total"] == 56 and summary["campaign"]["failed"] == {}
     assert f"--forces {FORCE_N:g}" in md
     assert set(summary["headline_project"]) == {"azimuth", "elevation"}
     assert set(summary["headline_fast"]) == {"azimuth", "elevation"}
+    assert set(summary["headline_probe"]) == {"azimuth", "elevation"}
+    assert "with the static probe" in md
     assert (out / "tables" / "table5_procedures.md").read_text().startswith("**Table 5, both")
     assert (out / "tables" / "table6_controllers.md").read_text().startswith("**Table 6, both")
 
@@ -200,11 +202,13 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     """Recompute cells of Tables 4-6 straight from results.csv, a second route."""
     with open(reproduced / "campaign" / "results.csv", newline="") as f:
         every = list(csv.DictReader(f))
-    assert len(every) == 42 and {r["grid"] for r in every} == {"paper", "project", "fast"}
+    grids = {"paper", "project", "probe", "fast"}
+    assert len(every) == 56 and {r["grid"] for r in every} == grids
     raw = [r for r in every if r["grid"] == "paper"]
     project = [r for r in every if r["grid"] == "project"]
     fast = [r for r in every if r["grid"] == "fast"]
-    assert len(raw) == len(project) == len(fast) == 14
+    probe = [r for r in every if r["grid"] == "probe"]
+    assert len(raw) == len(project) == len(fast) == len(probe) == 14
     # The same scenarios and noise seeds.
     key = ("axis", "contact_nd", "force_n", "seed")
     assert sorted(tuple(r[k] for k in key) for r in raw) == sorted(
@@ -245,6 +249,17 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         assert float(row["az_error_mm_project"]) == pytest.approx(
             np.mean([float(r["contact_error_mm"]) for r in sel])
         )
+    for lc in (0.5, 0.8):
+        row = next(r for r in both if r["lambda_c"] == str(lc))
+        sel = [r for r in probe if r["axis"] == "elevation" and float(r["contact_nd"]) == lc]
+        assert float(row["el_error_mm_probe"]) == pytest.approx(
+            np.mean([float(r["contact_error_mm"]) for r in sel])
+        )
+    # The probe's estimate: within a millimetre and fused from every channel, the peak
+    # (lc 0.8) included.
+    for r in probe:
+        assert r["final_state"] == "completed" and r["estimate_source"] == "fused"
+        assert abs(float(r["contact_error_mm"])) <= 1.0
     for r in project:
         assert r["final_state"] == "completed" and r["false_impacts"] == "0"
         assert float(r["contact_uncertainty_mm"]) > 0
@@ -315,15 +330,17 @@ def test_reproduce_again_reuses_every_experiment(
     argv = ["reproduce", "--forces", str(FORCE_N), "--out", str(reproduced), "--workers", "2"]
     assert main([*argv, "--json"]) == 0
     camp = json.loads(capsys.readouterr().out)["campaign"]
-    assert (camp["done_before"], camp["ran"]) == (42, 0)
+    assert (camp["done_before"], camp["ran"]) == (56, 0)
     assert (reproduced / "tables" / "table4.csv").read_text() == before
 
 
 def test_paper_campaign_is_the_papers_grid() -> None:
     c = paper_campaign(3)
     exps = c.experiments()
-    assert [g.name for g in c.grids] == ["paper", "project", "fast"]
-    assert len(exps) == 3 * 7 * 3 * 2 * 3
+    assert [g.name for g in c.grids] == ["paper", "project", "probe", "fast"]
+    assert len(exps) == 4 * 7 * 3 * 2 * 3
+    assert {e.settings().probe_force_n for e in exps if e.grid == "probe"} == {0.6}
+    assert {e.settings().probe_force_n for e in exps if e.grid != "probe"} == {0.0}
     assert {e.settings().controller for e in exps if e.grid == "fast"} == {"fast"}
     assert {e.settings().controller for e in exps if e.grid != "fast"} == {"paper"}
     assert {e.scenario.contact_nd for e in exps} == set(paper_data.CONTACTS)

@@ -15,6 +15,7 @@ from .paper_tables import _SHORT, ResultTable, _contacts, _mean, _mean_of, _valu
 
 __all__ = [
     "PAPER_GRID",
+    "PROBE_GRID",
     "PROJECT_GRID",
     "contact_errors_by_grid",
     "procedures_table",
@@ -27,6 +28,8 @@ PAPER_GRID = "paper"
 """The grid of ``campaigns/paper.toml`` that runs the paper's procedure."""
 PROJECT_GRID = "project"
 """Its grid that runs this project's default procedure on the same scenarios and seeds."""
+PROBE_GRID = "probe"
+"""Its grid that runs this project's procedure with the static probe, the same again."""
 
 
 def split_procedures(rows: Sequence[Row]) -> tuple[list[Row], list[Row]]:
@@ -43,9 +46,23 @@ def split_procedures(rows: Sequence[Row]) -> tuple[list[Row], list[Row]]:
     )
 
 
-def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: float) -> ResultTable:
+def probe_rows(rows: Sequence[Row]) -> list[Row]:
+    """The rows of this project's procedure with the static probe (by grid name).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The campaign's rows.
+    """
+    return [r for r in rows if r["grid"] == PROBE_GRID]
+
+
+def procedures_table(
+    paper: Sequence[Row], project: Sequence[Row], length_m: float, probe: Sequence[Row] = ()
+) -> ResultTable:
     """Table 5, both procedures on the same runs: the contact error and the detection delay
-    of the paper's procedure and of this project's, per contact point and axis.
+    of the paper's procedure and of this project's, per contact point and axis; with
+    ``probe``, the error and uncertainty of this project's procedure with the static probe.
 
     Parameters
     ----------
@@ -53,6 +70,8 @@ def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: flo
         The rows of each procedure (:func:`split_procedures`).
     length_m : float
         The rod's length (m).
+    probe : sequence of mapping
+        The same runs with the static probe (:func:`probe_rows`; none: no columns).
     """
     L_mm = length_m * 1e3
     columns, labels = ["lambda_c", "lc_star_mm"], ["λc", "lc* (mm)"]
@@ -74,6 +93,9 @@ def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: flo
             "delay (ms), its procedure",
             "this project",
         ]
+        if probe:
+            columns += [f"{s}_error_mm_probe", f"{s}_uncertainty_mm_probe"]
+            labels += ["error (mm), with the probe", "± (mm)"]
     body: list[tuple[Any, ...]] = []
     for lc in _contacts([*paper, *project]):
         row: list[Any] = [lc, lc * L_mm]
@@ -87,6 +109,11 @@ def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: flo
                 _mean(_values(paper, "impact_delay_ms", axis=a, contact_nd=lc)),
                 _mean(_values(project, "impact_delay_ms", axis=a, contact_nd=lc)),
             ]
+            if probe:
+                row += [
+                    _mean(_values(probe, "contact_error_mm", axis=a, contact_nd=lc)),
+                    _mean(_values(probe, "contact_uncertainty_mm", axis=a, contact_nd=lc)),
+                ]
         body.append(tuple(row))
     mean_row: list[Any] = ["mean |error|", None]
     for i in range(2, len(columns)):
@@ -103,6 +130,13 @@ def procedures_table(paper: Sequence[Row], project: Sequence[Row], length_m: flo
         "forces and "
         "repetitions; the last row is the mean of the absolute errors (and of the "
         "uncertainties and delays). ± is the estimator's own uncertainty."
+        + (
+            " With the probe: this project's procedure with the static probe after the hold "
+            "(a 0.6 N press; the lever arm and the rotational compliance fused with the "
+            "frequency; docs/estimation.md)."
+            if probe
+            else ""
+        )
     )
     return ResultTable(
         "table5_procedures",

@@ -101,9 +101,15 @@ def plot_fig15(rows: Sequence[Row]) -> Figure:
     )
 
 
-def plot_fig13(rows: Sequence[Row], length_m: float, project_rows: Sequence[Row] = ()) -> Figure:
+def plot_fig13(
+    rows: Sequence[Row],
+    length_m: float,
+    project_rows: Sequence[Row] = (),
+    probe_rows: Sequence[Row] = (),
+) -> Figure:
     """Fig. 13: estimated contact point against the real one, every experiment; with
-    ``project_rows``, a second panel of both procedures' errors along the rod.
+    ``project_rows``, a second panel of both procedures' errors along the rod (and of the
+    static probe's fused estimate, with ``probe_rows``).
 
     Parameters
     ----------
@@ -113,10 +119,12 @@ def plot_fig13(rows: Sequence[Row], length_m: float, project_rows: Sequence[Row]
         The rod's length (m).
     project_rows : sequence of mapping
         The same runs with this project's procedure (none: one panel).
+    probe_rows : sequence of mapping
+        The same runs with the static probe.
     """
     if project_rows:
         fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13.0, 6.0), layout="constrained")
-        _fig13_errors(ax2, rows, project_rows, length_m)
+        _fig13_errors(ax2, rows, project_rows, length_m, probe_rows)
     else:
         fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained")
     lo, hi = 0.0, length_m * 1e3
@@ -324,14 +332,22 @@ def plot_contact_error(rows: Sequence[Row]) -> Figure:
     return fig
 
 
-def _fig13_errors(ax: Axes, paper: Sequence[Row], project: Sequence[Row], length_m: float) -> None:
-    """Fig. 13's second panel: the contact error along the rod, both procedures, with the
-    project's own uncertainty and the paper's published errors."""
+def _fig13_errors(
+    ax: Axes,
+    paper: Sequence[Row],
+    project: Sequence[Row],
+    length_m: float,
+    probe: Sequence[Row] = (),
+) -> None:
+    """Fig. 13's second panel: the contact error along the rod, both procedures (and the
+    static probe's), with the project's own uncertainty and the paper's published
+    errors."""
     marker = {"azimuth": "o", "elevation": "s"}
     for a in AXES:
         for rows, m, label in (
             (paper, marker[a], "paper's procedure"),
             (project, "x", "this project"),
+            (probe, "+", "with the static probe"),
         ):
             sel = [r for r in rows if r["axis"] == a and r["contact_error_mm"] is not None]
             ax.plot(
@@ -361,7 +377,9 @@ def _fig13_errors(ax: Axes, paper: Sequence[Row], project: Sequence[Row], length
                 label=f"{a}, paper (Table 5)")  # fmt: skip
     ax.axhline(0.0, color="k", lw=0.8)
     errors = [
-        abs(r["contact_error_mm"]) for r in [*paper, *project] if r["contact_error_mm"] is not None
+        abs(r["contact_error_mm"])
+        for r in [*paper, *project, *probe]
+        if r["contact_error_mm"] is not None
     ]
     published = [abs(v[a][1]) for v in paper_data.TABLE5_MM.values() for a in AXES]
     top = 1.2 * max([*errors, *published, 2.0])

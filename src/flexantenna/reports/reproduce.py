@@ -34,7 +34,7 @@ from ..experiments.paper_tables import (
     table5,
     table6,
 )
-from ..experiments.procedures import procedures_table, split_procedures
+from ..experiments.procedures import probe_rows, procedures_table, split_procedures
 from ..files import write_text
 from ..jsonutil import jsonable
 from ..linear.curves import truncation_curves
@@ -58,6 +58,7 @@ def _figures(
     rows: Sequence[Row],
     project: Sequence[Row],
     fast: Sequence[Row] = (),
+    probe: Sequence[Row] = (),
 ) -> dict[str, str]:
     """Write the eight figures; return file name -> caption."""
     L = params.beam.length_m
@@ -83,11 +84,11 @@ def _figures(
             "Fig. 11: histogram of the impact-detection delay.",
         ),
         "fig13_contact_points.png": (
-            lambda: plot_fig13(rows, L, project),
+            lambda: plot_fig13(rows, L, project, probe),
             "Fig. 13: estimated against real contact point, every experiment, with the "
             "paper's means (left; crosses: this project's procedure on the same runs); the "
-            "error along the rod of both procedures, with this project's own uncertainty "
-            "(right).",
+            "error along the rod of both procedures, with this project's own uncertainty, "
+            "and of this project's procedure with the static probe (plus signs; right).",
         ),
         "fig15_settling_time.png": (
             lambda: plot_fig15(rows),
@@ -128,6 +129,7 @@ def _report_md(
     versions: Mapping[str, str],
     command: str,
     project: Mapping[str, Any] | None = None,
+    probe: Mapping[str, Any] | None = None,
 ) -> str:
     c = report.campaign
     lines = [
@@ -178,21 +180,31 @@ def _report_md(
         f"{el['completed']} / {el['experiments']} | |"
     )
     if project:
+        head = ["| | azimuth | elevation |", "|---|---:|---:|"]
+        if probe:
+            head = [
+                "| | azimuth | elevation | azimuth, with the probe | elevation, with the probe |",
+                "|---|---:|---:|---:|---:|",
+            ]
         lines += [
             "",
             "The same runs with this project's defaults (the exact beam's frequency table; "
-            "the same impact test):",
+            "the same impact test)" + (", and with the static probe after the hold:" if probe
+                                       else ":"),
             "",
-            "| | azimuth | elevation |",
-            "|---|---:|---:|",
-        ]
+            *head,
+        ]  # fmt: skip
         for label, key, fmt in (
             ("impact delay, mean (ms)", "impact_delay_ms", ".2f"),
             ("contact point, mean abs. error (mm)", "contact_abs_error_mm", ".2f"),
             ("settling time, mean (s)", "settling_time_s", ".3f"),
         ):
             az, el = project["azimuth"][key]["ours"], project["elevation"][key]["ours"]
-            lines.append(f"| {label} | {num(az, fmt)} | {num(el, fmt)} |")
+            line = f"| {label} | {num(az, fmt)} | {num(el, fmt)} |"
+            if probe:
+                paz, pel = probe["azimuth"][key]["ours"], probe["elevation"][key]["ours"]
+                line += f" {num(paz, fmt)} | {num(pel, fmt)} |"
+            lines.append(line)
     lines += ["", "## Tables", ""]
     for t in tables:
         lines += [t.to_markdown(), f"CSV: `tables/{t.name}.csv`", ""]
@@ -277,6 +289,7 @@ def reproduce(
     store.write_csv(out / "campaign" / "results.csv", keys)
     all_rows = store.table(keys).to_pylist()
     paper_rows, project = split_procedures(all_rows)
+    probe = probe_rows(all_rows)
     fast = fast_rows(all_rows)
     # A campaign of other grids than the paper's two: every row is "the paper's".
     rows = paper_rows if paper_rows else all_rows
@@ -284,20 +297,23 @@ def reproduce(
     L = run_params.beam.length_m
     tables = [table4(rows), table5(rows, L), table6(rows)]
     if project:
-        tables.append(procedures_table(rows, project, L))
+        tables.append(procedures_table(rows, project, L, probe))
     if fast:
         tables.append(controllers_table(rows, fast))
     (out / "tables").mkdir(exist_ok=True)
     for t in tables:
         write_text(out / "tables" / f"{t.name}.csv", t.to_csv())
         write_text(out / "tables" / f"{t.name}.md", t.to_markdown() + "\n")
-    captions = _figures(out / "figures", run_params, rows, project, fast)
+    captions = _figures(out / "figures", run_params, rows, project, fast, probe)
     head = headline(rows, tables[0], tables[1])
     head_project = headline(project, table4(project), table5(project, L)) if project else None
     head_fast = headline(fast, table4(fast), table5(fast, L)) if fast else None
+    head_probe = headline(probe, table4(probe), table5(probe, L)) if probe else None
     vers = versions()
     write_text(out / "params.toml", tomli_w.dumps(params_to_dict(run_params)))
-    md = _report_md(report, run_params, tables, captions, head, vers, command, head_project)
+    md = _report_md(
+        report, run_params, tables, captions, head, vers, command, head_project, head_probe
+    )
     write_text(out / "report.md", md)
     write_text(out / "report.html", render_html(md, out))
     summary = {
@@ -305,6 +321,7 @@ def reproduce(
         "headline": head,
         "headline_project": head_project,
         "headline_fast": head_fast,
+        "headline_probe": head_probe,
         "versions": vers,
         "tables": [f"tables/{t.name}.{ext}" for t in tables for ext in ("csv", "md")],
         "figures": [f"figures/{n}" for n in captions],
