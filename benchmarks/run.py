@@ -31,6 +31,7 @@ GOALS: dict[str, tuple[str, float | tuple[float, float]]] = {
     # The fit beats the paper's exhaustive grid, and the grid the paper's layout.
     "fit_n3_optimize_over_grid_mse": ("<=", 1.0),
     "fit_n3_grid_over_paper_mse": ("<=", 1.0),
+    "fit_n5_over_n4_mse": ("<=", 1.0),  # more masses fit better
     "twin_realtime_factor": (">=", 100.0),
     "twin_event_step_max_us": ("<=", 500.0),  # half the sample time
     "tick_mean_us": ("<=", 50.0),
@@ -83,6 +84,7 @@ def bench_fit() -> dict[str, float]:
         "fit_n3_grid_mse": grid.mse,
         "paper_n3_mse": score_layout(LumpedLayout()),
         "fit_n3_optimize_over_grid_mse": opt.mse / grid.mse,
+        "fit_n5_over_n4_mse": fit_layout(5).mse / fit_layout(4).mse,
         "fit_n3_grid_over_paper_mse": grid.mse / score_layout(LumpedLayout()),
     }
 

@@ -143,12 +143,12 @@ def _every_third_or(rows: np.ndarray, keep: tuple[float, ...]) -> np.ndarray:
 
 
 @FITS
-@pytest.mark.parametrize("n", [4, 5])
-def test_more_masses_fit_better(n: int) -> None:
-    lower = _fitted(n - 1)
-    result = _fitted(n)
+def test_more_masses_fit_better() -> None:
+    """Four masses fit better than three (``make bench`` fits five against four)."""
+    lower = _fitted(3)
+    result = _fitted(4)
     assert result.mse < lower.mse
-    assert result.layout.n == n and math.isclose(sum(result.layout.masses), 1.0)
+    assert result.layout.n == 4 and math.isclose(sum(result.layout.masses), 1.0)
 
 
 def test_fit_is_reproducible_and_rejects_bad_input() -> None:

@@ -51,7 +51,7 @@ __all__ = [
 
 MAX_MASSES = 12
 """The fit takes at most 12 masses: its cost grows with n^2 starts of an n-dimensional
-search (40 masses ran for hours), and beyond 5 the fit gains nothing (test_fit)."""
+search (40 masses ran for hours), and beyond 5 the fit gains nothing (test_fit, make bench)."""
 
 FloatArray = NDArray[np.float64]
 FitMethod = Literal["optimize", "grid"]

@@ -94,6 +94,8 @@ class Probe(StageBase):
         if not math.isfinite(per_rad):
             lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
             per_rad = 3.0 * ctx.robot.beam.flexural_rigidity_nm2 / lc**2
+        if not (math.isfinite(per_rad) and per_rad > 0):
+            return Outcome("done")  # no press can be designed: the hold's estimate stands
         self._from = ctx.reference_rad[k]
         self._to = self._from + st.direction * max(target - force_a, 0.0) / per_rad
         self._reached = self._to
