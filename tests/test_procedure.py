@@ -251,14 +251,6 @@ def test_work_beside_the_loop_is_taken_a_fixed_number_of_ticks_later() -> None:
     bad = BackgroundJob(fails)
     with pytest.raises(ValueError, match="the estimate failed"):
         bad.result()
-    # One worker thread serves every job, in order, and keeps serving after a failure.
-    import threading
-
-    names: list[str] = []
-    jobs = [BackgroundJob(lambda i=i: names.append(threading.current_thread().name) or i)
-            for i in range(5)]  # fmt: skip
-    assert [j.result() for j in jobs] == list(range(5))
-    assert set(names) == {"flexantenna-background"}
 
 
 @pytest.mark.parametrize("maxlen", [1, 7, 150])

@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from ..backend import AXIS_CHANNELS, Backend, Sample, coupling_torques_nm
 from ..design.config import ControllerConfig
 from ..design.damper_table import damper_table
-from .background import start_worker
 from .channels import ContactChannels
 from .context import Outcome, RunContext
 from .estimator import ContactEstimate
@@ -230,7 +229,6 @@ class Supervisor:
             The sample :meth:`Backend.reset` returned.
         """
         ctx = self.ctx
-        start_worker()  # the stages' work beside the loop (now, not at a tick)
         self._cpr = backend.counts_per_rev
         ctx.start_rad = self._angles(first)
         self._prev_angles, self._prev_t = ctx.start_rad, first.time_s
