@@ -257,3 +257,41 @@ def test_the_probe_reads_a_soft_objects_stiffness(calibrated: SystemParams) -> N
     assert sup.estimate_source == "lever arm (compliant object)"
     L = calibrated.beam.length_m
     assert abs(ch.fusion.contact_m - 0.4 * L) <= 3 * ch.fusion.uncertainty_m
+
+
+@pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])
+def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, kind: str) -> None:
+    """The probe is guarded as every stage after the tare is: a sensor that reads NaN or
+    freezes, or a stalled loop, in the middle of the press stops the run through the
+    retract, the rod out of contact and at rest, with no estimate from the probe."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.settings import STAGES
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.faults import Fault, FaultyBackend
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    obj = place_cylinder(calibrated, "azimuth", 0.8, theta_e_rad=0.08)
+    config = controller_config(calibrated)
+
+    def run(faults: list[Fault]) -> tuple[Supervisor, DigitalTwin]:
+        twin = DigitalTwin(calibrated, [obj], seed=2)
+        sup = Supervisor(config, PROBE, axis="azimuth")
+        limit = max_run_time_s(calibrated, PROBE)
+        run_on_backend(FaultyBackend(twin, faults), sup, max_time_s=limit)
+        return sup, twin
+
+    clean, _ = run([])
+    log = clean.log.arrays()
+    t_probe = log["time_s"][log["stage"] == STAGES.index("probe")]
+    middle = float(0.5 * (t_probe[0] + t_probe[-1]))
+    duration_s = 0.005 if kind == "nan" else 0.2
+    sup, twin = run([Fault(kind, middle, duration_s)])  # type: ignore[arg-type]
+    assert sup.final_state != "completed" and sup.trip is not None
+    assert sup.trip.time_s == pytest.approx(middle, abs=0.1)
+    assert sup.channels is None  # the probe did not end: no estimate from it
+    truth = twin.ground_truth()
+    assert not truth.in_contact[-1].any()
+    assert np.ptp(truth.motor_angle_rad[-20:], axis=0).max() < 1e-4
+    after = truth.time_s > sup.trip.time_s
+    assert float(np.max(truth.contact_force_n[after])) < PROBE.force_limit_n

@@ -163,7 +163,7 @@ class Probe(StageBase):
 
 @dataclasses.dataclass(frozen=True)
 class _ProbeInputs:
-    """What the job beside the loop reads (copies: the loop changes nothing of it)."""
+    """What the job beside the loop reads (the loop changes none of it meanwhile)."""
 
     estimate: ContactEstimate
     hold: tuple[np.ndarray, np.ndarray, np.ndarray]
