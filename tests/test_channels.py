@@ -13,8 +13,9 @@ import pytest
 from flexantenna.beam.fem import BeamMesh, element_matrices
 from flexantenna.control.channels import LoadLevel, levels_through_ring, static_channels
 from flexantenna.control.fusion import AGREE_SIGMAS, fuse_contact
-from flexantenna.control.settings import ExperimentSettings
+from flexantenna.control.settings import STAGES, ExperimentSettings
 from flexantenna.experiments.prepare import calibrated_params
+from flexantenna.experiments.results import RunResult
 from flexantenna.experiments.run import run_scenario
 from flexantenna.experiments.scenario import Scenario
 from flexantenna.params import BeamParams, SystemParams
@@ -213,6 +214,18 @@ def calibrated() -> SystemParams:
     return params
 
 
+_PROBE_RUNS: dict[tuple[SystemParams, str, float], RunResult] = {}
+
+
+def _probe_run(params: SystemParams, axis: str, lc: float) -> RunResult:
+    """The probe's run of one scenario (seed 2), once per process (two tests read it)."""
+    key = (params, axis, lc)
+    if key not in _PROBE_RUNS:
+        scenario = Scenario(axis=axis, contact_nd=lc, seed=2)  # type: ignore[arg-type]
+        _PROBE_RUNS[key] = run_scenario(params, scenario, settings=PROBE)
+    return _PROBE_RUNS[key]
+
+
 @pytest.mark.parametrize(("axis", "lc"), [("azimuth", 0.8), ("elevation", 0.3)])
 def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
     calibrated: SystemParams, axis: str, lc: float
@@ -220,8 +233,7 @@ def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
     """On the twin: the fused estimate within a millimetre and within three of its
     deviations, the three channels fused and in agreement, the object rigid, the force
     held at its target; at lc 0.8 the frequency alone is off by several millimetres."""
-    scenario = Scenario(axis=axis, contact_nd=lc, seed=2)  # type: ignore[arg-type]
-    r = run_scenario(calibrated, scenario, settings=PROBE)
+    r = _probe_run(calibrated, axis, lc)
     m = r.metrics
     assert m.final_state == "completed" and m.estimate_source == "fused"
     assert m.fused_channels == "frequency;lever;compliance" and m.channels_agree
@@ -230,7 +242,7 @@ def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
     assert abs(m.force_error_pct) < 2.0
     assert 0.7 < m.estimate_ready_s < 3.0  # the hold's window, then the press
     stage = r.series["stage"]
-    assert np.any(stage == 6)  # the probe ran (its code, after the older kinds)
+    assert np.any(stage == STAGES.index("probe")) and STAGES.index("probe") == len(STAGES) - 1
 
 
 def test_the_probe_reads_a_soft_objects_stiffness(calibrated: SystemParams) -> None:
@@ -265,7 +277,6 @@ def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, 
     freezes, or a stalled loop, in the middle of the press stops the run through the
     retract, the rod out of contact and at rest, with no estimate from the probe."""
     from flexantenna.control.loop import run_on_backend
-    from flexantenna.control.settings import STAGES
     from flexantenna.control.supervisor import Supervisor
     from flexantenna.experiments.prepare import controller_config, max_run_time_s
     from flexantenna.faults import Fault, FaultyBackend
@@ -281,9 +292,8 @@ def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, 
         run_on_backend(FaultyBackend(twin, faults), sup, max_time_s=limit)
         return sup, twin
 
-    clean, _ = run([])
-    log = clean.log.arrays()
-    t_probe = log["time_s"][log["stage"] == STAGES.index("probe")]
+    clean = _probe_run(calibrated, "azimuth", 0.8).series  # the same run without a fault
+    t_probe = clean["time_s"][clean["stage"] == STAGES.index("probe")]
     middle = float(0.5 * (t_probe[0] + t_probe[-1]))
     duration_s = 0.005 if kind == "nan" else 0.2
     sup, twin = run([Fault(kind, middle, duration_s)])  # type: ignore[arg-type]

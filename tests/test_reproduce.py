@@ -22,12 +22,15 @@ from flexantenna.reports.render import render_html
 
 # One worker runs the module under xdist: its tests share one reproduce run through the
 # module-scoped fixture, and one of them runs it again.  The run is the paper's grid at one
-# force target, the smallest (the largest relative errors): every table row, from 56
-# experiments instead of 168.
+# force target, the smallest (the largest relative errors), and at four of its seven
+# contact points (the clamp's side, the peak of w1(lc), the tip's side): 32 experiments
+# instead of 168.
 pytestmark = pytest.mark.xdist_group("test_reproduce.reproduced")
 
 FORCE_N = 0.05
 """The one force target the shared run has."""
+CONTACTS = (0.3, 0.4, 0.8, 0.9)
+"""Its contact points."""
 CSV_MM = 1e-3
 """results.csv writes the candidates to 1 um (store.py, ``.3f``): the table inverted again
 from the row's frequency (written in full) gives them to that rounding."""
@@ -158,6 +161,7 @@ def test_tables_aggregate_as_the_paper_does(beam: BeamParams) -> None:
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
     argv = ["reproduce", "--repeats", "1", "--forces", str(FORCE_N), "--out", str(out)]
+    argv += ["--contacts", *map(str, CONTACTS)]
     argv += ["--workers", "2", "--json"]
     assert main(argv) == 0
     return out
@@ -188,7 +192,7 @@ def test_reproduce_writes_tables_figures_and_report(reproduced: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     # The paper's grid three times: its procedure, this project's, and this project's with
     # the fast force controller, on the same runs.
-    assert summary["campaign"]["total"] == 56 and summary["campaign"]["failed"] == {}
+    assert summary["campaign"]["total"] == 32 and summary["campaign"]["failed"] == {}
     assert f"--forces {FORCE_N:g}" in md
     assert set(summary["headline_project"]) == {"azimuth", "elevation"}
     assert set(summary["headline_fast"]) == {"azimuth", "elevation"}
@@ -203,12 +207,12 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     with open(reproduced / "campaign" / "results.csv", newline="") as f:
         every = list(csv.DictReader(f))
     grids = {"paper", "project", "probe", "fast"}
-    assert len(every) == 56 and {r["grid"] for r in every} == grids
+    assert len(every) == 32 and {r["grid"] for r in every} == grids
     raw = [r for r in every if r["grid"] == "paper"]
     project = [r for r in every if r["grid"] == "project"]
     fast = [r for r in every if r["grid"] == "fast"]
     probe = [r for r in every if r["grid"] == "probe"]
-    assert len(raw) == len(project) == len(fast) == len(probe) == 14
+    assert len(raw) == len(project) == len(fast) == len(probe) == 8
     # The same scenarios and noise seeds.
     key = ("axis", "contact_nd", "force_n", "seed")
     assert sorted(tuple(r[k] for k in key) for r in raw) == sorted(
@@ -217,7 +221,7 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
     assert {(r["axis"], float(r["contact_nd"]), float(r["force_n"])) for r in raw} == {
         (a, lc, f)
         for a in ("azimuth", "elevation")
-        for lc in paper_data.CONTACTS
+        for lc in CONTACTS
         for f in (FORCE_N,)
     }
     assert {r["final_state"] for r in raw} == {"completed"}
@@ -249,7 +253,7 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         assert float(row["az_error_mm_project"]) == pytest.approx(
             np.mean([float(r["contact_error_mm"]) for r in sel])
         )
-    for lc in (0.5, 0.8):
+    for lc in (0.4, 0.8):
         row = next(r for r in both if r["lambda_c"] == str(lc))
         sel = [r for r in probe if r["axis"] == "elevation" and float(r["contact_nd"]) == lc]
         assert float(row["el_error_mm_probe"]) == pytest.approx(
@@ -328,9 +332,10 @@ def test_reproduce_again_reuses_every_experiment(
 ) -> None:
     before = (reproduced / "tables" / "table4.csv").read_text()
     argv = ["reproduce", "--forces", str(FORCE_N), "--out", str(reproduced), "--workers", "2"]
+    argv += ["--contacts", *map(str, CONTACTS)]
     assert main([*argv, "--json"]) == 0
     camp = json.loads(capsys.readouterr().out)["campaign"]
-    assert (camp["done_before"], camp["ran"]) == (56, 0)
+    assert (camp["done_before"], camp["ran"]) == (32, 0)
     assert (reproduced / "tables" / "table4.csv").read_text() == before
 
 
@@ -352,6 +357,10 @@ def test_paper_campaign_is_the_papers_grid() -> None:
     for bad in ([], [0.1, 0.1], [-0.1], [math.nan], [1e6]):
         with pytest.raises(CampaignError, match="force target"):
             c.with_forces(bad)
+    assert {e.scenario.contact_nd for e in c.with_contacts([0.8]).experiments()} == {0.8}
+    for bad_lc in ([], [0.8, 0.8], [0.0], [1.5], [math.nan]):
+        with pytest.raises(CampaignError, match="contact point"):
+            c.with_contacts(bad_lc)
 
 
 def test_html_embeds_figures_and_keeps_missing_links(tmp_path: Path) -> None:

@@ -181,6 +181,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     argv = ["flexantenna reproduce", f"--repeats {args.repeats}", f"--out {args.out}"]
     if args.forces:
         argv.append("--forces " + " ".join(f"{f:g}" for f in args.forces))
+    if args.contacts:
+        argv.append("--contacts " + " ".join(f"{c:g}" for c in args.contacts))
     if args.scheduler:
         argv.append(f"--scheduler {args.scheduler}")
     if args.workers:
@@ -192,6 +194,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             args.out,
             repeats=args.repeats,
             forces_n=args.forces,
+            contacts_nd=args.contacts,
             workers=args.workers,
             scheduler=args.scheduler,
             params=params_of(args),
@@ -380,6 +383,11 @@ def add_commands(
         "--forces", type=float, nargs="+", metavar="N",
         help="force targets to run (N; default: the paper's 0.05 0.10 0.15); every table "
         "keeps its rows, each the mean of fewer experiments",
+    )  # fmt: skip
+    p.add_argument(
+        "--contacts", type=float, nargs="+", metavar="LC",
+        help="contact points lc/L to run (default: the paper's 0.3 ... 0.9); the tables "
+        "then have these rows",
     )  # fmt: skip
     _campaign_options(p, "out/reproduce")
     p.add_argument("--json", action="store_true", help="print summary.json at the end")

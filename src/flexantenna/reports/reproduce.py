@@ -241,6 +241,7 @@ def reproduce(
     *,
     repeats: int = 1,
     forces_n: Sequence[float] | None = None,
+    contacts_nd: Sequence[float] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     params: SystemParams | None = None,
@@ -262,6 +263,9 @@ def reproduce(
     forces_n : sequence of float, optional
         The force targets of the paper's grid to run (N; default: the paper's three).
         Every table keeps its rows with fewer: their means are over fewer experiments.
+    contacts_nd : sequence of float, optional
+        The contact points ``lc / L`` of the paper's grid to run (default: its seven);
+        the tables then have these rows.
     workers : int, optional
         Local processes.
     scheduler : str, optional
@@ -281,6 +285,8 @@ def reproduce(
     campaign = campaign if campaign is not None else paper_campaign(repeats, params)
     if forces_n is not None:
         campaign = campaign.with_forces(forces_n)
+    if contacts_nd is not None:
+        campaign = campaign.with_contacts(contacts_nd)
     report = run_campaign(
         campaign, out / "campaign", workers=workers, scheduler=scheduler, progress=progress
     )

@@ -312,6 +312,25 @@ class Campaign:
         grids = tuple(dataclasses.replace(g, force_n=forces) for g in self.grids)
         return dataclasses.replace(self, grids=grids)
 
+    def with_contacts(self, contacts_nd: Sequence[float]) -> Campaign:
+        """The same campaign with every grid's contact points replaced by ``contacts_nd``.
+
+        Parameters
+        ----------
+        contacts_nd : sequence of float
+            The contact points ``lc / L``, each in (0, 1], none repeated.
+        """
+        contacts = tuple(float(c) for c in contacts_nd)
+        if not contacts or len(set(contacts)) != len(contacts):
+            raise CampaignError(f"contact points {list(contacts_nd)!r}: none given, or repeated")
+        for c in contacts:
+            try:
+                Scenario(contact_nd=c)
+            except (UserError, ValueError) as exc:
+                raise CampaignError(f"contact point {c!r}: {exc}") from exc
+        grids = tuple(dataclasses.replace(g, contact_nd=contacts) for g in self.grids)
+        return dataclasses.replace(self, grids=grids)
+
     def with_repetitions(self, repetitions: int) -> Campaign:
         """The same campaign with every grid repeated ``repetitions`` times.
 
