@@ -5,7 +5,9 @@ fitted through a ring, the fusion with the frequency, and the static probe on th
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -305,3 +307,25 @@ def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, 
     assert np.ptp(truth.motor_angle_rad[-20:], axis=0).max() < 1e-4
     after = truth.time_s > sup.trip.time_s
     assert float(np.max(truth.contact_force_n[after])) < PROBE.force_limit_n
+
+
+def test_run_probe_option_prints_the_channels(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``flexantenna run --probe N``: the channels in the printout and the summary, the
+    probe's figure; a press beyond the force limit is refused in one line."""
+    from flexantenna.cli import main
+
+    argv = ["run", "--contact", "0.6", "--force", "0.1", "--probe", "0.5", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "lever arm" in out and "compliance" in out and "object          rigid" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["fused_channels"] == "frequency;lever;compliance"
+    assert summary["estimate_source"] == "fused" and summary["object_rigid"] is True
+    assert abs(summary["contact_error_mm"]) <= 1.0
+    assert (tmp_path / "probe_static_press.png").read_bytes()[:4] == b"\x89PNG"
+    bad = ["run", "--probe", "2", "--out", str(tmp_path / "bad")]
+    assert main(bad) != 0
+    err = capsys.readouterr().err
+    assert "probe_force_n=2.0" in err and "force_limit_n" in err and len(err.splitlines()) == 1
