@@ -12,7 +12,8 @@ stiffness ``k_o``, clamped to the hub through a rotational compliance ``c_clamp`
 
 Each load level is the constant of a fit through the window (the ring of the pinned mode,
 decaying, fitted and taken out), with its standard error.  The channels are fused with
-the ring's frequency by likelihood over ``lc`` (:func:`fuse_contact`): the frequency's two
+the ring's frequency by likelihood over ``lc`` (:func:`.fusion.fuse_contact`): the
+frequency's two
 branches about the peak of ``w1(lc)`` are told apart by the static channels, and where
 ``w1`` is flat the static channels carry the estimate.  ``docs/estimation.md`` derives the
 channels and gives their errors.
@@ -110,13 +111,13 @@ def levels_through_ring(
     u = t - t[-1] / 2
     base = [np.ones(n), u, u * u]
     with_ring = math.isfinite(w_rad_s) and w_rad_s > 0 and n >= 8
-    decays = np.geomspace(0.2, 0.3 * w_rad_s, _DECAYS) if with_ring else np.array([])
+    decays = [0.0, *np.geomspace(0.2, 0.3 * w_rad_s, _DECAYS)] if with_ring else []
     bases = [np.column_stack(base)] + [
         np.column_stack(
             [*base, np.exp(-d * t) * np.cos(w_rad_s * t), np.exp(-d * t) * np.sin(w_rad_s * t)]
         )
-        for d in np.concatenate([[0.0], decays]) if with_ring
-    ]  # fmt: skip
+        for d in decays
+    ]
     spread = np.maximum(np.var(y, axis=0), np.finfo(float).tiny)
     best: tuple[float, FloatArray, FloatArray] | None = None  # score, levels, errors
     for a in bases:

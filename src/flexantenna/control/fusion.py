@@ -19,6 +19,7 @@ AGREE_SIGMAS = 3.0
 fused estimate (beyond it: a contact that slid, an object that moved, a soft object read
 as rigid)."""
 
+
 @dataclass(frozen=True)
 class ContactFusion:
     """The contact point from every channel at hand.
@@ -103,7 +104,7 @@ def fuse_contact(
             out -= 0.5 * ((model(name, x) - value) / std) ** 2
         return out
 
-    # The modes on the table's grid, then each refined on a fine grid about it.
+    # The most likely point on the table's grid, refined on a fine grid about it.
     ll = log_like(lc)
     i = int(np.argmax(ll))
     lo, hi = lc[max(i - 1, 0)], lc[min(i + 1, lc.size - 1)]
