@@ -326,12 +326,12 @@ def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=90)
         yield address
-        with Client(address, timeout="30s") as client:
-            client.shutdown()  # scheduler and workers, gracefully
     finally:
+        # SIGTERM closes each gracefully: the workers first, while their scheduler still
+        # answers (after the scheduler, a worker process hangs on until its nanny kills it
+        # 8 s later).
         for p in reversed(procs):
             p.terminate()
-        for p in reversed(procs):
             try:
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:

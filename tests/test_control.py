@@ -84,6 +84,29 @@ def test_discrete_inner_loop_follows_the_design(params: SystemParams) -> None:
     assert np.max(np.abs(np.asarray(angles) - ideal)) < 0.25 * step
 
 
+@pytest.mark.parametrize("sample_time_s", [1e-3, 2e-4, 5e-3])
+def test_the_runs_tustin_is_python_controls(params: SystemParams, sample_time_s: float) -> None:
+    """The inner loop is sampled without python-control (a run does not load it); the
+    sampled realisation is the one python-control gives, on both motors' controllers and on
+    a random 3-state, 2-input system."""
+    import control as ct
+
+    from flexantenna.control.inner import tustin
+
+    rng = np.random.default_rng(7)
+    systems = [(-np.diag([3.0, 40.0, 900.0]) + rng.normal(size=(3, 3)), rng.normal(size=(3, 2)),
+                rng.normal(size=3), rng.normal(size=2))]  # fmt: skip
+    for motor in (params.azimuth, params.elevation):
+        loop = DiscreteInnerLoop(design_inner_loop(motor, params.control), sample_time_s)
+        systems.append(loop.continuous)
+    for A, B, C, D in systems:
+        ours = tustin(A, B, C, D, sample_time_s)
+        theirs = ct.sample_system(ct.ss(A, B, C[None, :], D[None, :]), sample_time_s, "tustin")
+        for a, b in zip(ours, (theirs.A, theirs.B, theirs.C[0], theirs.D[0]), strict=True):
+            scale = max(1.0, float(np.max(np.abs(b))))
+            assert np.allclose(a, b, rtol=0, atol=1e-10 * scale)
+
+
 @pytest.mark.parametrize("axis", ["azimuth", "elevation"])
 def test_dead_zone_compensation_breaks_away_symmetrically_under_a_load(
     params: SystemParams, axis: str

@@ -69,3 +69,21 @@ def test_sympy_is_only_loaded_by_the_symbolic_proof() -> None:
         "print('sympy' in sys.modules)"
     )
     assert out == "False"
+
+
+def test_the_run_path_does_not_execute_the_control_design_packages() -> None:
+    """A run (on the twin, on a served twin or a rig) builds its inner loops and supervisor
+    without executing python-control or ``scipy.signal``, which only design and analysis
+    need: they are most of a command's start-up."""
+    out = _python(
+        "import sys, types\n"
+        "import flexantenna.cli, flexantenna.experiments.run, flexantenna.experiments.hil_run\n"
+        "from flexantenna.control import DiscreteInnerLoop\n"
+        "from flexantenna.design import design_inner_loop\n"
+        "from flexantenna.params import SystemParams\n"
+        "p = SystemParams().robot\n"
+        "loop = DiscreteInnerLoop(design_inner_loop(p.azimuth, p.control), 1e-3)\n"
+        "ran = type(sys.modules.get('control')) is types.ModuleType\n"
+        "print(ran, 'scipy.signal' in sys.modules, 'scipy.stats' in sys.modules)"
+    )
+    assert out == "False False False"

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
-from scipy.stats import norm
+from scipy.special import ndtri
 
 from ..errors import UserError
 
@@ -95,7 +95,7 @@ class CusumTest:
         h = brentq(lambda h: cusum_run_length(h, CUSUM_DRIFT) - run, 0.0, 200.0)
         return cls(
             threshold=float(h),
-            jump=float(norm.isf(p / 4.0)),  # both tails share the other half
+            jump=float(-ndtri(p / 4.0)),  # both tails share the other half
             baseline_gain=min(1.0, sample_time_s / BASELINE_TIME_S),
         )
 

@@ -11,13 +11,46 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import control as ct
 import numpy as np
+from numpy.typing import NDArray
 
 from ..design.inner_loop import InnerLoopDesign
 from .force import ForceCommand
 
-__all__ = ["DiscreteInnerLoop", "drive"]
+__all__ = ["DiscreteInnerLoop", "drive", "tustin"]
+
+FloatArray = NDArray[np.float64]
+
+
+def tustin(
+    A: FloatArray, B: FloatArray, C: FloatArray, D: FloatArray, sample_time_s: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """A continuous state-space system sampled with the bilinear (Tustin) transform.
+
+    With ``M = (I - A T/2)^-1``: ``Ad = M (I + A T/2)``, ``Bd = M B T``,
+    ``Cd = C M`` and ``Dd = D + C M B T/2`` (the realisation python-control and
+    :func:`scipy.signal.cont2discrete` return for ``method="tustin"`` / ``"bilinear"``),
+    computed here so that a run does not load a control-design package.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        The state matrix ``(n, n)`` and the input matrix ``(n, m)``.
+    C, D : ndarray
+        The one output's row ``(n,)`` and its feedthrough ``(m,)``.
+    sample_time_s : float
+        ``T`` (s).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(Ad, Bd, Cd, Dd)``, shaped as the inputs.
+    """
+    n = A.shape[0]
+    half = 0.5 * sample_time_s * A
+    M = np.linalg.inv(np.eye(n) - half)
+    Bd = M @ B * sample_time_s
+    return M @ (np.eye(n) + half), Bd, C @ M, D + 0.5 * (C @ M @ B) * sample_time_s
 
 
 class DiscreteInnerLoop:
@@ -51,13 +84,14 @@ class DiscreteInnerLoop:
             cols.append([b0 - b2 * a0, b1 - b2 * a1])
             feed.append(b2)
         A = np.array([[0.0, -a0], [1.0, -a1]])
-        cont = ct.ss(A, np.array(cols).T, [[0.0, 1.0]], [feed])
-        d = ct.sample_system(cont, sample_time_s, method="tustin")
-        self._A = d.A.tolist()
-        self._B = d.B.tolist()
-        self._C = d.C[0].tolist()
-        self._D = d.D[0].tolist()
-        self._n = d.A.shape[0]
+        # The controller's continuous realisation (A, B, C, D), inputs [r, y].
+        self.continuous = (A, np.array(cols).T, np.array([0.0, 1.0]), np.array(feed))
+        A_, B_, C_, D_ = tustin(*self.continuous, sample_time_s)
+        self._A = A_.tolist()
+        self._B = B_.tolist()
+        self._C = C_.tolist()
+        self._D = D_.tolist()
+        self._n = A_.shape[0]
         m = design.motor
         self.gain_nm_per_v = m.torque_constant_output_nm_per_v
         self.dead_zone_v = m.dead_zone_v
@@ -66,7 +100,6 @@ class DiscreteInnerLoop:
         # The state of the loop at rest at 1 rad, reference equal to the measurement and
         # output zero: stationary (x = A x + B [1, 1]) with C x + D [1, 1] = 0.  The
         # controller's integrator makes (I - A) singular; the output condition fixes it.
-        A_, B_, C_, D_ = d.A, d.B, d.C[0], d.D[0]
         M = np.vstack([np.eye(self._n) - A_, C_[None, :]])
         rhs = np.concatenate([B_[:, 0] + B_[:, 1], [-(D_[0] + D_[1])]])
         self._x_rest = np.linalg.lstsq(M, rhs, rcond=None)[0].tolist()

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import UserError
+from ..lazy import lazy_module
 from ..params.robot import MotorParams, RobotParams
 from .damping import (
     DAMPER_VOLTAGE_RMS_V,
@@ -30,6 +31,11 @@ from .damping import (
     pinned_damping,
     plant,
 )
+
+if TYPE_CHECKING:
+    import control as ct
+else:
+    ct = lazy_module("control")
 
 __all__ = [
     "FILTER_RATIOS",

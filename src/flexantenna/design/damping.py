@@ -27,16 +27,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
 from ..errors import UserError
+from ..lazy import lazy_module
 from ..linear.transfer import contact_transfer
 from ..params.robot import MotorParams, RobotParams
 from .inner_loop import design_inner_loop
+
+if TYPE_CHECKING:
+    import control as ct
+else:
+    ct = lazy_module("control")
 
 __all__ = [
     "BAND",

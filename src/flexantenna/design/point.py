@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
+from ..lazy import lazy_module
 from ..linear.transfer import ContactTransfer, TruncationKind, contact_transfer
 from ..params.robot import RobotParams
 from .force_pi import ForcePI, closed_torque_loop, design_force_pi, settling_time_s
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = lazy_module("control")
 
 __all__ = ["STEP_TIME_S", "DesignPoint", "design_point"]
 

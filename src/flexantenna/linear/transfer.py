@@ -25,17 +25,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
 from ..beam.lumped import LinearBeamModel, LumpedBeam
 from ..errors import UserError
+from ..lazy import lazy_module
 from ..params.robot import RobotParams
 from ..units import Scales
 from .truncated import alpha_rad_s, beta_squared_rad2_s2, ka_nm_per_rad
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = lazy_module("control")
 
 __all__ = [
     "TRUNCATIONS",
