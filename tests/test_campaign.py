@@ -123,6 +123,67 @@ consistency_fraction = inf
     assert base.calibration() is not None and base.calibration() != soft.calibration()
 
 
+def test_grids_that_differ_only_after_the_impact_share_one_calibration(tmp_path: Path) -> None:
+    """The calibration's key holds only what a free sweep reads: the force target, the
+    estimator, the probe and the force controller do not make a new one; the sweep's speed
+    and the safety limits do.  And the threshold is indeed the same, run both ways."""
+    c = load_campaign(
+        _write(
+            tmp_path,
+            """
+[[grid]]
+name = "paper"
+contact = 0.5
+force_n = [0.05, 0.15]
+[grid.settings]
+estimator = "paper"
+[[grid]]
+name = "after the impact"
+contact = 0.5
+[grid.settings]
+controller = "fast"
+probe_force_n = 0.6
+force_s = 1.0
+consistency_fraction = inf
+[[grid]]
+name = "slower"
+contact = 0.5
+[grid.settings]
+sweep_speed_rad_s = 0.8
+[[grid]]
+name = "tighter"
+contact = 0.5
+force_n = 0.05
+[grid.settings]
+force_limit_n = 0.1
+""",
+        )
+    )
+    cals = [e.calibration() for e in c.experiments()]
+    assert all(cal is not None for cal in cals)
+    keys = [cal.key for cal in cals if cal is not None]
+    assert len(keys) == 5 and keys[0] == keys[1] == keys[2]
+    assert len({keys[0], keys[3], keys[4]}) == 3
+    # Its settings are valid although the default force target is above this limit.
+    tighter = cals[4]
+    assert tighter is not None and tighter.settings().force_limit_n == 0.1
+    # The property the key relies on: the same free sweeps, the same threshold.
+    from flexantenna.control.calibrate import calibrate_threshold
+    from flexantenna.experiments.prepare import controller_config
+    from flexantenna.twin import DigitalTwin
+
+    params = SystemParams()
+    config = controller_config(params)
+    found = [
+        calibrate_threshold(
+            config, lambda i: DigitalTwin(params, seed=1000 + i), e.settings(), axis="azimuth",
+            sweeps=2, sweep_time_s=0.8,
+        )  # fmt: skip
+        for e in c.experiments()[:3]
+    ]
+    assert found[0] == found[1] == found[2] and found[0].max_free_rate_nm_s > 0
+
+
 def test_a_campaign_with_the_cusum_test_calibrates_its_model_error(tmp_path: Path) -> None:
     """The CUSUM impact test takes its thresholds from the noise of each run's tare and the
     free model's error from the campaign's one calibration (none on the nominal rod);

@@ -52,12 +52,13 @@ def _fifo_allowed() -> bool:
 
 FIFO = _fifo_allowed()
 RT_ARGS = ["--rt-priority", "10"] if FIFO else []
-LOOSE_LATE_TICKS = 3 if FIFO else 10
-"""With SCHED_FIFO (``--rt-priority``, the plant above the controller) no run here lost a
-sample, and the tests use the default ``max_late_ticks = 3``.  Without it, the suite's own
-processes on two cores stall the controller for 4-5 ms now and then, and about one run in
-ten stops ``late_loop`` (safely) at 3: the tests then run with 10 and say so, since what
-they check is the path, not the machine's real-time quality (``docs/hardware.md``)."""
+LOOSE_LATE_TICKS = 10
+"""The suite's own processes on two cores stall the controller for 4-5 ms now and then, and
+about one run in ten stops ``late_loop`` (safely) at the default ``max_late_ticks = 3``;
+with SCHED_FIFO (``--rt-priority``, the plant above the controller) it happens more rarely
+but does (one run in about 50 here, on a virtual machine whose cores are shared).  The tests
+run with 10 and say so, since what they check is the path, not the machine's real-time
+quality (``docs/hardware.md``)."""
 
 
 def run_hil_cli(ports: dict[str, Any], out: Path) -> tuple[int, dict[str, Any]]:

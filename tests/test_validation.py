@@ -113,7 +113,10 @@ def test_campaign_grids_are_valid_or_refused_by_name(key: str, value: object) ->
     except CampaignError as exc:
         assert "c.toml" in str(exc)
         return
-    assert campaign.experiments()
+    grid = campaign.grids[0]
+    assert grid.size >= 1
+    if grid.size <= 1000:  # a million accepted repetitions would take minutes to list
+        assert 1 <= len(campaign.experiments()) <= grid.size
 
 
 def test_an_absurd_repetition_count_is_refused_before_anything_is_built() -> None:

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,11 +18,62 @@ from .impact import CusumTest, calibrate_model_error_nm, noise_from_samples
 from .loop import run_on_backend
 from .procedure import sweep_procedure
 from .settings import STAGES, Axis, ExperimentSettings, SettingsError
+from .stage_settings import SafetySettings, SweepSettings
 from .supervisor import Supervisor
 
-__all__ = ["ThresholdCalibration", "calibrate_threshold", "free_sweeps"]
+__all__ = [
+    "CALIBRATION_SETTINGS",
+    "ThresholdCalibration",
+    "calibrate_threshold",
+    "calibration_settings",
+    "free_sweeps",
+    "settings_for_calibration",
+]
 
 FloatArray = NDArray[np.float64]
+
+CALIBRATION_SETTINGS = frozenset(
+    {"tare_s", "detector", "false_alarm_rate_per_s"}
+    | {f.name for f in dataclasses.fields(SweepSettings)} - {"sweep_timeout_s"}
+    | {f.name for f in dataclasses.fields(SafetySettings)}
+)
+"""The settings a threshold calibration reads: the tare, the sweep (its timeout is the
+calibration's own), the safety limits that watch it, and the detector.  The others act only
+after an impact, which a free sweep never has, so experiments that differ only in them share
+one calibration."""
+
+
+def calibration_settings(settings: ExperimentSettings) -> dict[str, Any]:
+    """The values of :data:`CALIBRATION_SETTINGS` in ``settings``.
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        An experiment's settings.
+    """
+    return {name: getattr(settings, name) for name in sorted(CALIBRATION_SETTINGS)}
+
+
+def settings_for_calibration(values: Mapping[str, Any]) -> ExperimentSettings:
+    """Settings with these calibration settings and the defaults for the rest; a default
+    force target or release torque that would not lie below the given limits is moved
+    below them (neither is read by a free sweep).
+
+    Parameters
+    ----------
+    values : mapping
+        Names of :data:`CALIBRATION_SETTINGS` to values.
+    """
+    extra = set(values) - CALIBRATION_SETTINGS
+    if extra:
+        raise SettingsError(f"settings_for_calibration: not calibration settings: {sorted(extra)}")
+    fields = dict(values)
+    default = ExperimentSettings()
+    if not default.force_n < fields.get("force_limit_n", default.force_limit_n):
+        fields["force_n"] = 0.5 * fields["force_limit_n"]
+    if not default.release_torque_nm < fields.get("torque_limit_nm", default.torque_limit_nm):
+        fields["release_torque_nm"] = 0.5 * fields["torque_limit_nm"]
+    return ExperimentSettings(**fields)
 
 
 @dataclass(frozen=True)

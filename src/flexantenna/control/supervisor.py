@@ -91,7 +91,10 @@ class Supervisor:
         self.axis = axis
         self.k_axis = k = axis_index(axis)
         self.ts = self.robot.control.sample_time_s
-        fast = settings.controller == "fast" and settings.active_damping  # tabulated now
+        # The fast controller's dampers, tabulated now (not on the tick): only for a
+        # procedure that has a force stage (a calibration's free sweeps do not).
+        fast = settings.controller == "fast" and settings.active_damping
+        fast = fast and any(s.stage.kind == "force" for s in self.procedure.steps)
         watched = AXIS_CHANNELS[k]  # its shear and torque: checked for stuck values
 
         self.ctx = RunContext(

@@ -4,6 +4,8 @@ series, and the settings read from a file."""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import logging
 from pathlib import Path
 
@@ -14,7 +16,8 @@ from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.settings import Axis, ExperimentSettings, SettingsError, axis_index
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
-from ..params import SystemParams
+from ..design.tables import DesignTables
+from ..params import RobotParams, SystemParams
 from ..params.toml_io import read_toml
 from ..params.validate import build_dataclass
 from ..twin import DigitalTwin, GroundTruth
@@ -25,6 +28,7 @@ __all__ = [
     "calibrated_params",
     "collect_series",
     "controller_config",
+    "design_tables",
     "designed_and_calibrated",
     "load_settings",
     "max_run_time_s",
@@ -68,7 +72,27 @@ def controller_config(params: SystemParams) -> ControllerConfig:
     params : SystemParams
         The robot and its twin.
     """
-    return ControllerConfig.design(params, sensor_range=params.twin.sensor.range_ft)
+    return ControllerConfig.design(
+        params, sensor_range=params.twin.sensor.range_ft, tables=design_tables(params.robot)
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def design_tables(robot: RobotParams) -> DesignTables:
+    """The design tables of ``robot``, computed once per process (a campaign's worker runs
+    many experiments of one robot); their arrays are read-only, since they are shared.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The robot.
+    """
+    tables = DesignTables.compute(robot)
+    for f in dataclasses.fields(tables):
+        value = getattr(tables, f.name)
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return tables
 
 
 def _calibrate(

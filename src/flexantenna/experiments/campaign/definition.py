@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ...control.calibrate import calibration_settings, settings_for_calibration
 from ...control.settings import Axis, ExperimentSettings
 from ...errors import UserError
 from ...params import SystemParams, params_from_dict
@@ -73,8 +74,10 @@ def digest(obj: Any) -> str:
 class CalibrationTask:
     """A threshold calibration task: a robot, the sweep settings and the axis.
 
-    The force target plays no part in it (calibration runs only the free sweep), so it is
-    not in ``settings_json``.
+    ``settings_json`` holds only the settings a free sweep reads
+    (:data:`~flexantenna.control.calibrate.CALIBRATION_SETTINGS`): experiments that differ
+    only after the impact (the force target, the estimator, the probe, the force
+    controller) share one calibration.
     """
 
     params_json: str
@@ -99,8 +102,8 @@ class CalibrationTask:
         return params_from_dict(json.loads(self.params_json), source=f"calibration {self.key}")
 
     def settings(self) -> ExperimentSettings:
-        """The sweep settings (with the default force target, which the sweep never uses)."""
-        return ExperimentSettings(**json.loads(self.settings_json))
+        """The sweep settings (with defaults for what the sweep never uses)."""
+        return settings_for_calibration(json.loads(self.settings_json))
 
 
 @dataclass(frozen=True)
@@ -156,7 +159,7 @@ class Experiment:
         params = json.loads(self.params_json)
         if params["control"]["impact_threshold_calibrated"]:
             return None
-        sweep = {k: v for k, v in json.loads(self.settings_json).items() if k != "force_n"}
+        sweep = calibration_settings(self.settings())
         return CalibrationTask(canonical_json(params), canonical_json(sweep), self.scenario.axis)
 
 

@@ -229,7 +229,9 @@ def _grid(
         raise
     except (ParameterError, ValueError, TypeError) as exc:
         raise CampaignError(f"{where}: {exc}") from exc
-    settings = _sweep_settings(ExperimentSettings(**settings_over))
+    # Built with the grid's first force target: a force limit below the default target's is
+    # valid when the grid's targets lie below it.
+    settings = _sweep_settings(ExperimentSettings(force_n=force[0], **settings_over))
     return Grid(
         name=name,
         axes=axes,
