@@ -174,11 +174,11 @@ force_limit_n = 0.1
 
     params = SystemParams()
     config = controller_config(params)
+    def twin(i: int) -> DigitalTwin:
+        return DigitalTwin(params, seed=1000 + i)
+
     found = [
-        calibrate_threshold(
-            config, lambda i: DigitalTwin(params, seed=1000 + i), e.settings(), axis="azimuth",
-            sweeps=2, sweep_time_s=0.8,
-        )  # fmt: skip
+        calibrate_threshold(config, twin, e.settings(), axis="azimuth", sweeps=2, sweep_time_s=0.8)
         for e in c.experiments()[:3]
     ]
     assert found[0] == found[1] == found[2] and found[0].max_free_rate_nm_s > 0

@@ -151,14 +151,15 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
     threshold calibrated on free sweeps of it (``twin serve --no-object``), then the run,
     whose summary says it has no ground truth."""
     params = tmp_path / "params.toml"
-    with served("--no-object", "--runs", "4") as ports:
+    with served("--no-object", "--runs", "2") as ports:
         cmd = ["calibrate", "--hil", "127.0.0.1", "--out", str(params), "--json", *RT_ARGS]
+        cmd += ["--sweeps", "2"]
         for name in ("rdt", "http", "motor"):
             cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
         done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     cal = json.loads(done.stdout)
-    assert cal["sweeps"] == 4 and cal["threshold_nm_s"] > cal["max_free_rate_nm_s"] > 0
+    assert cal["sweeps"] == 2 and cal["threshold_nm_s"] > cal["max_free_rate_nm_s"] > 0
     with served() as ports:
         rig = tmp_path / "rig.toml"
         rig.write_text(

@@ -96,9 +96,11 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
         backend = rig_of(args, params.control.sample_time_s)
         rt = {"priority": args.rt_priority, "lock_memory": args.lock_memory}
-        calibrated, cal = calibrate_on_rig(params, backend, args.axis, ExperimentSettings(), **rt)
+        calibrated, cal = calibrate_on_rig(
+            params, backend, args.axis, ExperimentSettings(), sweeps=args.sweeps, **rt
+        )
     else:
-        calibrated, cal = calibrated_params(params, axis=args.axis)
+        calibrated, cal = calibrated_params(params, axis=args.axis, sweeps=args.sweeps)
     save_params(calibrated, args.out)
     if args.json:
         print_json(
@@ -364,6 +366,14 @@ def add_commands(
 
     p = add("calibrate", "calibrate the impact threshold on free sweeps; save params")
     add_free_sweep_options(p)
+    p.add_argument(
+        "--sweeps",
+        type=positive_int,
+        default=4,
+        metavar="N",
+        help="free sweeps the threshold is taken over (the CUSUM detector's model error takes "
+        "at least 16)",
+    )
     p.set_defaults(func=_cmd_calibrate)
 
     p = add("campaign", "run a campaign file's grids of experiments (locally or on Dask)")

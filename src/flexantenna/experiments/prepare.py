@@ -96,7 +96,11 @@ def design_tables(robot: RobotParams) -> DesignTables:
 
 
 def _calibrate(
-    params: SystemParams, config: ControllerConfig, settings: ExperimentSettings, axis: Axis
+    params: SystemParams,
+    config: ControllerConfig,
+    settings: ExperimentSettings,
+    axis: Axis,
+    sweeps: int = 4,
 ) -> tuple[SystemParams, ThresholdCalibration]:
     logger.info("calibrating the impact threshold on free sweeps of the %s axis", axis)
     cal = calibrate_threshold(
@@ -104,6 +108,7 @@ def _calibrate(
         lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i),
         settings,
         axis=axis,
+        sweeps=sweeps,
     )
     logger.info(
         "impact threshold %.3f N m/s (%g x the largest free rate, %.3f N m/s)",
@@ -143,6 +148,7 @@ def calibrated_params(
     settings: ExperimentSettings | None = None,
     *,
     axis: Axis = "azimuth",
+    sweeps: int = 4,
 ) -> tuple[SystemParams, ThresholdCalibration]:
     """Calibrate the impact threshold on free twins (seeds 1000, 1001, ...).
 
@@ -154,9 +160,11 @@ def calibrated_params(
         The sweep to calibrate for (default settings if not given).
     axis : {"azimuth", "elevation"}
         The axis that sweeps.
+    sweeps : int
+        Free sweeps the threshold is taken over.
     """
     settings = settings if settings is not None else ExperimentSettings()
-    return _calibrate(params, controller_config(params), settings, axis)
+    return _calibrate(params, controller_config(params), settings, axis, sweeps)
 
 
 def collect_series(

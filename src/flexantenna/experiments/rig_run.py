@@ -45,6 +45,7 @@ def calibrate_on_rig(
     axis: Axis,
     settings: ExperimentSettings,
     *,
+    sweeps: int = 4,
     priority: int | None = None,
     lock_memory: bool = False,
 ) -> tuple[SystemParams, ThresholdCalibration]:
@@ -60,6 +61,8 @@ def calibrate_on_rig(
         The axis that sweeps.
     settings : ExperimentSettings
         The sweep to calibrate for.
+    sweeps : int
+        Free sweeps the threshold is taken over.
     priority : int, optional
         ``SCHED_FIFO`` priority to ask for (:func:`~flexantenna.rig.rtloop.realtime`).
     lock_memory : bool
@@ -67,7 +70,7 @@ def calibrate_on_rig(
     """
     config = controller_config(params)
     with realtime(priority=priority, lock_memory=lock_memory):
-        cal = calibrate_threshold(config, lambda i: backend, settings, axis=axis)
+        cal = calibrate_threshold(config, lambda i: backend, settings, axis=axis, sweeps=sweeps)
     return params.with_impact_threshold(cal.threshold_nm_s, cal.model_error_nm), cal
 
 
