@@ -226,10 +226,19 @@ def test_tables_round_trip_without_recomputation(
 
 
 def test_table_gains_match_direct_design() -> None:
+    """The vectorised tables against the PI designed at each point from its own transfer
+    function (the route of :func:`design_point`, without its step responses)."""
     params = SystemParams()
     tables = DesignTables.compute(params)
     for lc, th in [(0.5, 0.0), (0.9, 0.0), (0.4, math.radians(30))]:
-        direct = design_point(params, lc, theta_e_rad=th).pi
+        plant = contact_transfer(params, lc, theta_e_rad=th)
+        direct = design_force_pi(
+            plant.alpha_rad_s,
+            plant.beta_rad_s,
+            plant.ka_nm_per_rad,
+            eps_s=params.control.inner_time_constant_s,
+            pole_rad_s=params.control.outer_pole_rad_s,
+        )
         assert tables.gains(lc, th).kc_rad_per_nm == pytest.approx(direct.kc_rad_per_nm, rel=1e-6)
         assert tables.gains(lc, th).ac_per_s == pytest.approx(direct.ac_per_s, rel=1e-6)
     between = tables.gains(0.5005, 0.0).kc_rad_per_nm  # interpolated between grid points
