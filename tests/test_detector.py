@@ -200,3 +200,76 @@ def test_model_error_calibration_refuses_sweeps_that_were_not_free() -> None:
     x[200:] += 5.0
     with pytest.raises(UserError, match="object in the way"):
         calibrate_model_error_nm([x], [5e-4], CusumTest.for_rate(1e-4, 1e-3))
+
+
+# ------------------------------------------------------- the earliest an impact can be seen
+def test_the_bound_is_the_matched_filters_median_detection() -> None:
+    """``delay_bound_s`` against a simulation of the detector it bounds: the matched filter
+    of a known signal in white noise fires with probability one half or more at the bound's
+    sample, and with less than one half a sample before, on two signal shapes."""
+    from scipy.special import ndtri
+
+    from flexantenna.experiments.detection_bound import delay_bound_s
+
+    rng = np.random.default_rng(3)
+    ts, sigma, alpha = 1e-3, 0.5e-3, 1e-6
+    z = -ndtri(alpha)
+    t = ts * np.arange(1, 41)
+    contact = 0.0104
+    for shape in (lambda k: 3e-5 * k**2, lambda k: 1e-3 * (1 - np.exp(-k / 6.0))):
+        k = np.clip((t - contact) / ts, 0, None)
+        signal = np.where(t > contact, shape(np.ceil(k)), 0.0)
+        bound = delay_bound_s(t, signal, contact, sigma, alpha)
+        n = int(np.nonzero(np.isclose(t - contact, bound))[0][0])
+        noise = rng.normal(0.0, sigma, size=(4000, t.size))
+
+        def fired(at: int, signal: np.ndarray = signal, noise: np.ndarray = noise) -> float:
+            s = signal[: at + 1]
+            statistic = (noise[:, : at + 1] + s) @ s / (np.linalg.norm(s) * sigma)
+            return float(np.mean(statistic >= z))
+
+        assert fired(n) >= 0.5 - 0.03 and fired(n - 1) < 0.5 - 0.03
+    with pytest.raises(ValueError, match="alpha"):
+        delay_bound_s(t, t, contact, sigma, 0.7)
+    assert delay_bound_s(t, 0 * t, contact, sigma, alpha) == math.inf
+
+
+@pytest.mark.parametrize(
+    ("length_m", "axis", "lc"),
+    [(0.475, "azimuth", 0.9), (0.475, "elevation", 0.5), (0.3, "azimuth", 0.6)],
+)
+def test_the_impact_replayed_without_noise_is_the_runs(
+    length_m: float, axis: str, lc: float
+) -> None:
+    """The bound's two replays reproduce the run (the same first contact; no signal before
+    it, one after), and the sensor's latency delays the bound by exactly its samples."""
+    from flexantenna.experiments.detection_bound import impact_delay_bound_ms, impact_signal_nm
+    from flexantenna.twin import place_cylinder
+
+    base = SystemParams()
+    params = dataclasses.replace(base, beam=dataclasses.replace(base.beam, length_m=length_m))
+    params, _ = calibrated_params(params, axis=axis)  # type: ignore[arg-type]
+    result = fa.run_scenario(params, fa.Scenario(axis=axis, contact_nd=lc))  # type: ignore[arg-type]
+    k = 0 if axis == "azimuth" else 1
+    contact = result.truth.first_contact_s[k]
+    assert contact is not None
+    obj = place_cylinder(params, axis, lc, theta_e_rad=result.scenario.theta_e_rad)  # type: ignore[arg-type]
+    log = result.series
+    volts = list(zip(log["voltage_azimuth_v"], log["voltage_elevation_v"], strict=True))
+    t, signal, replayed = impact_signal_nm(params, obj, axis, volts[: int(contact / 1e-3) + 30])  # type: ignore[arg-type]
+    assert replayed == pytest.approx(contact, abs=1e-12)
+    scale = float(np.max(np.abs(signal)))
+    assert scale > 10 * params.twin.sensor.noise_torque_nm
+    # Before the contact the two replays differ by round-off only (their event substeps).
+    assert np.max(np.abs(signal[t < contact])) <= 1e-6 * params.twin.sensor.noise_torque_nm
+    bound = result.metrics.impact_delay_bound_ms
+    assert 0 < bound < 10
+    late = dataclasses.replace(
+        params,
+        twin=dataclasses.replace(
+            params.twin, sensor=dataclasses.replace(params.twin.sensor, latency_samples=2)
+        ),
+    )
+    rate = result.settings.false_alarm_rate_per_s
+    later = impact_delay_bound_ms(late, obj, axis, log, rate, contact)  # type: ignore[arg-type]
+    assert later == pytest.approx(bound + 2.0, abs=1e-6)

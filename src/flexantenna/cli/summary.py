@@ -27,7 +27,12 @@ def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
     """
     print(f"final state       {m.final_state}")
     if truth:
-        print(f"impact delay      {m.impact_delay_ms:.2f} ms  (false impacts: {m.false_impacts})")
+        bound = m.impact_delay_bound_ms
+        seen = f"the earliest it could be seen: {bound:.2f} ms; " if math.isfinite(bound) else ""
+        print(
+            f"impact delay      {m.impact_delay_ms:.2f} ms  ({seen}false impacts: "
+            f"{m.false_impacts})"
+        )
     if math.isfinite(m.contact_estimate_mm):
         line = f"contact point     {m.contact_estimate_mm:.1f} +- {m.contact_uncertainty_mm:.1f} mm"
         if truth:

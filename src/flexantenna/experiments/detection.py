@@ -19,6 +19,7 @@ from ..control.settings import AXES, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
+from .detection_bound import impact_delay_bound_ms
 from .prepare import controller_config
 from .scenario import Scenario
 
@@ -48,6 +49,9 @@ class DetectionStudy:
     ----------
     delays_ms : ndarray
         Detection minus true first contact, one per grid run detected after contact (ms).
+    bounds_ms : ndarray
+        The earliest each of those runs' impacts could be seen
+        (:func:`~.detection_bound.impact_delay_bound_ms`, ms).
     false_in_grid : int
         Grid runs whose detector fired before the contact.
     missed : int
@@ -59,18 +63,26 @@ class DetectionStudy:
     """
 
     delays_ms: np.ndarray
+    bounds_ms: np.ndarray
     false_in_grid: int
     missed: int
     false_in_free: int
     free_runs: int
 
     def summary(self) -> dict[str, float]:
-        """Mean, 95th percentile and largest delay (ms) and the false-impact counts."""
-        d = self.delays_ms
+        """Mean, 95th percentile and largest delay (ms), the same of the bound and of the
+        delay beyond it, and the false-impact counts."""
+        d, b = self.delays_ms, self.bounds_ms
+        excess = d - b
         return {
             "delay_mean_ms": float(np.mean(d)) if d.size else math.nan,
             "delay_p95_ms": float(np.percentile(d, 95)) if d.size else math.nan,
             "delay_max_ms": float(np.max(d)) if d.size else math.nan,
+            "bound_mean_ms": float(np.mean(b)) if b.size else math.nan,
+            "bound_max_ms": float(np.max(b)) if b.size else math.nan,
+            "beyond_bound_mean_ms": float(np.mean(excess)) if d.size else math.nan,
+            "beyond_bound_max_ms": float(np.max(excess)) if d.size else math.nan,
+            "before_bound": float(np.sum(excess < 0)),
             "false_in_grid": float(self.false_in_grid),
             "missed": float(self.missed),
             "false_in_free": float(self.false_in_free),
@@ -132,6 +144,7 @@ def detection_study(
     sweep = sweep_procedure(settings)  # each run ends with its sweep, at the impact
     sweep_s = settings.tare_s + FREE_SWEEP_S
     delays: list[float] = []
+    bounds: list[float] = []
     false_grid = missed = 0
     grid = list(itertools.product(AXES, contacts, range(seeds)))
     for axis, lc, seed in tqdm(grid, desc="contacts", disable=not progress):
@@ -147,6 +160,9 @@ def detection_study(
             false_grid += 1
         else:
             delays.append((t_det - t_true) * 1e3)
+            log = sup.log.arrays()
+            rate = settings.false_alarm_rate_per_s
+            bounds.append(impact_delay_bound_ms(params, obj, axis, log, rate, t_true))
     false_free = 0
     for i in tqdm(range(free_runs), desc="free sweeps", disable=not progress):
         axis = AXES[i % 2]
@@ -154,4 +170,6 @@ def detection_study(
         sup = Supervisor(config, settings, axis=axis, procedure=sweep)
         _sweep_until_done(twin, sup, sweep_s)
         false_free += sup.impact_time_s is not None
-    return DetectionStudy(np.asarray(delays), false_grid, missed, false_free, free_runs)
+    return DetectionStudy(
+        np.asarray(delays), np.asarray(bounds), false_grid, missed, false_free, free_runs
+    )

@@ -192,6 +192,10 @@ class RunMetrics:
     estimate_ready_s : float
         From the impact to the contact estimate stage 3 uses (s): the hold's window, and
         the probe's press where there is one.
+    impact_delay_bound_ms : float
+        The earliest median delay at which a detector held to ``false_alarm_rate_per_s``
+        can see this run's impact at the base
+        (:mod:`~flexantenna.experiments.detection_bound`; the twin's runs only).
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -246,6 +250,7 @@ class RunMetrics:
     object_stiffness_n_per_m: float = math.nan
     object_stiffness_min_n_per_m: float = math.nan
     estimate_ready_s: float = math.nan
+    impact_delay_bound_ms: float = math.nan
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

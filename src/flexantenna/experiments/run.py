@@ -6,6 +6,7 @@ the paper's way, from the measured signals, are reported alongside (``measured``
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 from tqdm import tqdm
@@ -13,10 +14,11 @@ from tqdm import tqdm
 from ..backend import Sample
 from ..control.approach import closest_stoppable_contact_nd
 from ..control.loop import run_on_backend
-from ..control.settings import ExperimentSettings
+from ..control.settings import ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
+from .detection_bound import impact_delay_bound_ms
 from .kick import KickTest
 from .prepare import collect_series, designed_and_calibrated, max_run_time_s
 from .results import RunResult
@@ -94,5 +96,11 @@ def run_scenario(
         params, scenario, settings, supervisor, truth, series, calibrated_here=calibrated_here
     )
     metrics = kick.metrics(params, metrics, series)
+    contact_s = truth.first_contact_s[axis_index(scenario.axis)]
+    if contact_s is not None:
+        bound = impact_delay_bound_ms(
+            params, obj, scenario.axis, series, settings.false_alarm_rate_per_s, contact_s
+        )
+        metrics = dataclasses.replace(metrics, impact_delay_bound_ms=bound)
     logger.info("finished: %s", metrics.final_state)
     return RunResult(scenario, settings, params, series, truth, metrics, force_mean)
