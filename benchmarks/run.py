@@ -11,6 +11,7 @@ import gc
 import json
 import math
 import platform
+import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -471,6 +472,31 @@ def bench_contact() -> dict[str, float]:
     return out
 
 
+def bench_identify(seeds: int = 8) -> dict[str, float]:
+    """``identify`` on the nominal twin, on the azimuth, with ``seeds`` different sensor
+    noises: the spread of the density's error and of that error over its reported
+    deviation (1 when the deviation is right)."""
+    from flexantenna.experiments.identify import identify_on
+    from flexantenna.twin import DigitalTwin
+
+    params = SystemParams()
+    true = params.twin_beam.linear_density_kg_m
+    errors, z = [], []
+    for k in range(seeds):
+
+        def twin(i: int, k: int = k) -> DigitalTwin:
+            return DigitalTwin(params, seed=50_000 + 100 * k + i)
+
+        ident = identify_on(params, twin, axis="azimuth")
+        errors.append(ident.density_kg_m / true - 1)
+        z.append((ident.density_kg_m - true) / ident.density_std_kg_m)
+    return {
+        "identify_density_error_sd_pct": 100 * statistics.stdev(errors),
+        "identify_density_error_max_pct": 100 * max(map(abs, errors)),
+        "identify_density_z_sd": statistics.stdev(z),
+    }
+
+
 BENCHMARKS: dict[str, Benchmark] = {
     "contact": bench_contact,
     "force": bench_force,
@@ -482,6 +508,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     "twin": bench_twin,
     "twin_events": bench_twin_events,
     "fit": bench_fit,
+    "identify": bench_identify,
     "design": bench_design,
     "robustness": bench_robustness,
     "cli": bench_cli,

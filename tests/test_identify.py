@@ -63,6 +63,10 @@ def _assert_identifies(params: SystemParams, ident: RodIdentification) -> None:
     truth = params.twin_beam
     assert ident.time_scale_s == pytest.approx(truth.scales.time_s, rel=1.5e-3)
     assert ident.density_kg_m == pytest.approx(truth.linear_density_kg_m, rel=2e-2)
+    # Within three of its reported deviations, which carry the damping's and T's spreads
+    # (over seeds the error spreads 0.8-1.2 %; at fixed T and damping it would read 0.55 %).
+    assert abs(ident.density_kg_m - truth.linear_density_kg_m) <= 3 * ident.density_std_kg_m
+    assert 0.006 < ident.density_std_kg_m / ident.density_kg_m < 0.02
     assert ident.residual_nm == pytest.approx(params.twin.sensor.noise_torque_nm, rel=0.15)
     assert 0.01 < ident.damping_ratio < 0.03  # the twin's rod: 0.02
     ident_params = identified_params(params, ident)

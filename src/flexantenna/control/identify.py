@@ -247,10 +247,17 @@ def fit_rod(
         J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip, free_ring=ring)[0] - r) / h
     cov = np.linalg.pinv(J.T @ J) * sigma**2
     T = float(x[0])
-    # The torque scale is rho L^3 / T^2 with the model's rho: the factor found is rho's;
-    # T's own spread moves it as 2 dT / T.
+    # The torque scale is rho L^3 / T^2 with the model's rho: the factor found is rho's.
+    # Its spread at fixed T and damping, and what the spreads of T and of the damping
+    # carry into it (the damping's most: the factor follows it closely), through the
+    # factor's derivatives in both.
+    grad = np.zeros(2)
+    for j, h in enumerate((1e-6 * x[0], 1e-5)):
+        dx = np.zeros(2)
+        dx[j] = h
+        grad[j] = (_residual(sweeps, x + dx, rho_l3, ts, skip)[1] - scale) / h
     rho = density_kg_m * scale
-    rho_std = rho * math.hypot(scale_std / scale, 2 * math.sqrt(max(cov[0, 0], 0.0)) / T)
+    rho_std = density_kg_m * math.sqrt(scale_std**2 + max(float(grad @ cov @ grad), 0.0))
     return RodIdentification(
         time_scale_s=T,
         time_scale_std_s=math.sqrt(max(cov[0, 0], 0.0)),

@@ -30,7 +30,9 @@ def tustin(
     With ``M = (I - A T/2)^-1``: ``Ad = M (I + A T/2)``, ``Bd = M B T``,
     ``Cd = C M`` and ``Dd = D + C M B T/2`` (the realisation python-control and
     :func:`scipy.signal.cont2discrete` return for ``method="tustin"`` / ``"bilinear"``),
-    computed here so that a run does not load a control-design package.
+    computed here so that a run does not load a control-design package, with the same
+    solves as scipy's, so that the sampled loop is the same to the last bit: the twin's
+    stiction makes stage 3 sensitive to it (docs/reproduction.md).
 
     Parameters
     ----------
@@ -48,9 +50,11 @@ def tustin(
     """
     n = A.shape[0]
     half = 0.5 * sample_time_s * A
-    M = np.linalg.inv(np.eye(n) - half)
-    Bd = M @ B * sample_time_s
-    return M @ (np.eye(n) + half), Bd, C @ M, D + 0.5 * (C @ M @ B) * sample_time_s
+    M_inv = np.eye(n) - half
+    Ad = np.asarray(np.linalg.solve(M_inv, np.eye(n) + half), dtype=np.float64)
+    Bd = np.asarray(np.linalg.solve(M_inv, sample_time_s * B), dtype=np.float64)
+    Cd = np.asarray(np.linalg.solve(M_inv.T, C[:, None])[:, 0], dtype=np.float64)
+    return Ad, Bd, Cd, D + 0.5 * (C @ Bd)
 
 
 class DiscreteInnerLoop:
