@@ -106,6 +106,29 @@ def test_the_channels_are_the_finite_element_press(
         assert ch.object_stiffness_n_per_m == pytest.approx(k_obj, rel=1e-5)
 
 
+@pytest.mark.parametrize("lc_nd", [0.3, 0.8, 1.0])
+def test_a_model_ei_known_only_to_a_percent_widens_the_compliance(
+    beam: BeamParams, lc_nd: float
+) -> None:
+    """The finite element press of a rod whose EI is 1.5 % above the model's: with the
+    model's EI taken as exact the compliance's contact is 1.5 % of lc short, several of its
+    deviations; given the model's 1 % uncertainty, its deviation is lc times that and the
+    error within two of it; the lever arm, blind to EI, is unchanged."""
+    L, ei = beam.length_m, beam.flexural_rigidity_nm2
+    lc = lc_nd * L
+    stiffer = dataclasses.replace(beam, youngs_modulus_pa=1.015 * beam.youngs_modulus_pa)
+    a = _press(stiffer, lc, 1e6 * 3 * ei / lc**3, 0.0, 0.02)
+    b = _press(stiffer, lc, 1e6 * 3 * ei / lc**3, 0.0, 0.03)
+    exact = static_channels(a, b, ei)
+    known = static_channels(a, b, ei, flexural_rigidity_rel_std=0.01)
+    assert exact.contact_compliance_m == pytest.approx(lc / 1.015, rel=1e-5)
+    assert known.contact_compliance_m == exact.contact_compliance_m
+    assert known.contact_compliance_std_m == pytest.approx(0.01 * lc / 1.015, rel=1e-3)
+    assert abs(known.contact_compliance_m - lc) <= 2 * known.contact_compliance_std_m
+    assert known.lever_m == exact.lever_m and known.lever_std_m == exact.lever_std_m
+    assert known.object_compliance_std_m_per_n > exact.object_compliance_std_m_per_n
+
+
 @pytest.mark.parametrize("lc_nd", [0.5, 1.0])
 def test_the_rods_weight_is_given_back_to_the_compliance(beam: BeamParams, lc_nd: float) -> None:
     """Turned far against gravity (as the elevation is), the rod weighs less across it at

@@ -75,6 +75,10 @@ def _assert_identifies(params: SystemParams, ident: RodIdentification) -> None:
     )
     assert ident_params.twin_beam.linear_density_kg_m == pytest.approx(truth.linear_density_kg_m)
     assert ident_params.beam.flexural_rigidity_nm2 == pytest.approx(ident.flexural_rigidity_n_m2)
+    # Its uncertainty goes with it (the static probe's compliance carries it).
+    assert ident_params.beam.flexural_rigidity_rel_std == pytest.approx(
+        ident.density_std_kg_m / ident.density_kg_m, rel=0.01
+    )
 
 
 STIFF_ROD = {"flexural_rigidity_n_m2": 1.15 * 0.08671}

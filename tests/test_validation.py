@@ -83,6 +83,9 @@ def test_beam_parameters_are_valid_or_refused_by_name(field: str, value: object)
     if field == "identified":  # a flag, not a quantity: only true or false get through
         assert isinstance(value, bool)
         return
+    if field == "flexural_rigidity_rel_std":  # an uncertainty: 0 (exact) is allowed
+        assert 0 <= getattr(beam, field) < 0.5
+        return
     assert math.isfinite(getattr(beam, field)) and getattr(beam, field) > 0
 
 

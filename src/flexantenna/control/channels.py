@@ -252,6 +252,7 @@ def static_channels(
     *,
     clamp_compliance_rad_per_nm: float = 0.0,
     weight_shift_rad: float = 0.0,
+    flexural_rigidity_rel_std: float = 0.0,
 ) -> StaticChannels:
     """The lever arm, the rotational compliance and the object's stiffness between two
     loads on the same contact.
@@ -267,8 +268,12 @@ def static_channels(
     weight_shift_rad : float
         What the rod's own weight saved the motor's turn from ``a`` to ``b``
         (:func:`weight_shift_rad`; 0 on the azimuth).
+    flexural_rigidity_rel_std : float
+        The relative standard deviation of ``EI``: the compliance's contact point and the
+        object's compliance carry it (0: ``EI`` exact).
     """
     ei = flexural_rigidity_nm2
+    ei_rel = flexural_rigidity_rel_std
     d_tau = b.torque_nm - a.torque_nm
     d_tau_std = math.hypot(a.torque_std_nm, b.torque_std_nm)
     d_f = b.force_n - a.force_n
@@ -283,7 +288,7 @@ def static_channels(
     # 1/k_o = rod_comp lever^2 - lever^3 / (3 EI); its deviation to first order.
     obj = rod_comp * lever**2 - lever**3 / (3.0 * ei)
     d_lever = 2.0 * rod_comp * lever - lever**2 / ei
-    obj_std = math.hypot(lever**2 * comp_std, d_lever * lever_std)
+    obj_std = math.hypot(lever**2 * comp_std, d_lever * lever_std, lever**3 / (3.0 * ei) * ei_rel)
     if not (math.isfinite(obj) and math.isfinite(obj_std)):
         stiffness = stiffness_min = math.nan
     else:
@@ -296,7 +301,7 @@ def static_channels(
         compliance_rad_per_nm=comp,
         compliance_std_rad_per_nm=comp_std,
         contact_compliance_m=3.0 * ei * rod_comp,
-        contact_compliance_std_m=3.0 * ei * comp_std,
+        contact_compliance_std_m=3.0 * ei * math.hypot(comp_std, rod_comp * ei_rel),
         object_compliance_m_per_n=obj,
         object_compliance_std_m_per_n=obj_std,
         object_stiffness_n_per_m=stiffness,

@@ -172,6 +172,7 @@ class _ProbeInputs:
     contact_grid_m: np.ndarray
     w1_rad_s: np.ndarray
     flexural_rigidity_nm2: float
+    flexural_rigidity_rel_std: float
     length_m: float
     weight_n_per_m: float
 
@@ -197,6 +198,7 @@ class _ProbeInputs:
             contact_grid_m=tables.contact_nd * tables.params.beam.length_m,
             w1_rad_s=w1,
             flexural_rigidity_nm2=ctx.robot.beam.flexural_rigidity_nm2,
+            flexural_rigidity_rel_std=ctx.robot.beam.flexural_rigidity_rel_std,
             length_m=ctx.robot.beam.length_m,
             weight_n_per_m=(
                 ctx.robot.beam.linear_density_kg_m * ctx.robot.gravity_m_s2
@@ -216,6 +218,7 @@ class _ProbeInputs:
             self.flexural_rigidity_nm2,
             length_m=self.length_m,
             weight_n_per_m=self.weight_n_per_m,
+            flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
         )
 
 
@@ -230,6 +233,7 @@ def probe_channels(
     *,
     length_m: float = math.nan,
     weight_n_per_m: float = 0.0,
+    flexural_rigidity_rel_std: float = 0.0,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
 
@@ -254,13 +258,16 @@ def probe_channels(
         Its weight per length where the probe turns it against gravity (the elevation's
         ``rho g``; N/m), 0 where not: the sag the weight's change between the loads
         takes away from the turn (:func:`~.channels.weight_shift_rad`) is given back.
+    flexural_rigidity_rel_std : float
+        How uncertain that ``EI`` is (relative standard deviation; 0: exact).
     """
     torque_hold, force_hold, angle_hold = hold
     n = force_hold.size
     w = 2 * math.pi * estimate.frequency_hz
     a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
     b = load_level(*press, sample_time_s, w)
-    static = static_channels(a, b, flexural_rigidity_nm2)
+    ei_rel = flexural_rigidity_rel_std
+    static = static_channels(a, b, flexural_rigidity_nm2, flexural_rigidity_rel_std=ei_rel)
     if weight_n_per_m:
         # The weight's sag at the contact the compliance gives, once (its share is small).
         shift = weight_shift_rad(
@@ -268,7 +275,13 @@ def probe_channels(
             weight_n_per_m * math.cos(a.angle_rad), weight_n_per_m * math.cos(b.angle_rad),
         )  # fmt: skip
         if math.isfinite(shift):
-            static = static_channels(a, b, flexural_rigidity_nm2, weight_shift_rad=shift)
+            static = static_channels(
+                a,
+                b,
+                flexural_rigidity_nm2,
+                weight_shift_rad=shift,
+                flexural_rigidity_rel_std=ei_rel,
+            )
     sigma_w = (
         ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
         if math.isfinite(w) and w > 0

@@ -4,6 +4,7 @@ controller's ``[beam]``."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -69,6 +70,12 @@ def identified_params(params: SystemParams, ident: RodIdentification) -> SystemP
         youngs_modulus_pa=ident.flexural_rigidity_n_m2 / params.beam.area_moment_m4,
         linear_density_kg_m=ident.density_kg_m,
         identified=True,
+        # EI = rho L^4 / T^2: the density's deviation (which carries T's share of the
+        # amplitude) and T's own, twice.
+        flexural_rigidity_rel_std=math.hypot(
+            ident.density_std_kg_m / ident.density_kg_m,
+            2 * ident.time_scale_std_s / ident.time_scale_s,
+        ),
     )
     return dataclasses.replace(params, beam=beam, twin=dataclasses.replace(params.twin, rod=rod))
 

@@ -62,6 +62,10 @@ class BeamParams:
     identified : bool
         Whether ``EI`` and ``rho`` came from ``flexantenna identify`` (the run summary's
         ``rod_identified``); the model's values otherwise.
+    flexural_rigidity_rel_std : float
+        How uncertain the model's ``EI`` is: its relative standard deviation, in [0, 0.5)
+        (0: taken as exact).  ``identify`` writes its own; the static probe's compliance,
+        which places the contact through ``EI``, carries it.
     """
 
     length_m: float = 0.475
@@ -70,11 +74,17 @@ class BeamParams:
     area_moment_m4: float = 7.54e-13
     linear_density_kg_m: float = 5e-3
     identified: bool = False
+    flexural_rigidity_rel_std: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.identified, bool):
             raise ParameterError(
                 f"BeamParams: identified={self.identified!r} must be true or false"
+            )
+        rel = self.flexural_rigidity_rel_std
+        if isinstance(rel, bool) or not isinstance(rel, int | float) or not 0 <= rel < 0.5:
+            raise ParameterError(
+                f"BeamParams: flexural_rigidity_rel_std={rel!r} must lie in [0, 0.5)"
             )
         for name, (lo, hi) in BEAM_RANGES.items():
             v = getattr(self, name)
