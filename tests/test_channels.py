@@ -70,9 +70,7 @@ def _press(
     _, m1 = reactions(1.0)
     root = (theta_rad - clamp * m0) / (1.0 + clamp * (m1 - m0))
     shear, moment = reactions(root)
-    return LoadLevel(
-        moment - free_moment, 0.0, shear - free_shear, 0.0, theta_rad, 0.0, samples=1
-    )
+    return LoadLevel(moment - free_moment, 0.0, shear - free_shear, 0.0, theta_rad, 0.0, samples=1)
 
 
 @pytest.mark.parametrize("lc_nd", [0.3, 0.8, 1.0])
@@ -230,6 +228,34 @@ def test_the_static_channels_choose_the_branch_and_carry_the_peak() -> None:
         fuse_contact(lc[::-1], w1, lever_m=0.3, lever_std_m=0.01)
 
 
+@pytest.mark.parametrize("softness_m3", [2e-5, 2e-4])
+def test_a_compliance_that_may_hold_a_soft_object_is_integrated_over_it(
+    softness_m3: float,
+) -> None:
+    """With an allowance for an unresolved object's compliance, the compliance's
+    likelihood is the Gaussian integrated over the offsets ``[0, softness / lc^2]``: the
+    estimate from the lever arm and the compliance against a quadrature of that integral
+    on a fine grid (a second route), and its spread at least the offsets' own; without
+    the allowance the Gaussian's estimate is unchanged."""
+    lc, w1 = _peaked_table()
+    lever, lever_std, comp, comp_std = 0.400, 0.002, 0.404, 0.0003
+    f = fuse_contact(
+        lc, w1, lever_m=lever, lever_std_m=lever_std, compliance_m=comp,
+        compliance_std_m=comp_std, compliance_softness_m3=softness_m3,
+    )  # fmt: skip
+    x = np.linspace(0.38, 0.42, 4001)
+    offsets = np.linspace(0.0, 1.0, 2001)[None, :] * (softness_m3 / x**2)[:, None]
+    gauss = np.exp(-0.5 * ((comp - x[:, None] - offsets) / comp_std) ** 2).mean(axis=1)
+    post = gauss * np.exp(-0.5 * ((x - lever) / lever_std) ** 2)
+    assert f.contact_m == pytest.approx(float(x[np.argmax(post)]), abs=2e-5)
+    assert f.uncertainty_m >= softness_m3 / f.contact_m**2 / math.sqrt(12) * 0.5
+    assert f.agree
+    plain = fuse_contact(lc, w1, lever_m=lever, lever_std_m=lever_std, compliance_m=comp,
+                         compliance_std_m=comp_std)  # fmt: skip
+    assert plain.contact_m == pytest.approx(comp, abs=1e-4)  # the compliance dominates
+    assert abs(f.contact_m - comp) > abs(plain.contact_m - comp)
+
+
 PROBE = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_average_s=0.3)
 
 
@@ -294,6 +320,39 @@ def test_the_probe_reads_a_soft_objects_stiffness(calibrated: SystemParams) -> N
     assert sup.estimate_source == "lever arm (compliant object)"
     L = calibrated.beam.length_m
     assert abs(ch.fusion.contact_m - 0.4 * L) <= 3 * ch.fusion.uncertainty_m
+
+
+def test_a_soft_object_read_as_rigid_is_allowed_for_when_declared(calibrated: SystemParams) -> None:
+    """A 1000 N/m object at lc 0.95, where its compliance is 0.3 % of the rod's: the probe
+    reads it as rigid, and the compliance places it beyond.  With
+    ``probe_softest_object_n_per_m = 100`` the same press (the same data: the fusion comes
+    after it) is fused allowing for an object that soft: a wider deviation, the estimate
+    drawn back towards the lever arm, and the contact within three of its deviations
+    (the lever arm's precision, 2 mm here, is then what places it)."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    obj = dataclasses.replace(
+        place_cylinder(calibrated, "azimuth", 0.95, theta_e_rad=0.08), stiffness_n_m=1000.0
+    )
+    fused = {}
+    for softest in (math.inf, 100.0):
+        settings = dataclasses.replace(PROBE, probe_softest_object_n_per_m=softest)
+        twin = DigitalTwin(calibrated, [obj], seed=3)
+        sup = Supervisor(controller_config(calibrated), settings, axis="azimuth")
+        run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+        assert sup.channels is not None and sup.final_state == "completed"
+        assert sup.channels.static.object_rigid
+        fused[softest] = sup.channels
+        true_m = float(np.median(twin.ground_truth().contact_point_m[-500:, 0]))
+    rigid, allowed = fused[math.inf], fused[100.0]
+    assert allowed.static == rigid.static
+    assert allowed.fusion.uncertainty_m > rigid.fusion.uncertainty_m
+    error = allowed.fusion.contact_m - true_m
+    assert abs(error) <= 3 * allowed.fusion.uncertainty_m
+    assert allowed.fusion.contact_m < rigid.fusion.contact_m  # drawn back from beyond
 
 
 @pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import log_ndtr
 
 __all__ = ["AGREE_SIGMAS", "ContactFusion", "fuse_contact"]
 
@@ -58,6 +59,7 @@ def fuse_contact(
     lever_std_m: float = math.nan,
     compliance_m: float = math.nan,
     compliance_std_m: float = math.nan,
+    compliance_softness_m3: float = 0.0,
 ) -> ContactFusion:
     """The most likely contact point given the channels, each Gaussian in what it measures:
     the frequency through the table ``w1(lc)`` (two branches about its peak), the lever
@@ -76,6 +78,11 @@ def fuse_contact(
         The lever arm and its deviation (m).
     compliance_m, compliance_std_m : float
         The compliance's contact point and its deviation (m), on a rigid object.
+    compliance_softness_m3 : float
+        ``3 EI c`` for the largest compliance ``c`` an object read as rigid may still have
+        (m^3; 0: rigid): the compliance's contact point then lies between ``lc`` and
+        ``lc + softness / lc^2``, every offset in between equally likely, and its
+        likelihood is the Gaussian's integral over them.
     """
     lc = np.asarray(contact_grid_m, dtype=float)
     w1 = np.asarray(w1_grid_rad_s, dtype=float)
@@ -95,13 +102,42 @@ def fuse_contact(
     if not terms:
         return ContactFusion(math.nan, math.nan, (), False, ())
 
+    softness = compliance_softness_m3 if compliance_softness_m3 > 0 else 0.0
+
+    def offset(x: FloatArray) -> FloatArray:
+        """The largest offset of the compliance's contact point at ``x`` (m)."""
+        return softness / np.maximum(x, 1e-9) ** 2
+
     def model(name: str, x: FloatArray) -> FloatArray:
-        return np.interp(x, lc, w1) if name == "frequency" else x
+        if name == "frequency":
+            return np.asarray(np.interp(x, lc, w1), dtype=float)
+        if name == "compliance":
+            return x + 0.5 * offset(x)  # the middle of the offsets it allows
+        return x
+
+    def deviation(name: str, std: float, x: FloatArray) -> FloatArray:
+        """The channel's deviation at ``x``: the uniform offset's spread added."""
+        if name == "compliance" and softness:
+            return np.hypot(std, offset(x) / math.sqrt(12.0))
+        return np.full_like(x, std)
 
     def log_like(x: FloatArray) -> FloatArray:
         out = np.zeros_like(x)
         for name, value, std in terms:
-            out -= 0.5 * ((model(name, x) - value) / std) ** 2
+            if name == "compliance" and softness:
+                # The Gaussian integrated over the offsets [0, B]: Phi(a) - Phi(a - B/std)
+                # with a = (value - x) / std, taken in logs on the side away from the
+                # tail, over B (the uniform density).
+                b = offset(x)
+                hi, lo = (value - x) / std, (value - x - b) / std
+                flip = lo > 0
+                top = np.where(flip, -lo, hi)
+                bottom = np.where(flip, -hi, lo)
+                log_top, log_bottom = log_ndtr(top), log_ndtr(bottom)
+                gap = np.minimum(log_bottom - log_top, -1e-300)
+                out += log_top + np.log(-np.expm1(gap)) - np.log(b / std)
+            else:
+                out -= 0.5 * ((model(name, x) - value) / std) ** 2
         return out
 
     # The most likely point on the table's grid, refined on a fine grid about it.
@@ -118,17 +154,19 @@ def fuse_contact(
     grid_std = math.sqrt(float(np.sum(p * (lc - best) ** 2)))
     h = 1e-6 * float(lc[-1])
     info = 0.0
+    at = np.array([best])
     for name, _, std in terms:
         slope = (
             float(model(name, np.array([best + h]))[0] - model(name, np.array([best - h]))[0])
             / (2 * h)
         )
-        info += (slope / std) ** 2
+        info += (slope / float(deviation(name, std, at)[0])) ** 2
     curvature_std = 1.0 / math.sqrt(info) if info > 0 else math.inf
     spacing = float(np.median(np.diff(lc)))
     uncertainty = curvature_std if grid_std <= spacing else max(grid_std, curvature_std)
     residuals = tuple(
-        float((model(name, np.array([best]))[0] - value) / std) for name, value, std in terms
+        float((model(name, at)[0] - value) / deviation(name, std, at)[0])
+        for name, value, std in terms
     )
     agree = all(abs(r) <= AGREE_SIGMAS for r in residuals)
     return ContactFusion(best, uncertainty, tuple(n for n, _, _ in terms), agree, residuals)

@@ -175,6 +175,7 @@ class _ProbeInputs:
     flexural_rigidity_rel_std: float
     length_m: float
     weight_n_per_m: float
+    softest_object_n_per_m: float
 
     @classmethod
     def of(
@@ -205,6 +206,7 @@ class _ProbeInputs:
                 if ctx.axis_index == 1
                 else 0.0
             ),
+            softest_object_n_per_m=st.probe_softest_object_n_per_m,
         )
 
     def run(self) -> ContactChannels | None:
@@ -219,6 +221,7 @@ class _ProbeInputs:
             length_m=self.length_m,
             weight_n_per_m=self.weight_n_per_m,
             flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
+            softest_object_n_per_m=self.softest_object_n_per_m,
         )
 
 
@@ -234,6 +237,7 @@ def probe_channels(
     length_m: float = math.nan,
     weight_n_per_m: float = 0.0,
     flexural_rigidity_rel_std: float = 0.0,
+    softest_object_n_per_m: float = math.inf,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
 
@@ -260,6 +264,9 @@ def probe_channels(
         takes away from the turn (:func:`~.channels.weight_shift_rad`) is given back.
     flexural_rigidity_rel_std : float
         How uncertain that ``EI`` is (relative standard deviation; 0: exact).
+    softest_object_n_per_m : float
+        The softest object expected (N/m; ``inf``: rigid only): what an object read as
+        rigid may still yield (:func:`~.fusion.fuse_contact`'s ``compliance_softness_m3``).
     """
     torque_hold, force_hold, angle_hold = hold
     n = force_hold.size
@@ -293,9 +300,14 @@ def probe_channels(
     # arm, which holds neither, is left.  A compliant object: the lever arm alone.
     rigid = static.object_rigid
     lever = {"lever_m": static.lever_m, "lever_std_m": static.lever_std_m}
+    # An object read as rigid may still be as soft as the softest one expected, or as
+    # the press's bound on its compliance allows, whichever is stiffer.
+    bound = static.object_stiffness_min_n_per_m
+    c_max = min(1.0 / softest_object_n_per_m, 1.0 / bound if bound > 0 else math.inf)
     compliance = {
         "compliance_m": static.contact_compliance_m,
         "compliance_std_m": static.contact_compliance_std_m,
+        "compliance_softness_m3": 3.0 * flexural_rigidity_nm2 * c_max,
     }
     frequency = {"frequency_rad_s": w, "frequency_std_rad_s": sigma_w}
     tries = [{**frequency, **lever, **compliance}, {**lever, **compliance}] if rigid else []

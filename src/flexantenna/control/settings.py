@@ -8,6 +8,7 @@ the speeds, the windows and the safety limits.  No value is in both.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal, TypeVar, get_args
 
@@ -213,6 +214,16 @@ class ExperimentSettings:
         the lever arm.  0.2 lies well above the static estimate's own error over the
         paper's grid (docs/reproduction.md).  Not in the paper; None (or ``inf``, in a TOML
         file) gives the paper's procedure.
+    probe_force_n, probe_move_s, probe_settle_s, probe_average_s : float
+        The static probe after the hold (:class:`~.stage_settings.ProbeSettings`): the
+        press's shear force (N; 0: no probe), its shortest move, settling and measurement
+        (s).
+    probe_softest_object_n_per_m : float
+        The softest object the probe may meet (N/m; ``inf``: rigid objects only).  An
+        object whose compliance the probe cannot resolve reads as rigid, and the
+        compliance then places the contact up to ``3 EI / (k lc^2)`` beyond it; the fusion
+        allows for that much (and no more than the press's own bound on the object's
+        compliance), at the cost of the compliance's precision on a rigid object.
     """
 
     direction: int = 1
@@ -255,6 +266,7 @@ class ExperimentSettings:
     probe_move_s: float = 0.05
     probe_settle_s: float = 0.05
     probe_average_s: float = 0.15
+    probe_softest_object_n_per_m: float = math.inf
 
     def __post_init__(self) -> None:
         owner = "ExperimentSettings"
@@ -274,6 +286,12 @@ class ExperimentSettings:
             raise SettingsError(
                 f"{owner}: probe_force_n={probe!r} must be 0 (no probe) or lie in "
                 f"(0, force_limit_n={self.force_limit_n!r})"
+            )
+        soft = self.probe_softest_object_n_per_m
+        if isinstance(soft, bool) or not isinstance(soft, int | float) or not soft > 0:
+            raise SettingsError(
+                f"{owner}: probe_softest_object_n_per_m={soft!r} must be a stiffness > 0 "
+                "(N/m; inf: rigid objects only)"
             )
         if not self.release_torque_nm < self.torque_limit_nm:
             raise SettingsError(

@@ -11,6 +11,7 @@ sweep_speed_rad_s=0.5)``.  A group checks its own values as the flat form does.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -120,6 +121,8 @@ class ProbeSettings:
         The safety limit the press stays below (N).
     estimator : {"exact", "paper"}
         The ``w1 -> lc`` table the fusion uses (``ExperimentSettings``).
+    probe_softest_object_n_per_m : float
+        The softest object the probe may meet (N/m; ``inf``: rigid only).
     """
 
     direction: int
@@ -130,6 +133,7 @@ class ProbeSettings:
     sweep_speed_rad_s: float
     force_limit_n: float
     estimator: Literal["exact", "paper"]
+    probe_softest_object_n_per_m: float = math.inf
 
     def __post_init__(self) -> None:
         _check(self)
