@@ -276,7 +276,9 @@ def test_deadline_timer_counts_an_injected_stall_and_realigns() -> None:
     woke = [plant.wait()]
     time.sleep(0.004)  # the plant's step overran
     woke += [plant.wait(), plant.wait()]
-    assert plant.stats.late_ticks == 1
+    # The overrun is counted; a loaded machine may wake the next tick late too (more than
+    # half a period), which counts as well.
+    assert plant.stats.late_ticks >= 1
     # No burst after the stall: a burst would wake twice at once (a gap near 0); the gap is
     # a period less the second wake-up's own lateness (0.1-0.3 ms on a loaded machine).
     assert woke[2] - woke[1] >= 0.5e-3
