@@ -27,6 +27,7 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from ..backend import Backend
 from ..beam.lumped import uniform_free_model
@@ -219,6 +220,16 @@ def fit_rod(
     ts : float
         The sampling time (s).
     """
+    # One BLAS thread: the fit's least squares (thousands of rows, a few dozen columns)
+    # run several times slower on more (docs/estimation.md), and the result is then the
+    # same whatever the machine's default.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit_rod(sweeps, density_kg_m, length_m, time_scale_s, ts)
+
+
+def _fit_rod(
+    sweeps: list[_Sweep], density_kg_m: float, length_m: float, time_scale_s: float, ts: float
+) -> RodIdentification:
     rho_l3 = density_kg_m * length_m**3
     skip = round(SKIP_S / ts)
 
