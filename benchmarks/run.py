@@ -182,21 +182,28 @@ def bench_tick() -> dict[str, float]:
     twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.9, theta_e_rad=0.08)], seed=0)
     sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
     costs: list[float] = []
+    cpu: list[float] = []
     timer = DeadlineTimer(params.control.sample_time_s)
     with realtime():
         sample = twin.reset()
         sup.start(twin, sample)
         while sup.stage != "done":
             timer.wait()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             volts = sup.tick(sample)
+            cpu.append(time.thread_time() - c0)
             costs.append(time.perf_counter() - t0)
             sample = twin.step(*volts)
     us = sorted(c * 1e6 for c in costs)
+    cpu_us = sorted(c * 1e6 for c in cpu)
+    # The wall time holds whatever preempted the loop; the thread's CPU time, the tick's
+    # own work (its resolution is the clock's, about a microsecond here).
     return {
         "tick_mean_us": sum(us) / len(us),
         "tick_p99_us": us[int(0.99 * (len(us) - 1))],
         "tick_max_us": us[-1],
+        "tick_cpu_p99_us": cpu_us[int(0.99 * (len(cpu_us) - 1))],
+        "tick_cpu_max_us": cpu_us[-1],
         "tick_late_ticks": float(timer.stats.late_ticks),
     }
 
