@@ -4,6 +4,7 @@ reaction to a jump and to a slow rise, and its adaptation to the sensor's noise.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 
 import numpy as np
@@ -239,7 +240,7 @@ def test_the_bound_is_the_matched_filters_median_detection() -> None:
     [(0.475, "azimuth", 0.9), (0.475, "elevation", 0.5), (0.3, "azimuth", 0.6)],
 )
 def test_the_impact_replayed_without_noise_is_the_runs(
-    length_m: float, axis: str, lc: float
+    length_m: float, axis: str, lc: float, caplog: pytest.LogCaptureFixture
 ) -> None:
     """The bound's two replays reproduce the run (the same first contact; no signal before
     it, one after), and the sensor's latency delays the bound by exactly its samples."""
@@ -273,3 +274,7 @@ def test_the_impact_replayed_without_noise_is_the_runs(
     rate = result.settings.false_alarm_rate_per_s
     later = impact_delay_bound_ms(late, obj, axis, log, rate, contact)  # type: ignore[arg-type]
     assert later == pytest.approx(bound + 2.0, abs=1e-6)
+    # A replay that does not touch when the run did gives no bound, and says so.
+    with caplog.at_level(logging.WARNING, logger="flexantenna.experiments.detection_bound"):
+        off = impact_delay_bound_ms(params, obj, axis, log, rate, contact + 0.01)  # type: ignore[arg-type]
+    assert math.isnan(off) and "no detection bound" in caplog.text

@@ -23,6 +23,7 @@ bound is the same for both detectors.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Mapping, Sequence
 
@@ -36,6 +37,8 @@ from ..params import SystemParams
 from ..twin import Cylinder, DigitalTwin
 
 __all__ = ["delay_bound_s", "impact_delay_bound_ms", "impact_signal_nm"]
+
+logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 
@@ -153,6 +156,12 @@ def impact_delay_bound_ms(
         The false-alarm rate the detectors are held to (1/s).
     contact_s : float
         The run's first contact on ``axis`` (s).
+
+    Returns
+    -------
+    float
+        The bound (ms); ``inf`` if the signal never stands out, NaN (with a warning) if the
+        replay does not touch when the run did.
     """
     ts = params.control.sample_time_s
     keep = log["time_s"] <= contact_s + WINDOW_S
@@ -162,8 +171,11 @@ def impact_delay_bound_ms(
     volts += volts[-1:] * max(0, math.ceil((contact_s + WINDOW_S) / ts) - len(volts))
     t, signal, replayed = impact_signal_nm(params, obj, axis, volts)
     if replayed is None or not math.isclose(replayed, contact_s, abs_tol=1e-9):
-        raise RuntimeError(
-            f"impact_delay_bound_ms: the replay touched at {replayed} s, the run at {contact_s} s"
+        # Not the run's plant (something beside the voltages moved it): no bound, and the
+        # run keeps its other results.
+        logger.warning(
+            "no detection bound: the replay touched at %s s, the run at %s s", replayed, contact_s
         )
+        return math.nan
     alpha = false_alarm_rate_per_s * ts
     return 1e3 * delay_bound_s(t, signal, contact_s, params.twin.sensor.noise_torque_nm, alpha)
