@@ -164,9 +164,12 @@ force_limit_n = 0.1
     keys = [cal.key for cal in cals if cal is not None]
     assert len(keys) == 5 and keys[0] == keys[1] == keys[2]
     assert len({keys[0], keys[3], keys[4]}) == 3
-    # Its settings are valid although the default force target is above this limit.
+    # Its settings are valid although the default force target is above this limit; a
+    # force target that the grid's limit refuses is refused for the whole campaign.
     tighter = cals[4]
     assert tighter is not None and tighter.settings().force_limit_n == 0.1
+    with pytest.raises(CampaignError, match=r"grid 'tighter'.*force_limit_n=0\.1"):
+        c.with_forces([0.2])
     # The property the key relies on: the same free sweeps, the same threshold.
     from flexantenna.control.calibrate import calibrate_threshold
     from flexantenna.experiments.prepare import controller_config

@@ -307,11 +307,12 @@ class Campaign:
             raise CampaignError(f"force targets {list(forces_n)!r} must be finite and > 0 N")
         if len(set(forces)) != len(forces):
             raise CampaignError(f"force targets {list(forces_n)!r} repeat a value")
-        for f in forces:  # the settings' own range check
-            try:
-                ExperimentSettings(force_n=f)
-            except (UserError, ValueError) as exc:
-                raise CampaignError(f"force target {f!r} N: {exc}") from exc
+        for g in self.grids:  # each grid's settings' own checks (its force limit, say)
+            for f in forces:
+                try:
+                    ExperimentSettings(**{**json.loads(g.settings_json), "force_n": f})
+                except (UserError, ValueError) as exc:
+                    raise CampaignError(f"force target {f!r} N, grid {g.name!r}: {exc}") from exc
         grids = tuple(dataclasses.replace(g, force_n=forces) for g in self.grids)
         return dataclasses.replace(self, grids=grids)
 
