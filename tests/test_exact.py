@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.optimize
 
 from flexantenna.beam.exact import (
@@ -16,6 +18,7 @@ from flexantenna.beam.exact import (
     member_dynamic_stiffness,
 )
 from flexantenna.beam.fem import BeamMesh
+from flexantenna.errors import UserError
 from flexantenna.params import BeamParams
 
 # PAPER-NOTES section 3 (4 decimals).
@@ -146,3 +149,71 @@ def test_closed_form_and_transfer_stiffness_agree() -> None:
         a = _stiffness_closed(np.asarray(length), np.asarray(k))
         b = _stiffness_transfer(np.asarray(length), np.asarray(k))
         assert np.allclose(a, b, rtol=1e-8, atol=1e-8 * np.abs(a).max())
+
+
+def _fem_rod(
+    lc: float | None, mu: float, kappa: float, n_elements: int = 80, modes: int = 3
+) -> np.ndarray:
+    """An independent route for a rod with a tip mass and a clamp spring: Hermite
+    elements (nondimensional, EI = rho = L = 1) assembled here, the spring on the base's
+    rotation, the tip mass on the tip's deflection, the pin removing the node's deflection."""
+    from flexantenna.beam.fem import element_matrices
+
+    nodes = np.linspace(0.0, 1.0, n_elements + 1)
+    if lc is not None:
+        nodes = np.sort(np.append(nodes[np.abs(nodes - lc) > 1e-6], lc))
+    ndof = 2 * nodes.size
+    K, M = np.zeros((ndof, ndof)), np.zeros((ndof, ndof))
+    for e, h in enumerate(np.diff(nodes)):
+        ke, me = element_matrices(float(h), 1.0, 1.0)
+        K[2 * e : 2 * e + 4, 2 * e : 2 * e + 4] += ke
+        M[2 * e : 2 * e + 4, 2 * e : 2 * e + 4] += me
+    M[-2, -2] += mu
+    fixed = [0]  # the base's deflection
+    if math.isinf(kappa):
+        fixed.append(1)
+    else:
+        K[1, 1] += kappa
+    if lc is not None:
+        fixed.append(2 * int(np.argmin(np.abs(nodes - lc))))
+    keep = np.setdiff1d(np.arange(ndof), fixed)
+    w2 = scipy.linalg.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)], eigvals_only=True)
+    return np.sqrt(w2[:modes])
+
+
+@pytest.mark.parametrize(("mu", "kappa"), [(0.1, math.inf), (0.0, 30.0), (0.1, 100.0), (0.3, 10.0)])
+@pytest.mark.parametrize("lc", [None, 0.2, 0.78, 0.95, 1.0])
+def test_tip_mass_and_clamp_match_an_assembled_fem(
+    lc: float | None, mu: float, kappa: float
+) -> None:
+    """A tip mass and a compliant clamp: the exact count against a FEM assembled
+    independently (80 Hermite elements: within 2e-4 on modes 1-3)."""
+    exact = exact_frequencies(lc, tip_mass_nd=mu, clamp_stiffness_nd=kappa)
+    assert np.allclose(exact, _fem_rod(lc, mu, kappa), rtol=RTOL_FEM)
+
+
+def test_tip_mass_matches_its_frequency_equation(
+    tip_mass_roots: Callable[[float, int], np.ndarray],
+) -> None:
+    for mu in (0.05, 0.1, 0.5):
+        b = tip_mass_roots(mu, 3)
+        assert np.allclose(exact_frequencies(None, tip_mass_nd=mu), b**2, rtol=RTOL_ROOT)
+
+
+def test_tip_mass_and_clamp_limits() -> None:
+    """No tip mass and a rigid clamp are today's rod exactly; a very stiff clamp tends to
+    it; a pin at the tip makes the tip mass rest on the object; bad values are refused."""
+    lc = np.array([0.1, 0.5, 0.78, 1.0])
+    plain = exact_frequencies(lc)
+    assert np.array_equal(
+        exact_frequencies(lc, tip_mass_nd=0.0, clamp_stiffness_nd=math.inf), plain
+    )
+    assert np.allclose(exact_frequencies(lc, clamp_stiffness_nd=1e9), plain, rtol=1e-7)
+    assert np.allclose(exact_frequencies(1.0, tip_mass_nd=0.4), exact_frequencies(1.0), rtol=1e-12)
+    # A softer clamp and a heavier tip both lower every frequency.
+    assert np.all(exact_frequencies(lc, clamp_stiffness_nd=30.0) < plain)
+    assert np.all(exact_frequencies(lc[:3], tip_mass_nd=0.1) < plain[:3])
+    with pytest.raises(UserError, match="tip_mass_nd"):
+        exact_frequencies(0.5, tip_mass_nd=-0.1)
+    with pytest.raises(UserError, match="clamp_stiffness_nd"):
+        count_below(3.0, 0.5, clamp_stiffness_nd=0.0)

@@ -12,6 +12,7 @@ from flexantenna.beam.fem import BeamMesh
 from flexantenna.beam.flexibility import influence
 from flexantenna.beam.lumped import LinearBeamModel, LumpedBeam
 from flexantenna.beam.paper_form import paper_contact_model, paper_free_model
+from flexantenna.errors import UserError
 from flexantenna.params import BeamParams, LumpedLayout
 
 RTOL_FORMS = 1e-9  # two algebraically equal formulations; round-off of 3x3..5x5 inverses
@@ -265,3 +266,22 @@ def test_the_fine_uniform_model_converges_to_the_exact_free_rod(
         errors.append(abs(w / exact - 1))
         assert w == pytest.approx(exact, rel=5e-3 if n == 30 else 1.5e-3)
     assert np.all(errors[1] < errors[0] / 3)  # second order: halving the spacing quarters it
+
+
+@pytest.mark.parametrize(("tip", "kappa"), [(0.0, 30.0), (0.1, 100.0), (0.3, 10.0)])
+def test_the_fine_uniform_model_with_a_clamp_converges_to_the_exact_rod(
+    tip: float, kappa: float
+) -> None:
+    """A compliant clamp in flexibility form (``c lambda lambda^T`` added) against the
+    exact Wittrick-Williams count with the spring as a DOF: second-order convergence."""
+    from flexantenna.beam.lumped import uniform_free_model
+
+    exact = exact_frequencies(None, modes=3, tip_mass_nd=tip, clamp_stiffness_nd=kappa)
+    errors = []
+    for n in (30, 60):
+        w = uniform_free_model(n, tip_mass_nd=tip, clamp_compliance_nd=1.0 / kappa)
+        errors.append(abs(w.frequencies_nd[:3] / exact - 1))
+    assert np.all(errors[1] < 1.5e-3)
+    assert np.all(errors[1] < errors[0] / 3)
+    with pytest.raises(UserError, match="clamp_compliance_nd"):
+        uniform_free_model(10, clamp_compliance_nd=-1.0)

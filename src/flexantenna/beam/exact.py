@@ -158,7 +158,13 @@ def _member_j0(length: FloatArray, w: FloatArray) -> NDArray[np.int64]:
     return np.where(beta < math.pi, 0, j0).astype(np.int64)
 
 
-def count_below(w: ArrayLike, contact_nd: ArrayLike | None = None) -> NDArray[np.int64]:
+def count_below(
+    w: ArrayLike,
+    contact_nd: ArrayLike | None = None,
+    *,
+    tip_mass_nd: float = 0.0,
+    clamp_stiffness_nd: float = math.inf,
+) -> NDArray[np.int64]:
     """Number of natural frequencies strictly below ``w`` (Wittrick-Williams count).
 
     Parameters
@@ -167,8 +173,15 @@ def count_below(w: ArrayLike, contact_nd: ArrayLike | None = None) -> NDArray[np
         Trial frequencies, broadcast with ``contact_nd``.
     contact_nd : array_like or None
         Pin position ``lambda_c`` in (0, 1]; None for the free cantilever.
+    tip_mass_nd : float
+        A point mass at the tip, in units of the rod's mass (0: none).
+    clamp_stiffness_nd : float
+        The clamp's rotational stiffness ``k L / EI`` (``inf``: rigid).
     """
+    _check_rod(tip_mass_nd, clamp_stiffness_nd)
     w_arr = np.asarray(w, dtype=float)
+    if tip_mass_nd != 0.0 or math.isfinite(clamp_stiffness_nd):
+        return _count_below_general(w_arr, contact_nd, tip_mass_nd, clamp_stiffness_nd)
     if contact_nd is None:
         K = member_dynamic_stiffness(1.0, w_arr)[..., 2:, 2:]  # tip (v, theta) free
         return _member_j0(np.ones_like(w_arr), w_arr) + _negatives(K)
@@ -197,6 +210,66 @@ def count_below(w: ArrayLike, contact_nd: ArrayLike | None = None) -> NDArray[np
     return out
 
 
+def _check_rod(tip_mass_nd: float, clamp_stiffness_nd: float) -> None:
+    if not (math.isfinite(tip_mass_nd) and tip_mass_nd >= 0):
+        raise UserError(f"{tip_mass_nd=} must be >= 0 (in units of the rod's mass)")
+    if not clamp_stiffness_nd > 0:  # (inf: rigid)
+        raise UserError(f"{clamp_stiffness_nd=} must be > 0 (k L / EI; inf: rigid)")
+
+
+def _count_below_general(
+    w: FloatArray, contact_nd: ArrayLike | None, tip_mass_nd: float, clamp_nd: float
+) -> NDArray[np.int64]:
+    """:func:`count_below` for a rod with a tip mass or a compliant clamp.
+
+    The free DOFs are the clamp's rotation ``theta_0`` (its spring ``k L / EI`` to the
+    motor), the pin's rotation ``theta_c`` and the tip's ``(v, theta)``; the tip mass adds
+    ``-mu w^2`` to the tip's deflection (it rests on the object where the pin is at the
+    tip).  A DOF that does not exist (a rigid clamp; the tip beyond a pin at the tip) is
+    replaced by a unit diagonal entry, uncoupled, which adds no negative eigenvalue.
+    Neither the spring nor the point mass has clamped-clamped frequencies of its own, so
+    ``J0`` is the members'.
+    """
+    rigid = not math.isfinite(clamp_nd)
+    if contact_nd is None:
+        K = member_dynamic_stiffness(1.0, w)
+        Kg = np.zeros((*w.shape, 3, 3))  # theta_0, v_tip, theta_tip
+        idx = [1, 2, 3]
+        Kg[...] = K[..., idx, :][..., :, idx]
+        Kg[..., 1, 1] -= tip_mass_nd * w * w
+        if rigid:
+            Kg[..., 0, :] = 0.0
+            Kg[..., :, 0] = 0.0
+            Kg[..., 0, 0] = 1.0
+        else:
+            Kg[..., 0, 0] += clamp_nd
+        return _member_j0(np.ones_like(w), w) + _negatives(Kg)
+    lc, w_b = np.broadcast_arrays(np.asarray(contact_nd, dtype=float), w)
+    tip = lc >= 1.0
+    l1 = np.where(tip, 1.0, lc)
+    l2 = np.where(tip, 0.5, 1.0 - lc)  # dummy length where there is no second member
+    K1 = member_dynamic_stiffness(l1, w_b)
+    K2 = member_dynamic_stiffness(l2, w_b)
+    # DOFs: theta_0, theta_c, v_tip, theta_tip.
+    Kg = np.zeros((*lc.shape, 4, 4))
+    Kg[..., 0, 0] = K1[..., 1, 1] + (0.0 if rigid else clamp_nd)
+    Kg[..., 0, 1] = K1[..., 1, 3]
+    Kg[..., 1, 0] = K1[..., 3, 1]
+    Kg[..., 1, 1] = K1[..., 3, 3] + np.where(tip, 0.0, K2[..., 1, 1])
+    beyond = ~tip[..., None]
+    Kg[..., 1, 2:] = np.where(beyond, K2[..., 1, 2:], 0.0)
+    Kg[..., 2:, 1] = np.where(beyond, K2[..., 2:, 1], 0.0)
+    Kg[..., 2:, 2:] = np.where(beyond[..., None], K2[..., 2:, 2:], np.eye(2))
+    Kg[..., 2, 2] -= np.where(tip, 0.0, tip_mass_nd * w_b * w_b)
+    if rigid:
+        Kg[..., 0, :] = 0.0
+        Kg[..., :, 0] = 0.0
+        Kg[..., 0, 0] = 1.0
+    j0 = _member_j0(l1, w_b) + np.where(tip, 0, _member_j0(l2, w_b))
+    out: NDArray[np.int64] = j0 + _negatives(Kg)
+    return out
+
+
 def _negatives(K: FloatArray) -> NDArray[np.int64]:
     """Number of negative eigenvalues of each symmetric matrix in the stack."""
     Ks = 0.5 * (K + np.swapaxes(K, -1, -2))
@@ -204,7 +277,13 @@ def _negatives(K: FloatArray) -> NDArray[np.int64]:
     return out
 
 
-def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) -> FloatArray:
+def exact_frequencies(
+    contact_nd: ArrayLike | None = None,
+    *,
+    modes: int = 3,
+    tip_mass_nd: float = 0.0,
+    clamp_stiffness_nd: float = math.inf,
+) -> FloatArray:
     """First ``modes`` exact natural frequencies ``w`` (nondimensional).
 
     Parameters
@@ -213,6 +292,10 @@ def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) ->
         Pin position(s) ``lambda_c`` in (0, 1], any shape; None for the free cantilever.
     modes : int
         Number of frequencies, >= 1.
+    tip_mass_nd : float
+        A point mass at the tip, in units of the rod's mass (0: none).
+    clamp_stiffness_nd : float
+        The clamp's rotational stiffness ``k L / EI`` (``inf``: rigid).
 
     Returns
     -------
@@ -220,6 +303,8 @@ def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) ->
     """
     if modes < 1:
         raise UserError(f"{modes=} must be >= 1")
+    _check_rod(tip_mass_nd, clamp_stiffness_nd)
+    rod = {"tip_mass_nd": tip_mass_nd, "clamp_stiffness_nd": clamp_stiffness_nd}
     if contact_nd is None:
         lc = None
         shape: tuple[int, ...] = ()
@@ -233,14 +318,14 @@ def exact_frequencies(contact_nd: ArrayLike | None = None, *, modes: int = 3) ->
     for k in range(modes):
         hi = np.full(shape, 10.0)
         while True:  # grow the bracket until it holds k + 1 frequencies
-            short = count_below(hi, lc) < k + 1
+            short = count_below(hi, lc, **rod) < k + 1
             if not np.any(short):
                 break
             hi = np.where(short, 2.0 * hi, hi)
         lo = np.zeros(shape)
         while np.any(hi - lo > _BISECT_RTOL * hi):
             mid = 0.5 * (lo + hi)
-            above = count_below(mid, lc) >= k + 1
+            above = count_below(mid, lc, **rod) >= k + 1
             hi = np.where(above, mid, hi)
             lo = np.where(above, lo, mid)
         out[..., k] = 0.5 * (lo + hi)

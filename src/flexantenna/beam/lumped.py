@@ -296,10 +296,19 @@ def _assemble(
     stiffness: float | None,
     removed: int | None,
     removed_mass: float,
+    clamp_compliance_nd: float = 0.0,
 ) -> LinearBeamModel:
-    """Eliminate the contact force from the flexibility relations (see module docstring)."""
+    """Eliminate the contact force from the flexibility relations (see module docstring).
+
+    A compliant clamp (``clamp_compliance_nd = EI / (k L)``, free models only) turns the
+    whole rod under the moment at its base: it adds ``c lambda_i lambda_j`` to the
+    flexibility."""
     m = lam.size
     D = influence_matrix(lam)
+    if clamp_compliance_nd:
+        if lc is not None:
+            raise UserError("a compliant clamp is modelled on the free rod only")
+        D = D + clamp_compliance_nd * np.outer(lam, lam)
     if lc is None:
         d_c = np.zeros(m)
         lc_eff = 0.0
@@ -346,7 +355,9 @@ def _assemble(
     )
 
 
-def uniform_free_model(n_masses: int, tip_mass_nd: float = 0.0) -> LinearBeamModel:
+def uniform_free_model(
+    n_masses: int, tip_mass_nd: float = 0.0, clamp_compliance_nd: float = 0.0
+) -> LinearBeamModel:
     """The free rod as ``n_masses`` equal masses, trapezoidally lumped (``1/n`` at ``i/n``,
     half of it at the tip, plus ``tip_mass_nd``): a fine model of the uniform rod (its first
     free frequency within 0.1 % at 40 masses), not the paper's three-mass fit.
@@ -357,12 +368,17 @@ def uniform_free_model(n_masses: int, tip_mass_nd: float = 0.0) -> LinearBeamMod
         Masses along the rod, >= 2.
     tip_mass_nd : float
         A point mass at the tip, in units of the rod's mass ``rho L``.
+    clamp_compliance_nd : float
+        The clamp's rotational compliance ``EI / (k L)`` (0: rigid), between the motor
+        and the rod's base; the coupling torque is the moment through it.
     """
     if n_masses < 2:
         raise UserError(f"{n_masses=} must be >= 2")
     if not (np.isfinite(tip_mass_nd) and tip_mass_nd >= 0):
         raise UserError(f"{tip_mass_nd=} must be >= 0")
+    if not (np.isfinite(clamp_compliance_nd) and clamp_compliance_nd >= 0):
+        raise UserError(f"{clamp_compliance_nd=} must be >= 0")
     mu = np.full(n_masses, 1.0 / n_masses)
     mu[-1] = 0.5 / n_masses + tip_mass_nd
     lam = np.arange(1, n_masses + 1, dtype=float) / n_masses
-    return _assemble(mu, lam, None, 0.0, "free", None, None, 0.0)
+    return _assemble(mu, lam, None, 0.0, "free", None, None, 0.0, clamp_compliance_nd)
