@@ -35,13 +35,15 @@ def _press(
     theta_rad: float,
     *,
     weight_n_per_m: float = 0.0,
+    tip_weight_n: float = 0.0,
     touch_rad: float = 0.01,
 ) -> LoadLevel:
     """A finite element rod turned by ``theta_rad`` at the motor onto a spring ``k_obj``
     at ``lc_m`` (its surface where the undeformed rod is at ``touch_rad``), through a
     clamp of rotational compliance ``clamp``, its weight ``weight_n_per_m cos(theta)``
-    across it: the clamp's moment and shear from the first element's stiffness, the free
-    rod's weight taken out (as the controller does), the motor angle as given."""
+    across it (and a tip mass's ``tip_weight_n cos(theta)``): the clamp's moment and shear
+    from the first element's stiffness, the free rod's weight taken out (as the controller
+    does), the motor angle as given."""
     mesh = BeamMesh.build(beam, 12, extra_nodes_m=[lc_m])
     node = mesh.node_index(lc_m)
     dof = mesh.dof_v(node)
@@ -55,12 +57,17 @@ def _press(
         k = mesh.stiffness.copy()
         k[dof, dof] += k_spring
         load = -mesh.gravity_load_n(weight)
+        load[mesh.dof_v(mesh.nodes_m.size - 1)] -= tip_weight_n * math.cos(theta_rad)
         load[dof] -= k_spring * (root_rad * lc_m - z0)
         q = np.linalg.solve(k, load)
         ke, _ = element_matrices(mesh.nodes_m[1], beam.flexural_rigidity_nm2, 1.0)
-        shear, moment = ke[0:2, 2:4] @ q[0:2]  # the rod's load on the clamp, as pressed
-        # (The first element's own weight acts on the clamp directly: it is in the free
-        # rod's as well, and cancels below.)
+        # The rod's load on the clamp, as pressed, with the first element's own weight at
+        # its root node (the clamp turns under the whole moment; in the levels it cancels
+        # against the free rod's).
+        translation = np.zeros(mesh.mass_full.shape[0])
+        translation[0::2] = 1.0
+        own = (mesh.mass_full @ translation)[0:2] * weight
+        shear, moment = ke[0:2, 2:4] @ q[0:2] + own
         return float(shear), float(moment)
 
     free_shear, free_moment = reactions(0.0, 0.0)
@@ -145,6 +152,39 @@ def test_the_rods_weight_is_given_back_to_the_compliance(beam: BeamParams, lc_nd
     shift = weight_shift_rad(lc, L, ei, w * math.cos(0.3), w * math.cos(0.6))
     given_back = static_channels(a, b, ei, weight_shift_rad=shift)
     assert given_back.contact_compliance_m == pytest.approx(lc, rel=1e-5)
+
+
+@pytest.mark.parametrize("lc_nd", [0.3, 0.8])
+def test_a_tip_mass_and_a_clamp_are_given_back_to_the_compliance(
+    beam: BeamParams, lc_nd: float
+) -> None:
+    """A heavy tip mass's weight and a compliant clamp under the weight's moment: with
+    both in the model, the compliance places the contact where it is; without them it
+    does not."""
+    from flexantenna.control.channels import weight_shift_rad
+
+    L, ei = beam.length_m, beam.flexural_rigidity_nm2
+    lc = lc_nd * L
+    k_obj = 1e6 * 3 * ei / lc**3
+    clamp = 0.02 * L / ei  # k L / EI = 50
+    w = 30 * beam.linear_density_kg_m * 9.81
+    p = 30 * 0.1 * beam.mass_kg * 9.81
+    a, b = (
+        _press(beam, lc, k_obj, clamp, th, weight_n_per_m=w, tip_weight_n=p, touch_rad=0.25)
+        for th in (0.3, 0.6)
+    )
+    plain = static_channels(a, b, ei)
+    assert abs(plain.contact_compliance_m / lc - 1) > 1e-3
+    ca, cb = math.cos(0.3), math.cos(0.6)
+    shift = weight_shift_rad(
+        lc, L, ei, w * ca, w * cb,
+        tip_weight_a_n=p * ca, tip_weight_b_n=p * cb, clamp_compliance_rad_per_nm=clamp,
+    )  # fmt: skip
+    given_back = static_channels(
+        a, b, ei, weight_shift_rad=shift, clamp_compliance_rad_per_nm=clamp
+    )
+    assert given_back.contact_compliance_m == pytest.approx(lc, rel=1e-5)
+    assert given_back.lever_m == pytest.approx(lc, rel=RTOL_FEM)
 
 
 def test_a_soft_object_read_with_noise_is_resolved_or_bounded() -> None:
@@ -294,6 +334,31 @@ def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
     assert 0.7 < m.estimate_ready_s < 3.0  # the hold's window, then the press
     stage = r.series["stage"]
     assert np.any(stage == STAGES.index("probe")) and STAGES.index("probe") == len(STAGES) - 1
+
+
+def test_a_tip_mass_and_a_clamp_in_the_model_bring_back_the_frequency_and_the_compliance() -> None:
+    """A rod with a tip mass of 10 % of its own and a clamp of kL/EI = 100 at lc 0.78:
+    with both in the controller's model (and so in the twin), the three channels agree and
+    the contact comes within a millimetre and three of its deviations, the frequency
+    within a few; with the nominal model the clamp's compliance reads as the object's, and
+    the lever arm alone places the contact."""
+    beam = SystemParams().beam
+    rod = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
+    declared = SystemParams(beam=dataclasses.replace(beam, **rod))
+    twin = dataclasses.replace(declared.twin.rod, **rod)
+    nominal = SystemParams(twin=dataclasses.replace(declared.twin, rod=twin))
+    assert declared.twin_beam == nominal.twin_beam
+    scenario = Scenario(axis="azimuth", contact_nd=0.78, seed=2)
+    m = run_scenario(declared, scenario, settings=PROBE).metrics
+    assert m.final_state == "completed" and m.estimate_source == "fused"
+    assert m.fused_channels == "frequency;lever;compliance" and m.channels_agree
+    assert abs(m.contact_error_mm) <= min(1.0, 3 * m.contact_uncertainty_mm)
+    assert abs(m.contact_frequency_mm - m.contact_true_mm) < 5.0
+    off = run_scenario(nominal, scenario, settings=PROBE).metrics
+    assert off.final_state == "completed"
+    assert off.estimate_source == "lever arm (compliant object)"
+    assert off.contact_compliance_mm - off.contact_true_mm > 5.0
+    assert abs(off.contact_error_mm) <= 3 * off.contact_uncertainty_mm
 
 
 def test_the_probe_reads_a_soft_objects_stiffness(calibrated: SystemParams) -> None:

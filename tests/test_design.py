@@ -262,6 +262,34 @@ def test_two_branches_of_the_frequency_table() -> None:
 
 
 @pytest.mark.parametrize("length_m", [0.475, 0.3])
+def test_the_frequency_table_of_a_rod_with_a_tip_mass_and_a_clamp_is_the_twins(
+    length_m: float,
+) -> None:
+    """A tip mass and a clamp declared in the model: the exact table against the twin's
+    own rod (Hermite elements, the clamp a DOF, the contact a stiff spring), on two beams;
+    and it differs from the uniform rod's."""
+    from flexantenna.params import BeamParams
+    from flexantenna.twin.modes import twin_frequencies_nd
+
+    plain = BeamParams(length_m=length_m)
+    k = 60.0 * plain.flexural_rigidity_nm2 / length_m  # k L / EI = 60
+    beam = dataclasses.replace(plain, tip_mass_kg=0.1 * plain.mass_kg, clamp_stiffness_nm_per_rad=k)
+    params = dataclasses.replace(SystemParams(), beam=beam)
+    tables = DesignTables.compute(params, theta_step_deg=90.0)
+    uniform = DesignTables.compute(dataclasses.replace(params, beam=plain), theta_step_deg=90.0)
+    rod = dataclasses.replace(params.twin.rod, n_elements=40)
+    fine = dataclasses.replace(params, twin=dataclasses.replace(params.twin, rod=rod))
+    for lc in (0.2, 0.5, 0.78, 0.95):
+        i = int(np.argmin(abs(tables.contact_nd - lc)))
+        twin = float(twin_frequencies_nd(fine, float(tables.contact_nd[i]), modes=1)[0])
+        exact = float(beam.scales.to_nd(tables.w1_exact_rad_s[i], "frequency"))
+        # The twin's contact is a stiff spring, not a pin: the uniform rod's table and
+        # twin differ by as much (up to 6e-4, at lc 0.2 on the shorter beam).
+        assert exact == pytest.approx(twin, rel=1e-3)
+        assert tables.w1_exact_rad_s[i] < uniform.w1_exact_rad_s[i] * (1 - 5e-3)
+
+
+@pytest.mark.parametrize("length_m", [0.475, 0.3])
 def test_exact_frequency_table_matches_the_finite_element_rod(length_m: float) -> None:
     """The exact table (Wittrick-Williams) against a second route, a Hermite finite-element
     beam pinned rigidly on a clamped base (it converges from above), on two beams; and it

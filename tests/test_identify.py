@@ -42,16 +42,21 @@ def _rod(**kw: float) -> SystemParams:
     )
 
 
-def test_the_modal_filters_predict_what_the_full_model_does() -> None:
+@pytest.mark.parametrize(("tip", "clamp"), [(0.0, 0.0), (0.1, 0.01)])
+def test_the_modal_filters_predict_what_the_full_model_does(tip: float, clamp: float) -> None:
     """Two routes to the free rod's torque: one IIR filter per mode (identify) and the
-    full state-space recurrence (the impact detector's)."""
+    full state-space recurrence (the impact detector's), with and without a tip mass and
+    a compliant clamp."""
+    from flexantenna.control.identify import _rod_modes
+
     T, zeta, ts = BASE.beam.scales.time_s * 0.93, 0.03, 1e-3
     rho_l3 = BASE.beam.linear_density_kg_m * BASE.beam.length_m**3
     rng = np.random.default_rng(2)
     angles = np.cumsum(rng.normal(0, 1e-3, 300)) + 0.2
     sweep = _Sweep(angles, np.zeros(300), np.zeros(300), np.arange(300) * ts)
-    fast = _prediction([sweep], T, zeta, rho_l3, ts)[0]
-    full = DiscreteFreeRod.of(uniform_free_model(60), ts / T, rho_l3 / T**2, zeta)
+    fast = _prediction([sweep], T, zeta, rho_l3, ts, _rod_modes(tip, clamp))[0]
+    model = uniform_free_model(60, tip_mass_nd=tip, clamp_compliance_nd=clamp)
+    full = DiscreteFreeRod.of(model, ts / T, rho_l3 / T**2, zeta)
     slow = full.torque_nm(angles) - full.torque_nm(np.full(300, angles[0]))
     assert fast == pytest.approx(slow, rel=0, abs=ATOL_ROUTES_OF_MAX * np.abs(slow).max())
 
@@ -76,9 +81,15 @@ def _assert_identifies(params: SystemParams, ident: RodIdentification) -> None:
     assert ident_params.twin_beam.linear_density_kg_m == pytest.approx(truth.linear_density_kg_m)
     assert ident_params.beam.flexural_rigidity_nm2 == pytest.approx(ident.flexural_rigidity_n_m2)
     # Its uncertainty goes with it (the static probe's compliance carries it).
+    # (EI = rho L^4 / T^2: the density's deviation and twice the time scale's.)
     assert ident_params.beam.flexural_rigidity_rel_std == pytest.approx(
-        ident.density_std_kg_m / ident.density_kg_m, rel=0.01
+        math.hypot(
+            ident.density_std_kg_m / ident.density_kg_m,
+            2 * ident.time_scale_std_s / ident.time_scale_s,
+        )
     )
+    assert ident_params.beam.tip_mass_kg == params.beam.tip_mass_kg
+    assert ident_params.beam.clamp_stiffness_nm_per_rad == params.beam.clamp_stiffness_nm_per_rad
 
 
 STIFF_ROD = {"flexural_rigidity_n_m2": 1.15 * 0.08671}
@@ -95,6 +106,25 @@ def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
     is identified through the command line, in the next test)."""
     params = _rod(**rod)
     _assert_identifies(params, identify_on(params, axis=axis))  # type: ignore[arg-type]
+
+
+def test_identify_takes_a_declared_tip_mass_and_clamp() -> None:
+    """A rod 15 % stiffer than the model, with a tip mass of 10 % of its own and a clamp of
+    kL/EI = 100 that the model declares: identified as the other rods are.  Without them in
+    the model the same sweeps are fitted as well (to the sensor's noise) by a uniform rod
+    whose EI is several per cent off: the free sweeps do not tell them apart, so they must
+    be declared (docs/estimation.md)."""
+    beam = BASE.beam
+    extras = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
+    declared = dataclasses.replace(_rod(**STIFF_ROD), beam=dataclasses.replace(beam, **extras))
+    _assert_identifies(declared, identify_on(declared, axis="azimuth"))
+    twin_rod = dataclasses.replace(declared.twin.rod, **extras)
+    hidden = dataclasses.replace(BASE, twin=dataclasses.replace(declared.twin, rod=twin_rod))
+    assert hidden.twin_beam == declared.twin_beam
+    blind = identify_on(hidden, axis="azimuth")
+    truth = hidden.twin_beam.flexural_rigidity_nm2
+    assert abs(blind.flexural_rigidity_n_m2 / truth - 1) > 0.03
+    assert blind.residual_nm == pytest.approx(hidden.twin.sensor.noise_torque_nm, rel=0.15)
 
 
 def test_a_model_that_knows_its_rod_finds_the_contact(
@@ -131,9 +161,7 @@ def test_a_model_that_knows_its_rod_finds_the_contact(
         # Stage 3 starts at the end of the hold window (0.7 s after the impact), once the
         # estimate and then the force law, each computed beside the loop, are taken.
         beside = 2 * BACKGROUND_SAMPLES * p.control.sample_time_s
-        assert r.metrics.estimation_window_s == pytest.approx(
-            p.control.window_s + beside, abs=2e-3
-        )
+        assert r.metrics.estimation_window_s == pytest.approx(p.control.window_s + beside, abs=2e-3)
         errors[name] = abs(r.metrics.contact_error_mm)
     assert errors["identified"] < 2.0 < 8.0 < errors["model"]
     assert not math.isnan(summary["time_scale_std_s"])
@@ -142,17 +170,20 @@ def test_a_model_that_knows_its_rod_finds_the_contact(
 def test_the_batched_modal_filters_are_each_modes_exact_discretisation() -> None:
     """All modes in one batch of exponentials, each transfer function from its trace and
     determinant, against one mode at a time through ``DiscreteFreeRod.from_matrices`` and
-    scipy's ``ss2tf`` (an independent route), at two time scales and dampings."""
+    scipy's ``ss2tf`` (an independent route), at two time scales and dampings, with and
+    without a tip mass and a clamp."""
     import scipy.signal
 
     from flexantenna.control import identify as ident
     from flexantenna.control.impact import DiscreteFreeRod
 
-    for T, zeta, rho_l3 in ((0.012, 0.02, 0.05), (0.03, 0.005, 0.3)):
-        got = ident._modal_filters(T, zeta, rho_l3, 1e-3)
-        d = ident._D * (rho_l3 / T**2)
-        assert len(got) == ident._W2.size
-        for (num, den), wi2, bi, di in zip(got, ident._W2, ident._B, d, strict=True):
+    cases = ((0.012, 0.02, 0.05, 0.0, 0.0), (0.03, 0.005, 0.3, 0.1, 0.01))
+    for T, zeta, rho_l3, tip, clamp in cases:
+        modes = ident._rod_modes(tip, clamp)
+        got = ident._modal_filters(T, zeta, rho_l3, 1e-3, modes)
+        d = modes.d * (rho_l3 / T**2)
+        assert len(got) == modes.w2.size
+        for (num, den), wi2, bi, di in zip(got, modes.w2, modes.b, d, strict=True):
             rod = DiscreteFreeRod.from_matrices(
                 np.array([[wi2]]), np.array([bi]), np.array([di]), 0.0, 1e-3 / T, 1.0, zeta
             )

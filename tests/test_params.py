@@ -64,6 +64,10 @@ def test_motor_output_side_values() -> None:
         (lambda: LumpedLayout((), ()), r"at least one mass"),
         (lambda: LumpedLayout((0.5, math.nan), (0.5, 1.0)), r"masses\[1\]=nan"),
         (lambda: SystemParams(gravity_m_s2=-9.81), r"gravity_m_s2=-9\.81"),
+        (lambda: BeamParams(tip_mass_kg=-1e-4), r"tip_mass_kg=-0\.0001"),
+        (lambda: BeamParams(tip_mass_kg=math.inf), r"tip_mass_kg=inf must be finite"),
+        (lambda: BeamParams(clamp_stiffness_nm_per_rad=0.0), r"clamp_stiffness_nm_per_rad=0\.0"),
+        (lambda: BeamParams(clamp_stiffness_nm_per_rad=math.nan), r"clamp_stiffness_nm_per_rad"),
     ],
 )
 def test_bad_values_are_refused_with_field_and_value(factory: object, pattern: str) -> None:
@@ -86,6 +90,29 @@ def test_toml_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "p.toml"
     save_params(p, path)
     assert load_params(path) == p
+
+
+def test_a_tip_mass_and_a_clamp_round_trip_and_reach_the_twin(tmp_path: Path) -> None:
+    """Declared in the model's ``[beam]``, the twin's rod has them too unless its own
+    ``[twin.rod]`` says otherwise; a rigid clamp (``inf``) survives the file."""
+    from flexantenna.params import RodParams, TwinParams
+
+    beam = BeamParams(tip_mass_kg=2e-4, clamp_stiffness_nm_per_rad=20.0)
+    p = SystemParams(beam=beam)
+    path = tmp_path / "p.toml"
+    save_params(p, path)
+    assert load_params(path) == p
+    assert p.twin_beam.tip_mass_kg == 2e-4 and p.twin_beam.clamp_stiffness_nm_per_rad == 20.0
+    assert beam.tip_mass_nd == pytest.approx(2e-4 / beam.mass_kg)
+    assert beam.clamp_compliance_rad_per_nm == pytest.approx(0.05)
+    assert beam.clamp_stiffness_nd * beam.clamp_compliance_nd == pytest.approx(1.0)
+    own = TwinParams(rod=RodParams(tip_mass_kg=0.0, clamp_stiffness_nm_per_rad=math.inf))
+    other = SystemParams(beam=beam, twin=own)
+    assert other.twin_beam.tip_mass_kg == 0.0
+    assert math.isinf(other.twin_beam.clamp_stiffness_nm_per_rad)
+    save_params(other, path)
+    assert load_params(path) == other
+    assert BeamParams().clamp_compliance_rad_per_nm == 0.0 == BeamParams().tip_mass_nd
 
 
 def test_partial_file_takes_defaults(tmp_path: Path) -> None:

@@ -223,11 +223,17 @@ def weight_shift_rad(
     flexural_rigidity_nm2: float,
     weight_a_n_per_m: float,
     weight_b_n_per_m: float,
+    *,
+    tip_weight_a_n: float = 0.0,
+    tip_weight_b_n: float = 0.0,
+    clamp_compliance_rad_per_nm: float = 0.0,
 ) -> float:
     """How much less the motor turns between two loads because the rod's own weight across
-    it changed (the elevation's ``rho g cos(theta)``): the cantilever's sag under a uniform
-    load, at the contact, ``q lc^2 (6 L^2 - 4 L lc + lc^2) / (24 EI)``, over ``lc`` (rad;
-    positive where the rod weighs less at the second load).
+    it changed (the elevation's ``rho g cos(theta)``): the cantilever's sag at the contact
+    over ``lc`` (rad; positive where the rod weighs less at the second load).  Under a
+    uniform load ``q`` the sag is ``q lc^2 (6 L^2 - 4 L lc + lc^2) / (24 EI)``; under a
+    tip mass's weight ``P``, ``P lc^2 (3 L - lc) / (6 EI)``; a compliant clamp turns the
+    whole rod by ``c (q L^2 / 2 + P L)``.
 
     Parameters
     ----------
@@ -239,10 +245,18 @@ def weight_shift_rad(
         Its ``EI`` (N m^2).
     weight_a_n_per_m, weight_b_n_per_m : float
         The weight per length across the rod at the two loads (N/m).
+    tip_weight_a_n, tip_weight_b_n : float
+        The tip mass's weight across the rod at the two loads (N).
+    clamp_compliance_rad_per_nm : float
+        The clamp's ``1 / k`` (rad / N m; 0: rigid).
     """
-    lc, L = contact_m, length_m
-    shape = lc * (6 * L * L - 4 * L * lc + lc * lc) / (24 * flexural_rigidity_nm2)
-    return (weight_a_n_per_m - weight_b_n_per_m) * shape
+    lc, L, ei = contact_m, length_m, flexural_rigidity_nm2
+    dq = weight_a_n_per_m - weight_b_n_per_m
+    dp = tip_weight_a_n - tip_weight_b_n
+    rod = dq * lc * (6 * L * L - 4 * L * lc + lc * lc) / (24 * ei)
+    tip = dp * lc * (3 * L - lc) / (6 * ei)
+    clamp = clamp_compliance_rad_per_nm * (dq * L * L / 2 + dp * L)
+    return rod + tip + clamp
 
 
 def static_channels(

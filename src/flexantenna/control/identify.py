@@ -22,6 +22,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.optimize
@@ -54,6 +55,9 @@ N_MASSES = 60
 """Masses of the model of the uniform rod (its first free frequency within 0.02 %)."""
 FREE_RING_MODES = 2
 """Modes whose free ring (any amplitude and phase) the fit may add to the prediction."""
+_DECLARED_ROUNDS = 4
+"""Fits at most, each with the declared tip mass and clamp in the units of the last one's
+rod (one where neither is declared)."""
 SKIP_S = 0.01
 """The start of each sweep left out of the fit (the tap itself, where the encoder's steps
 are largest against the motion)."""
@@ -97,15 +101,35 @@ class _Sweep:
     time_s: FloatArray
 
 
-_MODEL = uniform_free_model(N_MASSES)
-_W2, _V = (a.real for a in np.linalg.eig(_MODEL.K))
-_B = np.linalg.solve(_V, _MODEL.k_m)  # modal inputs
-_D = _MODEL.c_q @ _V  # modal outputs (times rho L^3 / T^2: N m)
-_FREE_RAD_ND = np.sort(np.sqrt(np.linalg.eigvals(_MODEL.K).real))  # free frequencies
+@dataclass(frozen=True)
+class _RodModes:
+    """The fine free rod's modes: squared frequencies, modal inputs and outputs (times
+    ``rho L^3 / T^2``: N m), the angle's direct torque, and the sorted frequencies."""
+
+    w2: FloatArray
+    b: FloatArray
+    d: FloatArray
+    c_m: float
+    free_rad_nd: FloatArray
+
+
+@lru_cache(maxsize=8)
+def _rod_modes(tip_mass_nd: float = 0.0, clamp_compliance_nd: float = 0.0) -> _RodModes:
+    model = uniform_free_model(N_MASSES, tip_mass_nd, clamp_compliance_nd)
+    w2, v = (a.real for a in np.linalg.eig(model.K))
+    for a in (w2, v):
+        a.setflags(write=False)
+    return _RodModes(
+        w2=w2,
+        b=np.linalg.solve(v, model.k_m),
+        d=model.c_q @ v,
+        c_m=model.c_m,
+        free_rad_nd=np.sort(np.sqrt(np.linalg.eigvals(model.K).real)),
+    )
 
 
 def _modal_filters(
-    T: float, zeta: float, rho_l3: float, ts: float
+    T: float, zeta: float, rho_l3: float, ts: float, modes: _RodModes
 ) -> list[tuple[FloatArray, FloatArray]]:
     """The free rod's torque response to the motor angle, one second-order IIR filter per
     mode (each discretised exactly for a first-order hold on the angle, as
@@ -113,7 +137,7 @@ def _modal_filters(
     matrix exponentials, and each transfer function from its 2 x 2 state matrix's trace and
     determinant)."""
     h = ts / T
-    w2, b, d = _W2, _B, _D * (rho_l3 / T**2)
+    w2, b, d = modes.w2, modes.b, modes.d * (rho_l3 / T**2)
     damp = 2 * zeta * np.sqrt(w2)  # each mode's damping, on the motion relative to the base
     n = w2.size
     aug = np.zeros((n, 4, 4))
@@ -144,18 +168,18 @@ def _modal_filters(
 
 
 def _prediction(
-    sweeps: list[_Sweep], T: float, zeta: float, rho_l3: float, ts: float
+    sweeps: list[_Sweep], T: float, zeta: float, rho_l3: float, ts: float, modes: _RodModes
 ) -> list[FloatArray]:
     """Predicted torque of each sweep, from rest at its first angle (a rigid rotation
     bears no torque, so the response is that of the angle's change)."""
-    filters = _modal_filters(T, zeta, rho_l3, ts)
+    filters = _modal_filters(T, zeta, rho_l3, ts, modes)
     out = []
     for s in sweeps:
         u = s.angles_rad - s.angles_rad[0]
         y = np.zeros(u.size)
         for num, den in filters:
             y += scipy.signal.lfilter(num, den, u)
-        y += _MODEL.c_m * (rho_l3 / T**2) * u
+        y += modes.c_m * (rho_l3 / T**2) * u
         out.append(y)
     return out
 
@@ -166,6 +190,7 @@ def _residual(
     rho_l3: float,
     ts: float,
     skip: int,
+    modes: _RodModes,
     *,
     free_ring: int = 0,
 ) -> tuple[FloatArray, float, float]:
@@ -177,8 +202,8 @@ def _residual(
     robust (docs/reproduction.md) but take part of the amplitude, so ``rho`` is fitted
     without them."""
     T, zeta = float(x[0]), float(x[1])
-    preds = _prediction(sweeps, T, zeta, rho_l3, ts)
-    w = _FREE_RAD_ND[:free_ring] / T
+    preds = _prediction(sweeps, T, zeta, rho_l3, ts, modes)
+    w = modes.free_rad_nd[:free_ring] / T
     per = 3 + 2 * free_ring
     cols, rhs, blocks = [], [], []
     for i, (s, p) in enumerate(zip(sweeps, preds, strict=True)):
@@ -205,7 +230,14 @@ def _residual(
 
 
 def fit_rod(
-    sweeps: list[_Sweep], *, density_kg_m: float, length_m: float, time_scale_s: float, ts: float
+    sweeps: list[_Sweep],
+    *,
+    density_kg_m: float,
+    length_m: float,
+    time_scale_s: float,
+    ts: float,
+    tip_mass_nd: float = 0.0,
+    clamp_compliance_nd: float = 0.0,
 ) -> RodIdentification:
     """Fit ``T``, the damping and ``rho`` to recorded free sweeps.
 
@@ -219,16 +251,26 @@ def fit_rod(
         The model's ``T`` (the starting point).
     ts : float
         The sampling time (s).
+    tip_mass_nd, clamp_compliance_nd : float
+        The model's tip mass (in units of its rod's mass) and clamp compliance
+        (``EI / (k L)``), taken as known: free sweeps do not tell them from the rod's
+        ``EI`` and density (docs/estimation.md).
     """
+    modes = _rod_modes(float(tip_mass_nd), float(clamp_compliance_nd))
     # One BLAS thread: the fit's least squares (thousands of rows, a few dozen columns)
     # run several times slower on more (docs/estimation.md), and the result is then the
     # same whatever the machine's default.
     with threadpool_limits(limits=1, user_api="blas"):
-        return _fit_rod(sweeps, density_kg_m, length_m, time_scale_s, ts)
+        return _fit_rod(sweeps, density_kg_m, length_m, time_scale_s, ts, modes)
 
 
 def _fit_rod(
-    sweeps: list[_Sweep], density_kg_m: float, length_m: float, time_scale_s: float, ts: float
+    sweeps: list[_Sweep],
+    density_kg_m: float,
+    length_m: float,
+    time_scale_s: float,
+    ts: float,
+    modes: _RodModes,
 ) -> RodIdentification:
     rho_l3 = density_kg_m * length_m**3
     skip = round(SKIP_S / ts)
@@ -237,7 +279,8 @@ def _fit_rod(
         T, zeta = time_scale_s * float(v[0]), float(v[1])
         if not (0.5 < v[0] < 2.0 and 0.0 <= zeta < 0.3):
             return math.inf
-        r = _residual(sweeps, np.array([T, zeta]), rho_l3, ts, skip, free_ring=FREE_RING_MODES)[0]
+        x = np.array([T, zeta])
+        r = _residual(sweeps, x, rho_l3, ts, skip, modes, free_ring=FREE_RING_MODES)[0]
         return float(r @ r)
 
     best = scipy.optimize.minimize(
@@ -246,8 +289,8 @@ def _fit_rod(
     )  # fmt: skip
     x = np.array([time_scale_s * best.x[0], best.x[1]])
     ring = FREE_RING_MODES
-    r, _, _ = _residual(sweeps, x, rho_l3, ts, skip, free_ring=ring)
-    _, scale, scale_std = _residual(sweeps, x, rho_l3, ts, skip)
+    r, _, _ = _residual(sweeps, x, rho_l3, ts, skip, modes, free_ring=ring)
+    _, scale, scale_std = _residual(sweeps, x, rho_l3, ts, skip, modes)
     dof = max(r.size - 2 - 1 - (3 + 2 * ring) * len(sweeps), 1)
     sigma = math.sqrt(float(r @ r) / dof)
     # Standard deviations from the residual's Jacobian in (T, zeta, scale).
@@ -255,7 +298,7 @@ def _fit_rod(
     for j, h in enumerate((1e-6 * x[0], 1e-5)):
         dx = np.zeros(2)
         dx[j] = h
-        J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip, free_ring=ring)[0] - r) / h
+        J[:, j] = (_residual(sweeps, x + dx, rho_l3, ts, skip, modes, free_ring=ring)[0] - r) / h
     cov = np.linalg.pinv(J.T @ J) * sigma**2
     T = float(x[0])
     # The torque scale is rho L^3 / T^2 with the model's rho: the factor found is rho's.
@@ -266,7 +309,7 @@ def _fit_rod(
     for j, h in enumerate((1e-6 * x[0], 1e-5)):
         dx = np.zeros(2)
         dx[j] = h
-        grad[j] = (_residual(sweeps, x + dx, rho_l3, ts, skip)[1] - scale) / h
+        grad[j] = (_residual(sweeps, x + dx, rho_l3, ts, skip, modes)[1] - scale) / h
     rho = density_kg_m * scale
     rho_std = density_kg_m * math.sqrt(scale_std**2 + max(float(grad @ cov @ grad), 0.0))
     return RodIdentification(
@@ -318,10 +361,26 @@ def identify_rod(
     if not recorded:
         raise SettingsError("identify: no free sweep lasted 0.1 s (an object in the way?)")
     beam = config.robot.beam
-    return fit_rod(
-        recorded,
-        density_kg_m=beam.linear_density_kg_m,
-        length_m=beam.length_m,
-        time_scale_s=beam.scales.time_s,
-        ts=config.robot.control.sample_time_s,
-    )
+    # A declared tip mass (kg) and clamp (N m/rad) are fixed; their nondimensional values
+    # are not: they follow the density and the EI found, so the fit is repeated on them.
+    density, rigidity = beam.linear_density_kg_m, beam.flexural_rigidity_nm2
+    previous = (math.nan, math.nan)
+    for _ in range(_DECLARED_ROUNDS):
+        declared = (
+            beam.tip_mass_kg / (density * beam.length_m),
+            rigidity / (beam.clamp_stiffness_nm_per_rad * beam.length_m),
+        )
+        if np.allclose(declared, previous, rtol=1e-4, atol=0.0):
+            break
+        ident = fit_rod(
+            recorded,
+            density_kg_m=beam.linear_density_kg_m,
+            length_m=beam.length_m,
+            time_scale_s=beam.scales.time_s,
+            ts=config.robot.control.sample_time_s,
+            tip_mass_nd=declared[0],
+            clamp_compliance_nd=declared[1],
+        )
+        density, rigidity = ident.density_kg_m, ident.flexural_rigidity_n_m2
+        previous = declared
+    return ident

@@ -51,17 +51,19 @@ MIN_TARE_SAMPLES = 20
 
 
 def gravity_torque_nm(params: RobotParams, elevation_rad: float) -> float:
-    """Weight torque of the rod at elevation ``theta_el`` (N m): ``m g L cos / 2``.
+    """Weight torque of the rod at elevation ``theta_el`` (N m): ``(m / 2 + M) g L cos``,
+    with the tip mass ``M``.
 
     Parameters
     ----------
     params : RobotParams
-        The robot (rod mass and length, gravity).
+        The robot (rod mass and length, tip mass, gravity).
     elevation_rad : float
         The elevation angle (rad).
     """
     beam = params.beam
-    return 0.5 * beam.mass_kg * params.gravity_m_s2 * beam.length_m * math.cos(elevation_rad)
+    mass = 0.5 * beam.mass_kg + beam.tip_mass_kg
+    return mass * params.gravity_m_s2 * beam.length_m * math.cos(elevation_rad)
 
 
 @dataclass(frozen=True)

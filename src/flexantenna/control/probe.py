@@ -173,8 +173,10 @@ class _ProbeInputs:
     w1_rad_s: np.ndarray
     flexural_rigidity_nm2: float
     flexural_rigidity_rel_std: float
+    clamp_compliance_rad_per_nm: float
     length_m: float
     weight_n_per_m: float
+    tip_weight_n: float
     softest_object_n_per_m: float
 
     @classmethod
@@ -191,6 +193,8 @@ class _ProbeInputs:
         torque, force = ctx.hold_window
         hold = (torque, force, ctx.hold_angle_rad)
         w1 = tables.w1_exact_rad_s if st.estimator == "exact" else tables.w1_rad_s
+        beam = ctx.robot.beam
+        g = ctx.robot.gravity_m_s2 if ctx.axis_index == 1 else 0.0
         return cls(
             estimate=ctx.estimate,
             hold=(hold[0], hold[1][-n:], hold[2][-n:]),
@@ -198,14 +202,12 @@ class _ProbeInputs:
             sample_time_s=ctx.sample_time_s,
             contact_grid_m=tables.contact_nd * tables.params.beam.length_m,
             w1_rad_s=w1,
-            flexural_rigidity_nm2=ctx.robot.beam.flexural_rigidity_nm2,
-            flexural_rigidity_rel_std=ctx.robot.beam.flexural_rigidity_rel_std,
-            length_m=ctx.robot.beam.length_m,
-            weight_n_per_m=(
-                ctx.robot.beam.linear_density_kg_m * ctx.robot.gravity_m_s2
-                if ctx.axis_index == 1
-                else 0.0
-            ),
+            flexural_rigidity_nm2=beam.flexural_rigidity_nm2,
+            flexural_rigidity_rel_std=beam.flexural_rigidity_rel_std,
+            clamp_compliance_rad_per_nm=beam.clamp_compliance_rad_per_nm,
+            length_m=beam.length_m,
+            weight_n_per_m=beam.linear_density_kg_m * g,
+            tip_weight_n=beam.tip_mass_kg * g,
             softest_object_n_per_m=st.probe_softest_object_n_per_m,
         )
 
@@ -220,7 +222,9 @@ class _ProbeInputs:
             self.flexural_rigidity_nm2,
             length_m=self.length_m,
             weight_n_per_m=self.weight_n_per_m,
+            tip_weight_n=self.tip_weight_n,
             flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
+            clamp_compliance_rad_per_nm=self.clamp_compliance_rad_per_nm,
             softest_object_n_per_m=self.softest_object_n_per_m,
         )
 
@@ -236,7 +240,9 @@ def probe_channels(
     *,
     length_m: float = math.nan,
     weight_n_per_m: float = 0.0,
+    tip_weight_n: float = 0.0,
     flexural_rigidity_rel_std: float = 0.0,
+    clamp_compliance_rad_per_nm: float = 0.0,
     softest_object_n_per_m: float = math.inf,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
@@ -262,8 +268,13 @@ def probe_channels(
         Its weight per length where the probe turns it against gravity (the elevation's
         ``rho g``; N/m), 0 where not: the sag the weight's change between the loads
         takes away from the turn (:func:`~.channels.weight_shift_rad`) is given back.
+    tip_weight_n : float
+        The tip mass's weight there (N; 0: none, or not the elevation).
     flexural_rigidity_rel_std : float
         How uncertain that ``EI`` is (relative standard deviation; 0: exact).
+    clamp_compliance_rad_per_nm : float
+        The clamp's ``1 / k`` in the controller's model (rad / N m; 0: rigid): the
+        compliance channel takes it off.
     softest_object_n_per_m : float
         The softest object expected (N/m; ``inf``: rigid only): what an object read as
         rigid may still yield (:func:`~.fusion.fuse_contact`'s ``compliance_softness_m3``).
@@ -273,22 +284,24 @@ def probe_channels(
     w = 2 * math.pi * estimate.frequency_hz
     a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
     b = load_level(*press, sample_time_s, w)
-    ei_rel = flexural_rigidity_rel_std
-    static = static_channels(a, b, flexural_rigidity_nm2, flexural_rigidity_rel_std=ei_rel)
-    if weight_n_per_m:
+    rod = {
+        "flexural_rigidity_rel_std": flexural_rigidity_rel_std,
+        "clamp_compliance_rad_per_nm": clamp_compliance_rad_per_nm,
+    }
+    static = static_channels(a, b, flexural_rigidity_nm2, **rod)
+    if weight_n_per_m or tip_weight_n:
         # The weight's sag at the contact the compliance gives, once (its share is small).
+        ca, cb = math.cos(a.angle_rad), math.cos(b.angle_rad)
         shift = weight_shift_rad(
             static.contact_compliance_m, length_m, flexural_rigidity_nm2,
-            weight_n_per_m * math.cos(a.angle_rad), weight_n_per_m * math.cos(b.angle_rad),
+            weight_n_per_m * ca, weight_n_per_m * cb,
+            tip_weight_a_n=tip_weight_n * ca, tip_weight_b_n=tip_weight_n * cb,
+            clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
         )  # fmt: skip
         if math.isfinite(shift):
             static = static_channels(
-                a,
-                b,
-                flexural_rigidity_nm2,
-                weight_shift_rad=shift,
-                flexural_rigidity_rel_std=ei_rel,
-            )
+                a, b, flexural_rigidity_nm2, weight_shift_rad=shift, **rod
+            )  # fmt: skip
     sigma_w = (
         ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
         if math.isfinite(w) and w > 0

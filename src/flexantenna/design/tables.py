@@ -310,15 +310,26 @@ class DesignTables:
 
 
 def exact_w1_rad_s(params: RobotParams, contact_nd: FloatArray) -> FloatArray:
-    """The exact pinned ``w1`` (rad/s) of ``params``' beam at each contact point.
+    """The exact pinned ``w1`` (rad/s) of ``params``' beam at each contact point (with its
+    tip mass and its clamp's compliance).
 
     Parameters
     ----------
     params : RobotParams
-        The robot (its beam's scales).
+        The robot (its beam's scales, tip mass and clamp).
     contact_nd : ndarray
         The contact points, a :func:`~flexantenna.beam.grids.contact_grid` (cached) or any.
     """
+    beam = params.beam
+    if beam.tip_mass_kg or math.isfinite(beam.clamp_stiffness_nm_per_rad):
+        w_rod = exact_frequencies(
+            contact_nd,
+            modes=1,
+            tip_mass_nd=beam.tip_mass_nd,
+            clamp_stiffness_nd=beam.clamp_stiffness_nd,
+        )[..., 0]
+        rod: FloatArray = np.asarray(beam.scales.from_nd(w_rod, "frequency"), dtype=np.float64)
+        return rod
     n = contact_nd.size
     lc_grid, w_grid = exact_w1_table(1.0 / n) if n > 0 else (contact_nd, contact_nd)
     if lc_grid.shape == contact_nd.shape and np.allclose(lc_grid, contact_nd, rtol=0, atol=1e-12):

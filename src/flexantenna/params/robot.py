@@ -66,6 +66,14 @@ class BeamParams:
         How uncertain the model's ``EI`` is: its relative standard deviation, in [0, 0.5)
         (0: taken as exact).  ``identify`` writes its own; the static probe's compliance,
         which places the contact through ``EI``, carries it.
+    tip_mass_kg : float
+        A point mass at the rod's tip (kg), >= 0: a sensor, a ball, glue.  The contact
+        frequencies, the free rod of the impact detector and ``identify`` include it;
+        the force loop's design (the paper's three-mass fit) does not.
+    clamp_stiffness_nm_per_rad : float
+        A rotational spring between the force sensor and the rod's base (N m/rad), > 0;
+        ``inf`` (the default): a rigid clamp.  The probe's compliance subtracts it, and the
+        contact frequencies and the free rod include it.
     """
 
     length_m: float = 0.475
@@ -75,6 +83,8 @@ class BeamParams:
     linear_density_kg_m: float = 5e-3
     identified: bool = False
     flexural_rigidity_rel_std: float = 0.0
+    tip_mass_kg: float = 0.0
+    clamp_stiffness_nm_per_rad: float = math.inf
 
     def __post_init__(self) -> None:
         if not isinstance(self.identified, bool):
@@ -91,6 +101,32 @@ class BeamParams:
             positive("BeamParams", name, v)
             if not lo <= v <= hi:
                 raise ParameterError(f"BeamParams: {name}={v!r} must lie in [{lo:g}, {hi:g}]")
+        nonnegative("BeamParams", "tip_mass_kg", self.tip_mass_kg)
+        k = self.clamp_stiffness_nm_per_rad
+        if isinstance(k, bool) or not isinstance(k, int | float) or not k > 0 or math.isnan(k):
+            raise ParameterError(
+                f"BeamParams: clamp_stiffness_nm_per_rad={k!r} must be > 0 (N m/rad; inf: rigid)"
+            )
+
+    @property
+    def tip_mass_nd(self) -> float:
+        """The tip mass in units of the rod's mass ``rho L``."""
+        return self.tip_mass_kg / self.mass_kg
+
+    @property
+    def clamp_stiffness_nd(self) -> float:
+        """The clamp's ``k L / EI`` (``inf``: rigid)."""
+        return self.clamp_stiffness_nm_per_rad * self.length_m / self.flexural_rigidity_nm2
+
+    @property
+    def clamp_compliance_rad_per_nm(self) -> float:
+        """``1 / k`` of the clamp (rad / N m; 0: rigid)."""
+        return 1.0 / self.clamp_stiffness_nm_per_rad
+
+    @property
+    def clamp_compliance_nd(self) -> float:
+        """``EI / (k L)`` (0: rigid)."""
+        return 1.0 / self.clamp_stiffness_nd
 
     @property
     def flexural_rigidity_nm2(self) -> float:

@@ -33,14 +33,20 @@ class SystemParams(RobotParams):
 
     @property
     def twin_beam(self) -> BeamParams:
-        """The twin's own rod: the ``[beam]`` with ``[twin.rod]``'s ``EI`` and density where
-        given (the controller's model is ``beam``, always)."""
+        """The twin's own rod: the ``[beam]`` with ``[twin.rod]``'s ``EI``, density, tip
+        mass and clamp where given (the controller's model is ``beam``, always)."""
         rod, beam = self.twin.rod, self.beam
         ei = rod.flexural_rigidity_n_m2
+
+        def own(value: float | None, model: float) -> float:
+            return model if value is None else value
+
         return dataclasses.replace(
             beam,
             youngs_modulus_pa=beam.youngs_modulus_pa if ei is None else ei / beam.area_moment_m4,
-            linear_density_kg_m=beam.linear_density_kg_m
-            if rod.linear_density_kg_m is None
-            else rod.linear_density_kg_m,
+            linear_density_kg_m=own(rod.linear_density_kg_m, beam.linear_density_kg_m),
+            tip_mass_kg=own(rod.tip_mass_kg, beam.tip_mass_kg),
+            clamp_stiffness_nm_per_rad=own(
+                rod.clamp_stiffness_nm_per_rad, beam.clamp_stiffness_nm_per_rad
+            ),
         )

@@ -48,19 +48,19 @@ class RodParams:
         nominal).
     linear_density_kg_m : float, optional
         Its own linear density (kg/m); absent: the ``[beam]``'s.
-    tip_mass_kg : float
-        A point mass at its tip (kg), >= 0.
-    clamp_stiffness_nm_per_rad : float
+    tip_mass_kg : float, optional
+        A point mass at its tip (kg), >= 0; absent: the ``[beam]``'s.
+    clamp_stiffness_nm_per_rad : float, optional
         A rotational spring between the sensor and the rod's base (N m/rad), > 0;
-        ``inf`` (the default): a rigid clamp.
+        ``inf``: a rigid clamp; absent: the ``[beam]``'s.
     """
 
     n_elements: int = 16
     damping_ratio: float = 0.02
     flexural_rigidity_n_m2: float | None = None
     linear_density_kg_m: float | None = None
-    tip_mass_kg: float = 0.0
-    clamp_stiffness_nm_per_rad: float = math.inf
+    tip_mass_kg: float | None = None
+    clamp_stiffness_nm_per_rad: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.n_elements, bool) or not isinstance(self.n_elements, int):
@@ -73,8 +73,11 @@ class RodParams:
         for name in ("flexural_rigidity_n_m2", "linear_density_kg_m"):
             if getattr(self, name) is not None:
                 positive("RodParams", name, getattr(self, name))
-        nonnegative("RodParams", "tip_mass_kg", self.tip_mass_kg)
+        if self.tip_mass_kg is not None:
+            nonnegative("RodParams", "tip_mass_kg", self.tip_mass_kg)
         k = self.clamp_stiffness_nm_per_rad
+        if k is None:
+            return
         if isinstance(k, bool) or not isinstance(k, int | float) or not k > 0 or math.isnan(k):
             raise ParameterError(
                 f"RodParams: clamp_stiffness_nm_per_rad={k!r} must be > 0 (N m/rad; inf: rigid)"

@@ -8,7 +8,7 @@ are ``r theta_m + P w`` with the rigid-rotation shape ``r = [x_i, 1]``, so
     M = [[J + r'M r, r'M P], [P'M r, P'M P]],   K = diag(0, K_w),
     C = diag(B_motor, C_w)  (C_w: modal damping of the clamped rod),
 
-A compliant clamp (``RodParams.clamp_stiffness_nm_per_rad`` finite) adds the rod's base
+A compliant clamp (the twin's rod's ``clamp_stiffness_nm_per_rad`` finite) adds the rod's base
 rotation relative to the sensor, ``phi``, after ``theta_m``: the rod turns rigidly by
 ``theta_m + phi`` (displacements ``r (theta_m + phi) + P w``) and the spring stores
 ``k phi^2 / 2``.  The coupling torque and shear are the rod's own moment and force balance
@@ -143,7 +143,7 @@ class PlaneModel:
         self.beam = beam
         self.motor = motor
         mesh = BeamMesh.build(
-            beam, rod.n_elements, extra_nodes_m=list(contact_points_m), tip_mass_kg=rod.tip_mass_kg
+            beam, rod.n_elements, extra_nodes_m=list(contact_points_m), tip_mass_kg=beam.tip_mass_kg
         )
         self.mesh = mesh
         self.contact_point_m = contact_points_m[0] if contact_points_m else None
@@ -155,7 +155,7 @@ class PlaneModel:
         t[0::2] = 1.0
         Mf = mesh.mass_full
         nw = n_full - 2
-        self.n_rigid = n_rigid = 2 if math.isfinite(rod.clamp_stiffness_nm_per_rad) else 1
+        self.n_rigid = n_rigid = 2 if math.isfinite(beam.clamp_stiffness_nm_per_rad) else 1
         self.nq = nq = nw + n_rigid
         # The rigid-rotation coordinates (theta_m, and phi if any) share the shape r.
         G = np.zeros((n_full, nq))
@@ -173,7 +173,7 @@ class PlaneModel:
         K = np.zeros((nq, nq))
         K[n_rigid:, n_rigid:] = mesh.stiffness
         if n_rigid == 2:
-            K[1, 1] = rod.clamp_stiffness_nm_per_rad
+            K[1, 1] = beam.clamp_stiffness_nm_per_rad
         # Modal damping of the clamped rod: C_w = M_w Phi diag(2 zeta w) Phi' M_w.
         w2, modes = scipy.linalg.eigh(mesh.stiffness, mesh.mass)
         Mw = mesh.mass

@@ -139,7 +139,7 @@ class DigitalTwin(Backend):
         self._ts = params.control.sample_time_s
         self._cpr = params.twin.counts_per_rev
         self._weight = (
-            params.twin_beam.mass_kg + params.twin.rod.tip_mass_kg
+            params.twin_beam.mass_kg + params.twin_beam.tip_mass_kg
         ) * params.gravity_m_s2
         self._pair = PairStepper(self._planes[0], self._planes[1])
         self._precompute = precompute_modes
