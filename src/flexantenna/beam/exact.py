@@ -185,12 +185,7 @@ def count_below(
     if contact_nd is None:
         K = member_dynamic_stiffness(1.0, w_arr)[..., 2:, 2:]  # tip (v, theta) free
         return _member_j0(np.ones_like(w_arr), w_arr) + _negatives(K)
-    lc, w_b = np.broadcast_arrays(np.asarray(contact_nd, dtype=float), w_arr)
-    tip = lc >= 1.0
-    l1 = np.where(tip, 1.0, lc)
-    l2 = np.where(tip, 0.5, 1.0 - lc)  # dummy length where there is no second member
-    K1 = member_dynamic_stiffness(l1, w_b)
-    K2 = member_dynamic_stiffness(l2, w_b)
+    lc, w_b, tip, l1, l2, K1, K2 = _members(contact_nd, w_arr)
     # Free DOFs: theta_c, v_tip, theta_tip.  theta_c couples K1[3,3] and K2[1,1].
     Kg = np.zeros((*lc.shape, 3, 3))
     Kg[..., 0, 0] = K1[..., 3, 3] + K2[..., 1, 1]
@@ -208,6 +203,29 @@ def count_below(
     j0 = _member_j0(l1, w_b) + np.where(tip, 0, _member_j0(l2, w_b))
     out: NDArray[np.int64] = j0 + neg
     return out
+
+
+def _members(
+    contact_nd: ArrayLike, w: FloatArray
+) -> tuple[
+    FloatArray, FloatArray, NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray
+]:
+    """The pinned rod's two members ``[0, lc]`` and ``[lc, 1]``: ``lc`` and ``w``
+    broadcast, where the pin is at the tip, both lengths (a dummy second one there) and
+    both members' dynamic stiffness."""
+    lc, w_b = np.broadcast_arrays(np.asarray(contact_nd, dtype=float), w)
+    tip = lc >= 1.0
+    l1 = np.where(tip, 1.0, lc)
+    l2 = np.where(tip, 0.5, 1.0 - lc)  # dummy length where there is no second member
+    return (
+        lc,
+        w_b,
+        tip,
+        l1,
+        l2,
+        member_dynamic_stiffness(l1, w_b),
+        member_dynamic_stiffness(l2, w_b),
+    )
 
 
 def _check_rod(tip_mass_nd: float, clamp_stiffness_nd: float) -> None:
@@ -244,12 +262,7 @@ def _count_below_general(
         else:
             Kg[..., 0, 0] += clamp_nd
         return _member_j0(np.ones_like(w), w) + _negatives(Kg)
-    lc, w_b = np.broadcast_arrays(np.asarray(contact_nd, dtype=float), w)
-    tip = lc >= 1.0
-    l1 = np.where(tip, 1.0, lc)
-    l2 = np.where(tip, 0.5, 1.0 - lc)  # dummy length where there is no second member
-    K1 = member_dynamic_stiffness(l1, w_b)
-    K2 = member_dynamic_stiffness(l2, w_b)
+    lc, w_b, tip, l1, l2, K1, K2 = _members(contact_nd, w)
     # DOFs: theta_0, theta_c, v_tip, theta_tip.
     Kg = np.zeros((*lc.shape, 4, 4))
     Kg[..., 0, 0] = K1[..., 1, 1] + (0.0 if rigid else clamp_nd)
