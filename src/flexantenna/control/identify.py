@@ -117,15 +117,15 @@ class _RodModes:
 def _rod_modes(tip_mass_nd: float = 0.0, clamp_compliance_nd: float = 0.0) -> _RodModes:
     model = uniform_free_model(N_MASSES, tip_mass_nd, clamp_compliance_nd)
     w2, v = (a.real for a in np.linalg.eig(model.K))
-    for a in (w2, v):
-        a.setflags(write=False)
-    return _RodModes(
-        w2=w2,
-        b=np.linalg.solve(v, model.k_m),
-        d=model.c_q @ v,
-        c_m=model.c_m,
-        free_rad_nd=np.sort(np.sqrt(np.linalg.eigvals(model.K).real)),
+    arrays = (
+        w2,
+        np.linalg.solve(v, model.k_m),
+        model.c_q @ v,
+        np.sort(np.sqrt(np.linalg.eigvals(model.K).real)),
     )
+    for a in arrays:  # (shared by every fit through the cache)
+        a.setflags(write=False)
+    return _RodModes(arrays[0], arrays[1], arrays[2], model.c_m, arrays[3])
 
 
 def _modal_filters(
