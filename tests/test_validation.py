@@ -86,6 +86,12 @@ def test_beam_parameters_are_valid_or_refused_by_name(field: str, value: object)
     if field == "flexural_rigidity_rel_std":  # an uncertainty: 0 (exact) is allowed
         assert 0 <= getattr(beam, field) < 0.5
         return
+    if field == "tip_mass_kg":  # none (0) is allowed
+        assert math.isfinite(beam.tip_mass_kg) and beam.tip_mass_kg >= 0
+        return
+    if field == "clamp_stiffness_nm_per_rad":  # a rigid clamp (inf) is allowed
+        assert beam.clamp_stiffness_nm_per_rad > 0 and not isinstance(value, bool)
+        return
     assert math.isfinite(getattr(beam, field)) and getattr(beam, field) > 0
 
 
