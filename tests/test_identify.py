@@ -20,7 +20,7 @@ from flexantenna.control.identify import (
     _Sweep,
     uniform_free_model,
 )
-from flexantenna.control.settings import ExperimentSettings
+from flexantenna.control.settings import ExperimentSettings, SettingsError
 from flexantenna.experiments import Scenario, calibrated_params, run_scenario
 from flexantenna.experiments.identify import identified_params, identify_on
 from flexantenna.params import SystemParams, load_params
@@ -194,3 +194,85 @@ def test_the_batched_modal_filters_are_each_modes_exact_discretisation() -> None
             np.testing.assert_allclose(den, ref_den, rtol=0, atol=1e-12)
             scale = max(1.0, float(np.max(np.abs(ref_num))))
             np.testing.assert_allclose(num, ref_num[0], rtol=0, atol=1e-12 * scale)
+
+
+def test_the_static_fit_recovers_ei_and_the_clamp_within_its_deviations() -> None:
+    """Presses drawn from ``C = lc / (3 EI) + c`` with errors on both the lever arm and the
+    compliance, over 300 seeds: EI and the clamp's compliance come within their reported
+    deviations (the errors over them spread about 1); a known clamp is taken as given."""
+    from flexantenna.control.identify import fit_static_rod
+
+    ei, c = 0.09, 0.05
+    lc = np.array([0.19, 0.30, 0.45])
+    lc_sd, comp_sd = np.full(3, 1.5e-3), 1e-3 * (lc / (3 * ei) + c)
+    rng = np.random.default_rng(5)
+    z_ei, z_c = [], []
+    for _ in range(300):
+        true_c = lc / (3 * ei) + c
+        fit = fit_static_rod(
+            lc + rng.normal(0, lc_sd), lc_sd, true_c + rng.normal(0, comp_sd), comp_sd
+        )
+        z_ei.append((fit.flexural_rigidity_n_m2 - ei) / fit.flexural_rigidity_std_n_m2)
+        z_c.append((fit.clamp_compliance_rad_per_nm - c) / fit.clamp_compliance_std_rad_per_nm)
+        assert fit.presses == 3
+    for z in (np.array(z_ei), np.array(z_c)):
+        assert abs(np.mean(z)) < 0.25 and 0.8 < np.std(z) < 1.25
+    known = fit_static_rod(lc, lc_sd, lc / (3 * ei) + c, comp_sd, clamp_compliance_rad_per_nm=c)
+    assert known.flexural_rigidity_n_m2 == pytest.approx(ei, rel=1e-12)
+    assert known.clamp_compliance_rad_per_nm == c and math.isnan(
+        known.clamp_compliance_std_rad_per_nm
+    )
+    with pytest.raises(SettingsError, match="two contact points"):
+        fit_static_rod([0.3], [1e-3], [3.0], [1e-3])
+    with pytest.raises(SettingsError, match="no lever arm"):
+        fit_static_rod([0.3, math.nan], [1e-3] * 2, [3.0, 4.0], [1e-3] * 2)
+
+
+@pytest.mark.parametrize(
+    "rod",
+    [{"clamp_stiffness_nm_per_rad": 18.25}, {"tip_mass_kg": 0.0002375}, {}],
+    ids=["clamp", "tip-mass", "nominal"],
+)
+def test_presses_give_ei_and_the_clamp_that_sweeps_cannot(rod: dict[str, float]) -> None:
+    """Two presses on rigid objects of the twin (lc 0.4 and 0.95): EI within three of its
+    deviations whatever the tip mass, and a clamp of kL/EI 100 resolved and within three
+    of its deviations; a rigid clamp is found rigid, and the identified model says so."""
+    from flexantenna.experiments.identify import presses_on_twin
+
+    params = _rod(**rod)
+    truth = params.twin_beam
+    ident = identify_on(params, presses=presses_on_twin(params, (0.4, 0.95)))
+    st = ident.static
+    assert st is not None and st.presses == 2
+    ei = truth.flexural_rigidity_nm2
+    assert abs(ident.flexural_rigidity_n_m2 - ei) <= 3 * st.flexural_rigidity_std_n_m2
+    assert st.flexural_rigidity_std_n_m2 / ei < 0.02
+    known = identified_params(params, ident).beam
+    c = truth.clamp_compliance_rad_per_nm
+    if c:
+        assert st.clamp_resolved
+        assert abs(st.clamp_compliance_rad_per_nm - c) <= 3 * st.clamp_compliance_std_rad_per_nm
+        assert known.clamp_stiffness_nm_per_rad == pytest.approx(1 / st.clamp_compliance_rad_per_nm)
+    else:
+        assert st.clamp_compliance_rad_per_nm == 0.0
+        assert math.isinf(known.clamp_stiffness_nm_per_rad)
+    # The model's EI carries the presses' deviation (the time scale's enters the density).
+    assert known.flexural_rigidity_rel_std == pytest.approx(
+        st.flexural_rigidity_std_n_m2 / st.flexural_rigidity_n_m2
+    )
+
+
+def test_identify_press_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``identify --press`` on the twin writes the clamp it found; on a rig it is refused in
+    one line, and a contact point off the rod is refused by name."""
+    (tmp_path / "clamp.toml").write_text("[twin.rod]\nclamp_stiffness_nm_per_rad = 18.25\n")
+    out = tmp_path / "rod.toml"
+    args = ["identify", "--params", str(tmp_path / "clamp.toml"), "--out", str(out)]
+    assert main([*args, "--press", "0.4", "0.95"]) == 0
+    printed = capsys.readouterr().out
+    assert "EI from 2 presses" in printed and "a clamp of" in printed
+    assert math.isfinite(load_params(out).beam.clamp_stiffness_nm_per_rad)
+    assert main([*args, "--press", "0.4", "--hil", "127.0.0.1"]) != 0
+    assert "twin only" in capsys.readouterr().err
+    assert main([*args, "--press", "0.4", "1.2"]) != 0
+    assert "must lie in (0, 1]" in capsys.readouterr().err

@@ -99,17 +99,29 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from ..experiments.identify import identification_json, identified_params, identify_on
+    from ..experiments.identify import (
+        identification_json,
+        identified_params,
+        identify_on,
+        presses_on_twin,
+    )
     from ..params import save_params
     from ..rig.rtloop import realtime
 
     params = params_of(args)
-    if args.hardware is not None or args.hil is not None:
+    on_rig = args.hardware is not None or args.hil is not None
+    if args.press and on_rig:
+        raise UserError(
+            "identify --press places its objects on the twin only; on a rig, identify "
+            "without --press (EI from the free sweeps)"
+        )
+    presses = presses_on_twin(params, args.press, axis=args.axis) if args.press else ()
+    if on_rig:
         rig = rig_of(args, params.control.sample_time_s)
         with realtime(priority=args.rt_priority, lock_memory=args.lock_memory):
             ident = identify_on(params, lambda i: rig, axis=args.axis)  # one rig, every sweep
     else:
-        ident = identify_on(params, axis=args.axis)
+        ident = identify_on(params, axis=args.axis, presses=presses)
     save_params(identified_params(params, ident), args.out)
     if args.json:
         print_json({**identification_json(ident, params), "out": str(args.out)})
@@ -124,6 +136,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     print(
         f"damping ratio {ident.damping_ratio:.4f}; fit residual {ident.residual_nm * 1e3:.3f} mN m"
     )
+    if ident.static is not None:
+        st = ident.static
+        clamp = (
+            f"a clamp of {1 / st.clamp_compliance_rad_per_nm:.4g} N m/rad"
+            if st.clamp_compliance_rad_per_nm > 0
+            else "a rigid clamp"
+        )
+        print(f"EI from {st.presses} presses: +- {st.flexural_rigidity_std_n_m2:.2g} N m^2, "
+              f"{clamp}; the density is EI T^2 / L^4")  # fmt: skip
     print(f"wrote {args.out}: [beam] is the identified rod; run --params {args.out}")
     return EXIT_OK
 
@@ -162,6 +183,15 @@ def add_commands(
 
     p = add("identify", "the rod's EI and density from free sweeps; write them as [beam]")
     add_free_sweep_options(p)
+    p.add_argument(
+        "--press",
+        type=float,
+        nargs="+",
+        default=(),
+        metavar="LC",
+        help="first press on a rigid object at each contact point (fraction of the rod's "
+        "length) of the twin: EI and the clamp from their static compliance",
+    )
     p.set_defaults(func=_cmd_identify)
 
     p = add("hardware", "the rig's hardware: read an ATI calibration file")

@@ -42,7 +42,9 @@ __all__ = [
     "TAP_RAMP_S",
     "DiscreteFreeRod",
     "RodIdentification",
+    "StaticRodFit",
     "fit_rod",
+    "fit_static_rod",
     "identify_rod",
     "uniform_free_model",
 ]
@@ -81,6 +83,9 @@ class RodIdentification:
         Standard deviation of the fit's residual (N m): the sensor's noise if the model fits.
     samples : int
         Samples fitted.
+    static : StaticRodFit or None
+        What presses on rigid objects gave (``EI`` and the clamp), where there were any:
+        ``EI`` is then theirs, and the density ``EI T^2 / L^4``.
     """
 
     time_scale_s: float
@@ -91,6 +96,7 @@ class RodIdentification:
     damping_ratio: float
     residual_nm: float
     samples: int
+    static: StaticRodFit | None = None
 
 
 @dataclass(frozen=True)
@@ -384,3 +390,93 @@ def identify_rod(
         density, rigidity = ident.density_kg_m, ident.flexural_rigidity_n_m2
         previous = declared
     return ident
+
+
+@dataclass(frozen=True)
+class StaticRodFit:
+    """What static presses on rigid objects say of the rod: ``d theta / d tau = lc / (3 EI)
+    + 1 / k`` at each press, the contact ``lc`` placed by its lever arm.
+
+    Attributes
+    ----------
+    flexural_rigidity_n_m2, flexural_rigidity_std_n_m2 : float
+        ``EI`` (N m^2) and its standard deviation.
+    clamp_compliance_rad_per_nm, clamp_compliance_std_rad_per_nm : float
+        The clamp's ``1 / k`` (rad / N m) and its deviation; 0 and NaN where it was not
+        fitted (one press, or ``clamp`` given).
+    chi2 : float
+        The weighted residual's sum of squares (about the presses less the parameters,
+        where the model holds).
+    presses : int
+        How many presses.
+    """
+
+    flexural_rigidity_n_m2: float
+    flexural_rigidity_std_n_m2: float
+    clamp_compliance_rad_per_nm: float
+    clamp_compliance_std_rad_per_nm: float
+    chi2: float
+    presses: int
+
+    @property
+    def clamp_resolved(self) -> bool:
+        """The clamp's compliance lies more than three of its deviations above zero."""
+        c, s = self.clamp_compliance_rad_per_nm, self.clamp_compliance_std_rad_per_nm
+        return math.isfinite(s) and c > 3.0 * s
+
+
+def fit_static_rod(
+    lever_m: NDArray[np.float64] | list[float],
+    lever_std_m: NDArray[np.float64] | list[float],
+    compliance_rad_per_nm: NDArray[np.float64] | list[float],
+    compliance_std_rad_per_nm: NDArray[np.float64] | list[float],
+    *,
+    clamp_compliance_rad_per_nm: float | None = None,
+) -> StaticRodFit:
+    """``EI`` and the clamp's compliance from presses on rigid objects: the straight line
+    ``C = lc / (3 EI) + c`` through the presses' (lever arm, compliance), both with errors
+    (weighted least squares, each press weighted by ``sigma_C^2 + (sigma_lc / 3 EI)^2``,
+    iterated on the slope).
+
+    Parameters
+    ----------
+    lever_m, lever_std_m : sequence of float
+        Each press's lever arm (m) and its deviation.
+    compliance_rad_per_nm, compliance_std_rad_per_nm : sequence of float
+        Its rotational compliance (rad / N m) and deviation.
+    clamp_compliance_rad_per_nm : float, optional
+        The clamp's compliance, if known (0: rigid); otherwise it is fitted, which takes
+        two presses at different contacts.
+    """
+    lc, lc_sd, comp, comp_sd = (
+        np.asarray(a, dtype=float)
+        for a in (lever_m, lever_std_m, compliance_rad_per_nm, compliance_std_rad_per_nm)
+    )
+    n = lc.size
+    if not (lc.shape == lc_sd.shape == comp.shape == comp_sd.shape) or n < 1:
+        raise SettingsError("identify: the presses' lever arms and compliances differ in number")
+    if not (np.all(np.isfinite(lc)) and np.all(np.isfinite(comp)) and np.all(lc > 0)):
+        raise SettingsError("identify: a press measured no lever arm or compliance")
+    fit_clamp = clamp_compliance_rad_per_nm is None
+    if fit_clamp and (n < 2 or np.ptp(lc) < 3.0 * float(np.max(lc_sd))):
+        raise SettingsError(
+            "identify: the clamp's compliance needs presses at two contact points or more, "
+            "apart by more than their lever arms' errors"
+        )
+    c_known = 0.0 if fit_clamp else float(clamp_compliance_rad_per_nm)  # type: ignore[arg-type]
+    X = np.column_stack([lc, np.ones(n)]) if fit_clamp else lc[:, None]
+    y = comp - c_known
+    slope = float(np.sum(lc * y) / np.sum(lc * lc))
+    for _ in range(5):
+        w = 1.0 / (comp_sd**2 + (slope * lc_sd) ** 2)
+        cov = np.linalg.inv(X.T @ (w[:, None] * X))
+        coef = cov @ (X.T @ (w * y))
+        slope = float(coef[0])
+    r = y - X @ coef
+    chi2 = float(np.sum(w * r * r))
+    ei = 1.0 / (3.0 * slope)
+    ei_std = ei * math.sqrt(float(cov[0, 0])) / abs(slope)
+    clamp, clamp_std = (
+        (float(coef[1]), math.sqrt(float(cov[1, 1]))) if fit_clamp else (c_known, math.nan)
+    )
+    return StaticRodFit(ei, ei_std, clamp, clamp_std, chi2, n)

@@ -1,21 +1,95 @@
-"""``flexantenna identify``: the rod's EI and density from free sweeps, written back as the
+"""``flexantenna identify``: the rod's EI and density from free sweeps (and, with presses on
+rigid objects, its EI and clamp from their static compliance), written back as the
 controller's ``[beam]``."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from ..backend import Backend
-from ..control.identify import RodIdentification, identify_rod
-from ..control.settings import Axis, ExperimentSettings
+from ..control.channels import StaticChannels
+from ..control.identify import RodIdentification, StaticRodFit, fit_static_rod, identify_rod
+from ..control.loop import run_on_backend
+from ..control.settings import Axis, ExperimentSettings, SettingsError
+from ..control.supervisor import Supervisor
 from ..params import SystemParams
-from ..twin import DigitalTwin
-from .prepare import CALIBRATION_SEED, controller_config
+from ..twin import DigitalTwin, place_cylinder
+from .prepare import CALIBRATION_SEED, controller_config, designed_and_calibrated, max_run_time_s
 
-__all__ = ["identified_params", "identify_on"]
+__all__ = ["PRESS_SETTINGS", "identified_params", "identify_on", "presses_on_twin"]
+
+PRESS_SETTINGS = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_average_s=0.3)
+"""The presses' procedure: the static probe's (a 0.6 N press measured for 0.3 s)."""
+PRESS_SEED = CALIBRATION_SEED + 1000
+"""The presses' twins' seeds (one each, from this)."""
+
+
+def presses_on_twin(
+    params: SystemParams,
+    contacts_nd: Sequence[float],
+    *,
+    axis: Axis = "azimuth",
+    settings: ExperimentSettings = PRESS_SETTINGS,
+) -> list[StaticChannels]:
+    """Press on a rigid object at each contact point of the twin, with the static probe.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot and its twin.
+    contacts_nd : sequence of float
+        Where the objects stand (fractions of the rod's length), one press each.
+    axis : {"azimuth", "elevation"}
+        The axis that presses.
+    settings : ExperimentSettings
+        The procedure (it must have the probe: ``probe_force_n > 0``).
+    """
+    if settings.probe_force_n <= 0:
+        raise SettingsError("identify: the presses need the static probe (probe_force_n > 0)")
+    bad = [lc for lc in contacts_nd if not (isinstance(lc, int | float) and 0 < lc <= 1)]
+    if bad:
+        raise SettingsError(f"identify: press contact points {bad} must lie in (0, 1]")
+    calibrated, config, _ = designed_and_calibrated(params, settings, axis)
+    out = []
+    for i, lc in enumerate(contacts_nd):
+        obj = place_cylinder(calibrated, axis, float(lc), theta_e_rad=0.08)
+        twin = DigitalTwin(calibrated, [obj], seed=PRESS_SEED + i)
+        sup = Supervisor(config, settings, axis=axis)
+        run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+        if sup.channels is None or sup.final_state != "completed":
+            raise SettingsError(
+                f"identify: the press at lc = {lc:g} ended {sup.final_state} without its "
+                "static channels"
+            )
+        out.append(sup.channels.static)
+    return out
+
+
+def static_fit(params: SystemParams, presses: Sequence[StaticChannels]) -> StaticRodFit:
+    """``EI`` and the clamp from the presses: the clamp fitted unless the model declares
+    one, and then taken as rigid where it comes out within three of its deviations.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The model (its clamp, if declared).
+    presses : sequence of StaticChannels
+        The presses' channels.
+    """
+    cols = [
+        [p.lever_m for p in presses],
+        [p.lever_std_m for p in presses],
+        [p.compliance_rad_per_nm for p in presses],
+        [p.compliance_std_rad_per_nm for p in presses],
+    ]
+    declared = params.beam.clamp_compliance_rad_per_nm
+    if declared or len(presses) < 2:
+        return fit_static_rod(*cols, clamp_compliance_rad_per_nm=declared)
+    free = fit_static_rod(*cols)
+    return free if free.clamp_resolved else fit_static_rod(*cols, clamp_compliance_rad_per_nm=0.0)
 
 
 def identify_on(
@@ -24,8 +98,15 @@ def identify_on(
     *,
     axis: Axis = "azimuth",
     settings: ExperimentSettings | None = None,
+    presses: Sequence[StaticChannels] = (),
 ) -> RodIdentification:
     """Identify the rod on a backend (free twins of ``params`` if none is given).
+
+    Without presses, free sweeps give the rod's time scale, its damping and its density
+    (and so ``EI``), around the declared tip mass and clamp.  With presses on rigid
+    objects (:func:`presses_on_twin`), ``EI`` and the clamp come from their static
+    compliance (:func:`static_fit`), which no tip mass enters; the sweeps, with that
+    clamp, give the time scale, and the density is ``EI T^2 / L^4``.
 
     Parameters
     ----------
@@ -37,10 +118,31 @@ def identify_on(
         The axis that sweeps.
     settings : ExperimentSettings, optional
         The procedure (its sweep speed).
+    presses : sequence of StaticChannels
+        Presses on rigid objects (none: the sweeps alone).
     """
+    static = static_fit(params, presses) if presses else None
+    model = params
+    if static is not None and static.clamp_compliance_rad_per_nm > 0:
+        beam = dataclasses.replace(
+            params.beam, clamp_stiffness_nm_per_rad=1.0 / static.clamp_compliance_rad_per_nm
+        )
+        model = dataclasses.replace(params, beam=beam)
     make = backend_for_sweep or (lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i))
-    return identify_rod(
-        controller_config(params), make, settings or ExperimentSettings(), axis=axis
+    ident = identify_rod(
+        controller_config(model), make, settings or ExperimentSettings(), axis=axis
+    )
+    if static is None:
+        return ident
+    ei, T, L = static.flexural_rigidity_n_m2, ident.time_scale_s, params.beam.length_m
+    rho = ei * T**2 / L**4
+    rel = math.hypot(static.flexural_rigidity_std_n_m2 / ei, 2 * ident.time_scale_std_s / T)
+    return dataclasses.replace(
+        ident,
+        flexural_rigidity_n_m2=ei,
+        density_kg_m=rho,
+        density_std_kg_m=rho * rel,
+        static=static,
     )
 
 
@@ -65,17 +167,26 @@ def identified_params(params: SystemParams, ident: RodIdentification) -> SystemP
         flexural_rigidity_n_m2=rod.flexural_rigidity_n_m2 or twin_beam.flexural_rigidity_nm2,
         linear_density_kg_m=rod.linear_density_kg_m or twin_beam.linear_density_kg_m,
     )
+    static = ident.static
+    if static is None:
+        # EI = rho L^4 / T^2: the density's deviation (which carries T's share of the
+        # amplitude) and T's own, twice.
+        ei_rel = math.hypot(
+            ident.density_std_kg_m / ident.density_kg_m,
+            2 * ident.time_scale_std_s / ident.time_scale_s,
+        )
+        clamp = params.beam.clamp_stiffness_nm_per_rad
+    else:
+        ei_rel = static.flexural_rigidity_std_n_m2 / static.flexural_rigidity_n_m2
+        c = static.clamp_compliance_rad_per_nm
+        clamp = 1.0 / c if c > 0 else math.inf
     beam = dataclasses.replace(
         params.beam,
         youngs_modulus_pa=ident.flexural_rigidity_n_m2 / params.beam.area_moment_m4,
         linear_density_kg_m=ident.density_kg_m,
         identified=True,
-        # EI = rho L^4 / T^2: the density's deviation (which carries T's share of the
-        # amplitude) and T's own, twice.
-        flexural_rigidity_rel_std=math.hypot(
-            ident.density_std_kg_m / ident.density_kg_m,
-            2 * ident.time_scale_std_s / ident.time_scale_s,
-        ),
+        flexural_rigidity_rel_std=ei_rel,
+        clamp_stiffness_nm_per_rad=clamp,
     )
     return dataclasses.replace(params, beam=beam, twin=dataclasses.replace(params.twin, rod=rod))
 
