@@ -247,7 +247,12 @@ def test_presses_give_ei_and_the_clamp_that_sweeps_cannot(rod: dict[str, float])
     ei = truth.flexural_rigidity_nm2
     assert abs(ident.flexural_rigidity_n_m2 - ei) <= 3 * st.flexural_rigidity_std_n_m2
     assert st.flexural_rigidity_std_n_m2 / ei < 0.02
-    known = identified_params(params, ident).beam
+    after = identified_params(params, ident)
+    known = after.beam
+    # The twin keeps its own rod, whatever the model now says of the clamp.
+    assert after.twin_beam.clamp_stiffness_nm_per_rad == truth.clamp_stiffness_nm_per_rad
+    assert after.twin_beam.tip_mass_kg == truth.tip_mass_kg
+    assert after.twin_beam.flexural_rigidity_nm2 == pytest.approx(ei, rel=1e-12)
     c = truth.clamp_compliance_rad_per_nm
     if c:
         assert st.clamp_resolved

@@ -149,9 +149,9 @@ def identify_on(
 def identified_params(params: SystemParams, ident: RodIdentification) -> SystemParams:
     """``params`` with the controller's ``[beam]`` the identified rod (its EI and density).
 
-    The twin's rod stays what it was: where ``[twin.rod]`` took its EI or density from
-    ``[beam]`` (absent), the old values are written into it, so that the same robot runs
-    with a model that knows its rod.
+    The twin's rod stays what it was: where ``[twin.rod]`` took its EI, density, tip mass
+    or clamp from ``[beam]`` (absent), the old values are written into it, so that the
+    same robot runs with a model that knows its rod.
 
     Parameters
     ----------
@@ -162,10 +162,17 @@ def identified_params(params: SystemParams, ident: RodIdentification) -> SystemP
     """
     twin_beam = params.twin_beam
     rod = params.twin.rod
+    def own(value: float | None, model: float) -> float:
+        return model if value is None else value
+
     rod = dataclasses.replace(
         rod,
-        flexural_rigidity_n_m2=rod.flexural_rigidity_n_m2 or twin_beam.flexural_rigidity_nm2,
-        linear_density_kg_m=rod.linear_density_kg_m or twin_beam.linear_density_kg_m,
+        flexural_rigidity_n_m2=own(rod.flexural_rigidity_n_m2, twin_beam.flexural_rigidity_nm2),
+        linear_density_kg_m=own(rod.linear_density_kg_m, twin_beam.linear_density_kg_m),
+        tip_mass_kg=own(rod.tip_mass_kg, twin_beam.tip_mass_kg),
+        clamp_stiffness_nm_per_rad=own(
+            rod.clamp_stiffness_nm_per_rad, twin_beam.clamp_stiffness_nm_per_rad
+        ),
     )
     static = ident.static
     if static is None:
