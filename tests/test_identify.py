@@ -236,7 +236,9 @@ def test_the_static_fit_recovers_ei_and_the_clamp_within_its_deviations() -> Non
 def test_presses_give_ei_and_the_clamp_that_sweeps_cannot(rod: dict[str, float]) -> None:
     """Two presses on rigid objects of the twin (lc 0.4 and 0.95): EI within three of its
     deviations whatever the tip mass, and a clamp of kL/EI 100 resolved and within three
-    of its deviations; a rigid clamp is found rigid, and the identified model says so."""
+    of its deviations; a rigid clamp is found rigid, and the identified model says so.
+    With that EI the sweeps see a tip mass of 10 % of the rod's (to about a fifth of it)
+    and none on the other rods."""
     from flexantenna.experiments.identify import presses_on_twin
 
     params = _rod(**rod)
@@ -261,6 +263,12 @@ def test_presses_give_ei_and_the_clamp_that_sweeps_cannot(rod: dict[str, float])
     else:
         assert st.clamp_compliance_rad_per_nm == 0.0
         assert math.isinf(known.clamp_stiffness_nm_per_rad)
+    # The sweeps, with the presses' EI, see the tip mass (reported, not written).
+    tip = ident.tip_mass
+    assert tip is not None and known.tip_mass_kg == 0.0
+    mu = truth.tip_mass_nd
+    assert tip.resolved is (mu > 0)
+    assert abs(tip.tip_mass_nd - mu) <= 3 * tip.tip_mass_std_nd
     # The model's EI carries the presses' deviation (the time scale's enters the density).
     assert known.flexural_rigidity_rel_std == pytest.approx(
         st.flexural_rigidity_std_n_m2 / st.flexural_rigidity_n_m2

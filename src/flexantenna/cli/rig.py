@@ -145,6 +145,10 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         )
         print(f"EI from {st.presses} presses: +- {st.flexural_rigidity_std_n_m2:.2g} N m^2, "
               f"{clamp}; the density is EI T^2 / L^4")  # fmt: skip
+    tip = ident.tip_mass
+    if tip is not None and tip.resolved:
+        print(f"the sweeps see a tip mass of {tip.tip_mass_nd:.3f} +- {tip.tip_mass_std_nd:.3f} "
+              "of the rod's mass (not written: weigh it, declare [beam] tip_mass_kg)")  # fmt: skip
     print(f"wrote {args.out}: [beam] is the identified rod; run --params {args.out}")
     return EXIT_OK
 

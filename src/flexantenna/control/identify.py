@@ -33,6 +33,7 @@ from threadpoolctl import threadpool_limits
 from ..backend import Backend
 from ..beam.lumped import uniform_free_model
 from ..design.config import ControllerConfig
+from ..params.robot import BeamParams
 from .calibrate import free_sweeps
 from .impact import DiscreteFreeRod
 from .settings import Axis, ExperimentSettings, SettingsError
@@ -43,8 +44,10 @@ __all__ = [
     "DiscreteFreeRod",
     "RodIdentification",
     "StaticRodFit",
+    "TipMassFit",
     "fit_rod",
     "fit_static_rod",
+    "fit_tip_mass",
     "identify_rod",
     "uniform_free_model",
 ]
@@ -57,6 +60,9 @@ N_MASSES = 60
 """Masses of the model of the uniform rod (its first free frequency within 0.02 %)."""
 FREE_RING_MODES = 2
 """Modes whose free ring (any amplitude and phase) the fit may add to the prediction."""
+TIP_MASS_START = 0.03
+"""The tip-mass fit's start (in the rod's mass): inside its bounds, where the finite
+differences of its Jacobian see both sides."""
 _DECLARED_ROUNDS = 4
 """Fits at most, each with the declared tip mass and clamp in the units of the last one's
 rod (one where neither is declared)."""
@@ -86,6 +92,9 @@ class RodIdentification:
     static : StaticRodFit or None
         What presses on rigid objects gave (``EI`` and the clamp), where there were any:
         ``EI`` is then theirs, and the density ``EI T^2 / L^4``.
+    tip_mass : TipMassFit or None
+        The tip mass the sweeps give with the presses' ``EI`` (none: no presses, or the
+        model declares one): reported, not written into the model.
     """
 
     time_scale_s: float
@@ -97,6 +106,7 @@ class RodIdentification:
     residual_nm: float
     samples: int
     static: StaticRodFit | None = None
+    tip_mass: TipMassFit | None = None
 
 
 @dataclass(frozen=True)
@@ -199,6 +209,7 @@ def _residual(
     modes: _RodModes,
     *,
     free_ring: int = 0,
+    scale: float | None = None,
 ) -> tuple[FloatArray, float, float]:
     """Residual after the linear parameters, the torque-scale factor found, and that
     factor's standard deviation (linear least squares, at fixed ``T`` and damping).
@@ -206,7 +217,7 @@ def _residual(
     ``free_ring`` modes may add their free ring with any amplitude and phase: what the
     model's own start (an abrupt, sampled angle) may have got wrong.  They make ``T``
     robust (docs/reproduction.md) but take part of the amplitude, so ``rho`` is fitted
-    without them."""
+    without them.  A given ``scale`` is taken as known (its deviation then 0)."""
     T, zeta = float(x[0]), float(x[1])
     preds = _prediction(sweeps, T, zeta, rho_l3, ts, modes)
     w = modes.free_rad_nd[:free_ring] / T
@@ -224,12 +235,18 @@ def _residual(
             wd = wj * math.sqrt(max(1 - zeta**2, 0.0))
             nuis[:, per * i + 3 + 2 * j] = env * np.cos(wd * t)
             nuis[:, per * i + 4 + 2 * j] = env * np.sin(wd * t)
-        blocks.append(np.column_stack([p[skip:], nuis]))
-        rhs.append(s.torque_nm[skip:])
+        if scale is None:
+            blocks.append(np.column_stack([p[skip:], nuis]))
+            rhs.append(s.torque_nm[skip:])
+        else:
+            blocks.append(nuis)
+            rhs.append(s.torque_nm[skip:] - scale * p[skip:])
         cols.append(n)
     X, y = np.vstack(blocks), np.concatenate(rhs)
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
     r: FloatArray = y - X @ coef
+    if scale is not None:
+        return r, scale, 0.0
     sigma2 = float(r @ r) / max(r.size - X.shape[1], 1)
     var = float(np.linalg.pinv(X.T @ X)[0, 0]) * sigma2
     return r, float(coef[0]), math.sqrt(max(var, 0.0))
@@ -338,8 +355,15 @@ def identify_rod(
     axis: Axis,
     sweeps: int = 2,
     sweep_time_s: float = 0.55,
+    static: StaticRodFit | None = None,
 ) -> RodIdentification:
     """Tap the rod with ``sweeps`` abrupt free sweeps (nothing to touch) and fit it.
+
+    Without ``static``, the sweeps give the time scale, the damping and the density (so
+    ``EI``) around the model's declared tip mass and clamp.  With it (presses on rigid
+    objects: :func:`fit_static_rod`), ``EI`` and the clamp are the presses'; the sweeps
+    give the time scale, and, unless the model declares one, a tip mass
+    (:func:`fit_tip_mass`, reported only); the density is ``EI T^2 / L^4``.
 
     Parameters
     ----------
@@ -355,6 +379,8 @@ def identify_rod(
         How many sweeps.
     sweep_time_s : float
         Length of each (s); the travel limit stops a longer one.
+    static : StaticRodFit, optional
+        What presses gave.
     """
     tap = dataclasses.replace(settings, sweep_ramp_s=TAP_RAMP_S)
     recorded = []
@@ -367,8 +393,46 @@ def identify_rod(
     if not recorded:
         raise SettingsError("identify: no free sweep lasted 0.1 s (an object in the way?)")
     beam = config.robot.beam
-    # A declared tip mass (kg) and clamp (N m/rad) are fixed; their nondimensional values
-    # are not: they follow the density and the EI found, so the fit is repeated on them.
+    ts = config.robot.control.sample_time_s
+    if static is not None:
+        beam = dataclasses.replace(
+            beam,
+            youngs_modulus_pa=static.flexural_rigidity_n_m2 / beam.area_moment_m4,
+            clamp_stiffness_nm_per_rad=1.0 / static.clamp_compliance_rad_per_nm
+            if static.clamp_compliance_rad_per_nm > 0
+            else math.inf,
+        )
+    ident = _declared_fit(recorded, beam, ts)
+    if static is None:
+        return ident
+    ei, L, T = static.flexural_rigidity_n_m2, beam.length_m, ident.time_scale_s
+    # The tip mass the sweeps then see is reported, not taken: known only to about a fifth
+    # of a 10 % mass, it draws the frequency table towards the truth without reaching it,
+    # so that the frequency agrees with the static channels and pulls the fusion off
+    # (docs/estimation.md).  The density EI T^2 / L^4 keeps the free frequency right.
+    tip = None
+    if not beam.tip_mass_kg:
+        tip = fit_tip_mass(
+            recorded, flexural_rigidity_nm2=ei, length_m=L, time_scale_s=T,
+            damping_ratio=ident.damping_ratio, ts=ts,
+            clamp_compliance_nd=beam.clamp_compliance_nd,
+        )  # fmt: skip
+    rho = ei * T**2 / L**4
+    rel = math.hypot(static.flexural_rigidity_std_n_m2 / ei, 2 * ident.time_scale_std_s / T)
+    return dataclasses.replace(
+        ident,
+        flexural_rigidity_n_m2=ei,
+        density_kg_m=rho,
+        density_std_kg_m=rho * rel,
+        static=static,
+        tip_mass=tip,
+    )
+
+
+def _declared_fit(recorded: list[_Sweep], beam: BeamParams, ts: float) -> RodIdentification:
+    """:func:`fit_rod` around ``beam``'s declared tip mass (kg) and clamp (N m/rad): they
+    are fixed, their nondimensional values are not (they follow the density and the EI
+    found), so the fit is repeated on them."""
     density, rigidity = beam.linear_density_kg_m, beam.flexural_rigidity_nm2
     previous = (math.nan, math.nan)
     for _ in range(_DECLARED_ROUNDS):
@@ -383,7 +447,7 @@ def identify_rod(
             density_kg_m=beam.linear_density_kg_m,
             length_m=beam.length_m,
             time_scale_s=beam.scales.time_s,
-            ts=config.robot.control.sample_time_s,
+            ts=ts,
             tip_mass_nd=declared[0],
             clamp_compliance_nd=declared[1],
         )
@@ -480,3 +544,106 @@ def fit_static_rod(
         (float(coef[1]), math.sqrt(float(cov[1, 1]))) if fit_clamp else (c_known, math.nan)
     )
     return StaticRodFit(ei, ei_std, clamp, clamp_std, chi2, n)
+
+
+@dataclass(frozen=True)
+class TipMassFit:
+    """A tip mass found in free sweeps with the rod's ``EI`` given (:func:`fit_tip_mass`).
+
+    Attributes
+    ----------
+    tip_mass_nd, tip_mass_std_nd : float
+        The tip mass in units of the rod's mass, and its deviation.
+    time_scale_s : float
+        The rod's ``T`` with that tip mass (s); its density is ``EI T^2 / L^4``.
+    damping_ratio : float
+        The modal damping.
+    residual_nm : float
+        The fit's residual (N m).
+    """
+
+    tip_mass_nd: float
+    tip_mass_std_nd: float
+    time_scale_s: float
+    damping_ratio: float
+    residual_nm: float
+
+    @property
+    def resolved(self) -> bool:
+        """The tip mass lies more than three of its deviations above zero."""
+        return self.tip_mass_nd > 3.0 * self.tip_mass_std_nd
+
+
+def fit_tip_mass(
+    sweeps: list[_Sweep],
+    *,
+    flexural_rigidity_nm2: float,
+    length_m: float,
+    time_scale_s: float,
+    damping_ratio: float,
+    ts: float,
+    clamp_compliance_nd: float = 0.0,
+) -> TipMassFit:
+    """The tip mass, the time scale and the damping from free sweeps, the rod's ``EI``
+    given (by static presses): the torque's scale ``rho L^3 / T^2`` is then ``EI / L``
+    whatever ``T``, so the sweeps' amplitude as well as their frequency carry the mass.
+
+    Parameters
+    ----------
+    sweeps : list
+        The sweeps.
+    flexural_rigidity_nm2 : float
+        ``EI`` (N m^2).
+    length_m : float
+        ``L`` (m).
+    time_scale_s, damping_ratio : float
+        The starting point (a uniform rod's fit).
+    ts : float
+        The sampling time (s).
+    clamp_compliance_nd : float
+        The clamp's ``EI / (k L)`` (0: rigid).
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit_tip_mass(
+            sweeps, flexural_rigidity_nm2, length_m, time_scale_s, damping_ratio, ts,
+            clamp_compliance_nd,
+        )  # fmt: skip
+
+
+def _fit_tip_mass(
+    sweeps: list[_Sweep],
+    ei: float,
+    length_m: float,
+    T0: float,
+    zeta0: float,
+    ts: float,
+    clamp_nd: float,
+) -> TipMassFit:
+    skip = round(SKIP_S / ts)
+
+    def residual(v: FloatArray) -> FloatArray:
+        T = T0 * float(v[0])
+        rho_l3 = ei * T**2 / length_m
+        modes = _rod_modes(float(v[2]), clamp_nd)
+        x = np.array([T, float(v[1])])
+        return _residual(sweeps, x, rho_l3, ts, skip, modes, free_ring=FREE_RING_MODES, scale=1.0)[
+            0
+        ]
+
+    start = np.array([1.0, zeta0, TIP_MASS_START])
+    sol = scipy.optimize.least_squares(
+        residual, start, bounds=([0.5, 0.0, 0.0], [2.0, 0.3, 1.0]),
+        x_scale=[1e-3, 1e-3, 1e-2], diff_step=[1e-4] * 3,
+    )  # fmt: skip
+    r = np.asarray(sol.fun, dtype=float)
+    jac = np.asarray(sol.jac, dtype=float)  # (dense: the finite differences')
+    dof = max(r.size - 3 - (3 + 2 * FREE_RING_MODES) * len(sweeps), 1)
+    sigma2 = float(r @ r) / dof
+    cov = np.linalg.pinv(jac.T @ jac) * sigma2
+    return TipMassFit(
+        tip_mass_nd=float(sol.x[2]),
+        tip_mass_std_nd=math.sqrt(max(float(cov[2, 2]), 0.0)),
+        time_scale_s=T0 * float(sol.x[0]),
+        damping_ratio=float(sol.x[1]),
+        residual_nm=math.sqrt(sigma2),
+    )

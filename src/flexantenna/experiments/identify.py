@@ -122,26 +122,12 @@ def identify_on(
         Presses on rigid objects (none: the sweeps alone).
     """
     static = static_fit(params, presses) if presses else None
-    model = params
-    if static is not None and static.clamp_compliance_rad_per_nm > 0:
-        beam = dataclasses.replace(
-            params.beam, clamp_stiffness_nm_per_rad=1.0 / static.clamp_compliance_rad_per_nm
-        )
-        model = dataclasses.replace(params, beam=beam)
     make = backend_for_sweep or (lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i))
-    ident = identify_rod(
-        controller_config(model), make, settings or ExperimentSettings(), axis=axis
-    )
-    if static is None:
-        return ident
-    ei, T, L = static.flexural_rigidity_n_m2, ident.time_scale_s, params.beam.length_m
-    rho = ei * T**2 / L**4
-    rel = math.hypot(static.flexural_rigidity_std_n_m2 / ei, 2 * ident.time_scale_std_s / T)
-    return dataclasses.replace(
-        ident,
-        flexural_rigidity_n_m2=ei,
-        density_kg_m=rho,
-        density_std_kg_m=rho * rel,
+    return identify_rod(
+        controller_config(params),
+        make,
+        settings or ExperimentSettings(),
+        axis=axis,
         static=static,
     )
 
@@ -162,6 +148,7 @@ def identified_params(params: SystemParams, ident: RodIdentification) -> SystemP
     """
     twin_beam = params.twin_beam
     rod = params.twin.rod
+
     def own(value: float | None, model: float) -> float:
         return model if value is None else value
 
