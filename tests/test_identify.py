@@ -11,15 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flexantenna.beam.lumped import uniform_free_model
 from flexantenna.cli import main
 from flexantenna.control.background import BACKGROUND_SAMPLES
-from flexantenna.control.identify import (
-    DiscreteFreeRod,
-    RodIdentification,
-    _prediction,
-    _Sweep,
-    uniform_free_model,
-)
+from flexantenna.control.free_rod import _prediction, _Sweep
+from flexantenna.control.identify import RodIdentification
+from flexantenna.control.impact import DiscreteFreeRod
 from flexantenna.control.settings import ExperimentSettings, SettingsError
 from flexantenna.experiments import Scenario, calibrated_params, run_scenario
 from flexantenna.experiments.identify import identified_params, identify_on
@@ -47,7 +44,7 @@ def test_the_modal_filters_predict_what_the_full_model_does(tip: float, clamp: f
     """Two routes to the free rod's torque: one IIR filter per mode (identify) and the
     full state-space recurrence (the impact detector's), with and without a tip mass and
     a compliant clamp."""
-    from flexantenna.control.identify import _rod_modes
+    from flexantenna.control.free_rod import _rod_modes
 
     T, zeta, ts = BASE.beam.scales.time_s * 0.93, 0.03, 1e-3
     rho_l3 = BASE.beam.linear_density_kg_m * BASE.beam.length_m**3
@@ -174,8 +171,7 @@ def test_the_batched_modal_filters_are_each_modes_exact_discretisation() -> None
     without a tip mass and a clamp."""
     import scipy.signal
 
-    from flexantenna.control import identify as ident
-    from flexantenna.control.impact import DiscreteFreeRod
+    from flexantenna.control import free_rod as ident
 
     cases = ((0.012, 0.02, 0.05, 0.0, 0.0), (0.03, 0.005, 0.3, 0.1, 0.01))
     for T, zeta, rho_l3, tip, clamp in cases:
@@ -200,7 +196,7 @@ def test_the_static_fit_recovers_ei_and_the_clamp_within_its_deviations() -> Non
     """Presses drawn from ``C = lc / (3 EI) + c`` with errors on both the lever arm and the
     compliance, over 300 seeds: EI and the clamp's compliance come within their reported
     deviations (the errors over them spread about 1); a known clamp is taken as given."""
-    from flexantenna.control.identify import fit_static_rod
+    from flexantenna.control.rod_statics import fit_static_rod
 
     ei, c = 0.09, 0.05
     lc = np.array([0.19, 0.30, 0.45])
@@ -289,3 +285,13 @@ def test_identify_press_option(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "twin only" in capsys.readouterr().err
     assert main([*args, "--press", "0.4", "1.2"]) != 0
     assert "must lie in (0, 1]" in capsys.readouterr().err
+
+
+def test_a_press_that_never_completes_is_tried_again_then_refused() -> None:
+    """Fault injection: a sweep that times out before it reaches the object, each time; the
+    press is tried on new twins, then refused with what each try ended in."""
+    from flexantenna.experiments.identify import PRESS_SETTINGS, PRESS_TRIES, presses_on_twin
+
+    short = dataclasses.replace(PRESS_SETTINGS, sweep_timeout_s=0.05)
+    with pytest.raises(SettingsError, match=f"no_contact in {PRESS_TRIES} tries"):
+        presses_on_twin(BASE, (0.9,), settings=short)

@@ -25,6 +25,9 @@ PRESS_SETTINGS = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_averag
 """The presses' procedure: the static probe's (a 0.6 N press measured for 0.3 s)."""
 PRESS_SEED = CALIBRATION_SEED + 1000
 """The presses' twins' seeds (one each, from this)."""
+PRESS_TRIES = 3
+"""Presses at one point before giving up: a press the detector ended early (a false
+impact, on a rod the free model does not know) is pressed again, on a new twin seed."""
 
 
 def presses_on_twin(
@@ -56,15 +59,20 @@ def presses_on_twin(
     out = []
     for i, lc in enumerate(contacts_nd):
         obj = place_cylinder(calibrated, axis, float(lc), theta_e_rad=0.08)
-        twin = DigitalTwin(calibrated, [obj], seed=PRESS_SEED + i)
-        sup = Supervisor(config, settings, axis=axis)
-        run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
-        if sup.channels is None or sup.final_state != "completed":
+        ends = []
+        for attempt in range(PRESS_TRIES):
+            twin = DigitalTwin(calibrated, [obj], seed=PRESS_SEED + 100 * attempt + i)
+            sup = Supervisor(config, settings, axis=axis)
+            run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+            if sup.channels is not None and sup.final_state == "completed":
+                out.append(sup.channels.static)
+                break
+            ends.append(sup.final_state)
+        else:
             raise SettingsError(
-                f"identify: the press at lc = {lc:g} ended {sup.final_state} without its "
-                "static channels"
+                f"identify: the press at lc = {lc:g} ended {', '.join(ends)} in "
+                f"{PRESS_TRIES} tries, without its static channels"
             )
-        out.append(sup.channels.static)
     return out
 
 
