@@ -167,6 +167,88 @@ def test_model_error_calibration_is_zero_on_noise_and_covers_a_wrong_model() -> 
         assert not any(test.update(float(v)) for v in x)
 
 
+def test_the_cusum_is_scaled_by_the_tares_spread_when_the_rod_still_rings() -> None:
+    """At rest the spread is the white noise (a drift taken out); a ring left from an earlier
+    move widens it, as it will widen the sweep's residual; the first differences alone do
+    not see it."""
+    from flexantenna.control.cusum import noise_from_samples, rest_spread_nm
+
+    rng = np.random.default_rng(3)
+    t = np.arange(1000) * 1e-3
+    rest = rng.normal(0, 5e-4, t.size) + 2e-3 * t  # a slow drift
+    assert rest_spread_nm(rest) == pytest.approx(noise_from_samples(rest), rel=0.05)
+    ringing = rest + 1e-3 * np.sin(2 * np.pi * 10.0 * t)
+    assert noise_from_samples(ringing) == pytest.approx(noise_from_samples(rest), rel=0.05)
+    assert rest_spread_nm(ringing) == pytest.approx(math.hypot(5e-4, 1e-3 / math.sqrt(2)), rel=0.05)
+
+
+def test_the_batched_cusum_is_the_tests_own_recursion() -> None:
+    """Two routes to how near the test comes to firing over a record: the batched
+    recursion of the calibration and :meth:`CusumTest.update` sample by sample, on records
+    of noise, of a slow oscillation, of a step that fires, with NaN samples, and each with
+    its own noise."""
+    from flexantenna.control.cusum import _peaks
+
+    rng = np.random.default_rng(4)
+    test = CusumTest.for_rate(1e-4, 1e-3)
+    n, sigma = 500, 5e-4
+    t = np.arange(n) * 1e-3
+    records = np.stack([
+        rng.normal(0, sigma, n),
+        rng.normal(0, sigma, n) + 1.2e-3 * np.sin(2 * np.pi * 10.0 * t),
+        rng.normal(0, sigma, n) + np.where(t > 0.3, 4e-3, 0.0),
+        np.where(rng.random(n) < 0.1, np.nan, rng.normal(0, sigma, n)),
+    ])  # fmt: skip
+    noises = np.array([sigma, 0.8 * sigma, sigma, 1.3 * sigma])
+    batched = _peaks(test, records, noises)
+    for record, noise, got in zip(records, noises, batched, strict=True):
+        test.set_noise(float(noise))
+        peak = 0.0
+        for v in record:
+            if not math.isfinite(v):
+                continue
+            fired = test.update(float(v))
+            peak = max(peak, test.statistic / test.threshold, abs(test.innovation) / test.jump)
+            if fired:
+                peak = max(peak, 1.0)
+                break
+        assert got == pytest.approx(peak, rel=1e-12, abs=1e-15)
+    assert batched[2] >= 1.0 > batched[0]
+
+
+def test_the_model_error_certified_on_four_sweeps_holds_on_sweeps_not_run() -> None:
+    """The free model's error repeats from sweep to sweep, the noise does not: certified
+    on four sweeps and on synthetic ones made of their mean and fresh noise, the model
+    error keeps 300 further sweeps (the same error, new noise) from firing more often than
+    the four alone would."""
+    from flexantenna.control.impact import calibrate_model_error_nm
+
+    rng = np.random.default_rng(8)
+    sigma, n = 5e-4, 700
+    t = np.arange(n) * 1e-3
+    error_shape = 1.0e-3 * np.sin(2 * np.pi * 9.0 * t) * np.exp(-t / 0.4)
+    test = CusumTest.for_rate(1e-4, 1e-3)
+
+    def sweeps(k: int) -> list[np.ndarray]:
+        return [error_shape + rng.normal(0, sigma, n) for _ in range(k)]
+
+    four = sweeps(4)
+    real_only = calibrate_model_error_nm(four, [sigma] * 4, test, realizations=0)
+    certified = calibrate_model_error_nm(four, [sigma] * 4, test)
+    assert certified >= real_only
+    fresh = sweeps(300)
+
+    def fired(extra: float) -> int:
+        count = 0
+        for x in fresh:
+            test.set_noise(math.hypot(sigma, extra))
+            count += any(test.update(float(v)) for v in x)
+        return count
+
+    assert fired(certified) <= fired(real_only)
+    assert fired(certified) <= 3  # (the test's own budget: 1e-4 /s over 0.7 s, 300 times)
+
+
 def test_cusum_detector_calibrated_on_a_rod_with_a_tip_mass_stays_silent_in_free_air() -> None:
     """Fault injection: a tip mass of 10 % of the rod's that the controller's free model
     does not have.  Uncalibrated (no model error) the CUSUM test fires in free sweeps;

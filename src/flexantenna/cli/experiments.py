@@ -371,8 +371,7 @@ def add_commands(
         type=positive_int,
         default=4,
         metavar="N",
-        help="free sweeps the threshold is taken over (the CUSUM detector's model error takes "
-        "at least 16)",
+        help="free sweeps the threshold and the CUSUM detector's model error are taken over",
     )
     p.set_defaults(func=_cmd_calibrate)
 

@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 
 from ..backend import Backend
 from ..design.config import ControllerConfig
-from .impact import CusumTest, calibrate_model_error_nm, noise_from_samples
+from .cusum import rest_spread_nm
+from .impact import CusumTest, calibrate_model_error_nm
 from .loop import run_on_backend
 from .procedure import sweep_procedure
 from .settings import STAGES, Axis, ExperimentSettings, SettingsError
@@ -89,8 +90,7 @@ class ThresholdCalibration:
     margin : float
         The factor applied.
     sweeps : int
-        Free sweeps the threshold came from (the CUSUM test's model error comes from
-        ``model_sweeps`` of them, these included).
+        Free sweeps the threshold and the CUSUM test's model error came from.
     model_error_nm : float
         The free model's error the CUSUM test must allow for (N m), margin included
         (:func:`~.impact.calibrate_model_error_nm`).
@@ -112,7 +112,6 @@ def calibrate_threshold(
     sweeps: int = 4,
     sweep_time_s: float = 1.5,
     margin: float = 1.3,
-    model_sweeps: int = 16,
 ) -> ThresholdCalibration:
     """Run ``sweeps`` free sweeps (no object) and return the threshold.
 
@@ -133,24 +132,21 @@ def calibrate_threshold(
         Length of each sweep (s).
     margin : float
         Safety factor on the largest free-motion rate, > 1 (and on how near the CUSUM
-        test may come to firing).
-    model_sweeps : int
-        With ``settings.detector == "cusum"``, this many sweeps (the first ``sweeps`` of
-        them set the threshold as before) measure the free model's error: four sweeps
-        certify little on a rod unlike the model (docs/estimation.md has the counts).
+        test may come to firing).  The same sweeps measure the free model's error for the
+        CUSUM test, certified on them and on synthetic sweeps made of their mean residual
+        and fresh noise (:func:`~.cusum.calibrate_model_error_nm`).
     """
     if not margin > 1:
         raise SettingsError(f"calibrate_threshold: {margin=} must be > 1")
     worst = 0.0
-    n_runs = max(sweeps, model_sweeps) if settings.detector == "cusum" else sweeps
-    runs = free_sweeps(config, backend_for_sweep, settings, axis, n_runs, sweep_time_s)
-    for rows in runs[:sweeps]:
+    runs = free_sweeps(config, backend_for_sweep, settings, axis, sweeps, sweep_time_s)
+    for rows in runs:
         if rows["time_s"].size:
             worst = max(worst, float(abs(rows["residual_rate_nm_s"]).max()))
     test = CusumTest.for_rate(settings.false_alarm_rate_per_s, config.robot.control.sample_time_s)
     model_error = calibrate_model_error_nm(
         [r["residual_nm"] for r in runs if r["time_s"].size],
-        [noise_from_samples(r["tare_torque_nm"]) for r in runs if r["time_s"].size],
+        [rest_spread_nm(r["tare_torque_nm"]) for r in runs if r["time_s"].size],
         test,
         margin=margin,
     )

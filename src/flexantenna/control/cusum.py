@@ -15,14 +15,18 @@ from scipy.special import ndtri
 
 from ..errors import UserError
 
+FloatArray = NDArray[np.float64]
+
 __all__ = [
     "BASELINE_TIME_S",
     "CUSUM_DRIFT",
     "MIN_NOISE_NM",
+    "MODEL_REALIZATIONS",
     "CusumTest",
     "calibrate_model_error_nm",
     "cusum_run_length",
     "noise_from_samples",
+    "rest_spread_nm",
 ]
 
 CUSUM_DRIFT = 1.0
@@ -144,19 +148,59 @@ def noise_from_samples(torque_nm: NDArray[np.float64]) -> float:
     return float(np.std(np.diff(np.asarray(torque_nm, dtype=float)))) / math.sqrt(2.0)
 
 
-def _peak(test: CusumTest, residual_nm: NDArray[np.float64], noise_nm: float) -> float:
-    """How close ``test`` comes to firing over one record: the largest of its sum over
-    ``h`` and its innovation over ``J`` (1: it fires)."""
-    test.set_noise(noise_nm)
-    peak = 0.0
-    for r in residual_nm:
-        if not math.isfinite(r):
-            continue
-        fired = test.update(float(r))
-        peak = max(peak, test.statistic / test.threshold, abs(test.innovation) / test.jump)
-        if fired:
-            return max(peak, 1.0)
+def rest_spread_nm(torque_nm: NDArray[np.float64]) -> float:
+    """What the CUSUM test is scaled by: the larger of the reading's white noise
+    (:func:`noise_from_samples`) and its spread about a straight line.  At rest the two
+    agree; a rod that still rings from an earlier move (a sweep after a retract) has the
+    larger spread, and the residual of the sweep that follows carries that ring, which the
+    detector's free model, started from rest, does not predict.
+
+    Parameters
+    ----------
+    torque_nm : ndarray, shape (n,)
+        The reading over the tare, n >= 3.
+    """
+    y = np.asarray(torque_nm, dtype=float)
+    t = np.arange(y.size, dtype=float)
+    trend = np.polyval(np.polyfit(t, y, 1), t)
+    return max(noise_from_samples(y), float(np.std(y - trend)))
+
+
+def _peaks(
+    test: CusumTest, residuals_nm: NDArray[np.float64], noise_nm: float | FloatArray
+) -> FloatArray:
+    """How close ``test`` comes to firing over each row of ``residuals_nm`` (a record;
+    NaN samples are skipped, as the padding of a shorter one): the largest of its sum over
+    ``h`` and its innovation over ``J`` until it fires (then at least 1).  Each row starts
+    from the test's reset state with its own noise (one for all, or one per row): the
+    recursion of :meth:`CusumTest.update`, on all rows at once."""
+    r = np.asarray(residuals_nm, dtype=float)
+    rows = r.shape[0]
+    noise = np.maximum(np.broadcast_to(np.asarray(noise_nm, dtype=float), (rows,)), MIN_NOISE_NM)
+    base, up, down = np.zeros(rows), np.zeros(rows), np.zeros(rows)
+    peak = np.zeros(rows)
+    alive = np.ones(rows, dtype=bool)
+    h, jump, nu, gain = test.threshold, test.jump, test.drift, test.baseline_gain
+    for k in range(r.shape[1]):
+        x = r[:, k]
+        ok = alive & np.isfinite(x)
+        e = np.where(ok, (x - base) / noise, 0.0)
+        up = np.where(ok, np.maximum(0.0, up + e - nu), up)
+        down = np.where(ok, np.maximum(0.0, down - e - nu), down)
+        stat = np.maximum(up, down)
+        peak = np.where(ok, np.maximum(peak, np.maximum(stat / h, np.abs(e) / jump)), peak)
+        fired = ok & ((stat > h) | (np.abs(e) > jump))
+        peak = np.where(fired, np.maximum(peak, 1.0), peak)
+        alive &= ~fired
+        rest = ok & ~fired & (up == 0.0) & (down == 0.0)
+        base = np.where(rest, base + gain * (x - base), base)
     return peak
+
+
+MODEL_REALIZATIONS = 64
+"""Synthetic sweeps the model error is certified on, beside the real ones: the free
+model's error repeats from sweep to sweep (the motion does), the noise does not, so the
+sweeps' mean residual plus fresh noise stands for sweeps not run."""
 
 
 def calibrate_model_error_nm(
@@ -165,6 +209,8 @@ def calibrate_model_error_nm(
     test: CusumTest,
     *,
     margin: float = 1.3,
+    realizations: int = MODEL_REALIZATIONS,
+    seed: int = 0,
 ) -> float:
     """The smallest model error (N m) that, added in quadrature to each free sweep's
     measured noise, keeps ``test`` below ``1 / margin`` of its thresholds over every free
@@ -186,13 +232,32 @@ def calibrate_model_error_nm(
         The test (its thresholds; its state is reset here).
     margin : float
         Safety factor, >= 1.
+    realizations : int
+        Synthetic sweeps (:data:`MODEL_REALIZATIONS`) that must come near firing no more
+        often than as many sweeps of white noise alone do (near: within ``1 / margin`` of
+        a threshold): the sweeps' mean residual (the model's error, which every sweep
+        repeats) plus white noise at the sweeps' median noise, less the share of it the
+        mean still holds (0: the real sweeps only).
+    seed : int
+        The synthetic noise's seed (the calibration is reproducible).
     """
+    if len(residuals_nm) != len(noises_nm):
+        raise ValueError("calibrate_model_error_nm: one noise per residual")
+    longest = max((np.size(r) for r in residuals_nm), default=0)
+    real = np.full((len(residuals_nm), longest), np.nan)
+    for row, r in zip(real, residuals_nm, strict=True):
+        row[: np.size(r)] = r
+    noises = np.asarray(noises_nm, dtype=float)
+    synthetic = _synthetic_sweeps(residuals_nm, noises_nm, realizations, seed, test, margin)
 
     def quiet(extra: float) -> bool:
-        return all(
-            _peak(test, r, math.hypot(n, extra)) < 1.0 / margin
-            for r, n in zip(residuals_nm, noises_nm, strict=True)
-        )
+        if np.any(_peaks(test, real, np.hypot(noises, extra)) >= 1.0 / margin):
+            return False
+        if synthetic is None:
+            return True
+        records, pure, noise = synthetic
+        near = np.sum(_peaks(test, records, math.hypot(noise, extra)) >= 1.0 / margin)
+        return bool(near <= pure)
 
     if quiet(0.0):
         return 0.0
@@ -209,3 +274,29 @@ def calibrate_model_error_nm(
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if quiet(mid) else (mid, hi)
     return hi
+
+
+def _synthetic_sweeps(
+    residuals_nm: list[NDArray[np.float64]],
+    noises_nm: list[float],
+    count: int,
+    seed: int,
+    test: CusumTest,
+    margin: float,
+) -> tuple[FloatArray, int, float] | None:
+    """``count`` synthetic records: the sweeps' mean residual (over their common length)
+    plus white noise of variance ``sigma^2 (1 - 1/n)`` (the mean of ``n`` sweeps still
+    holds ``sigma^2 / n`` of it); how many of ``count`` records of white noise alone come
+    within ``1 / margin`` of firing; and ``sigma``, the sweeps' median noise."""
+    if count <= 0 or not residuals_nm:
+        return None
+    n = min(np.size(r) for r in residuals_nm)
+    if n == 0:
+        return None
+    mean = np.mean([np.asarray(r, dtype=float)[:n] for r in residuals_nm], axis=0)
+    sigma = float(np.median(noises_nm))
+    rng = np.random.default_rng(seed)
+    unit = rng.normal(0.0, 1.0, size=(count, n))
+    spread = math.sqrt(max(1.0 - 1.0 / len(residuals_nm), 0.0))
+    pure = int(np.sum(_peaks(test, sigma * unit, sigma) >= 1.0 / margin))
+    return mean + sigma * spread * unit, pure, sigma

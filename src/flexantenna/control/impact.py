@@ -258,8 +258,8 @@ class ImpactDetector:
         return abs(self.rate_nm_s) > self.threshold_nm_s
 
     def learn_noise(self, noise_nm: float) -> None:
-        """Scale the test by the noise of the torque read at rest (the tare's,
-        :func:`~.cusum.noise_from_samples`), with the free model's calibrated error
+        """Scale the test by the spread of the torque read at rest (the tare's,
+        :func:`~.cusum.rest_spread_nm`), with the free model's calibrated error
         (``control.impact_model_error_nm``) added in quadrature; no effect on the paper's
         test.
 

@@ -171,16 +171,15 @@ class ExperimentSettings:
         Invert the measured pinned frequency through the exact beam's ``w1(lc)``, or
         through the controller's lumped model as the paper does (its Fig. 4: 0.7-3 mm of
         model error at lc 0.45-0.95 on the nominal rod; docs/reproduction.md).
-    detector : {"paper", "cusum"}
-        The impact test on the free-model residual: the paper's ``|d|r|/dt| >
-        threshold``, with the threshold calibrated on free sweeps of the robot itself; or a
-        two-sided CUSUM with a one-sample jump test (:class:`~.impact.CusumTest`), its
-        thresholds set from ``false_alarm_rate_per_s`` and the torque noise measured
-        during the tare, with the free model's error (calibrated on free sweeps of the
-        robot, ``control.impact_model_error_nm``) added.  On the nominal rod the CUSUM
-        test follows a sensor twice as noisy without a false impact in a thousand free
-        sweeps, where the paper's recalibrated test has 12; on rods unlike the model both
-        have some (docs/estimation.md).
+    detector : {"cusum", "paper"}
+        The impact test on the free-model residual: a two-sided CUSUM with a one-sample
+        jump test (:class:`~.impact.CusumTest`, the default), its thresholds set from
+        ``false_alarm_rate_per_s`` and the torque noise measured during the tare, with the
+        free model's error (calibrated on free sweeps of the robot,
+        ``control.impact_model_error_nm``) added; or the paper's ``|d|r|/dt| >
+        threshold``, the threshold calibrated on free sweeps.  The CUSUM test comes nearer
+        the earliest an impact can be seen, follows a change of the sensor's noise, and
+        has fewer false impacts on rods unlike the model (docs/estimation.md).
     controller : {"paper", "fast"}
         Stage 3's force law: the paper's PI with its double pole at ``p_F``, designed on the
         first-mode truncation and started as a step; or the fast controller
@@ -252,7 +251,7 @@ class ExperimentSettings:
     force_check_n: float = 0.01
     interpolate_fft: bool = True
     estimator: Literal["exact", "paper"] = "exact"
-    detector: Literal["cusum", "paper"] = "paper"
+    detector: Literal["cusum", "paper"] = "cusum"
     controller: Literal["fast", "paper"] = "paper"
     shaper: Literal["none", "zv", "zvd"] = "zv"
     active_damping: bool = True

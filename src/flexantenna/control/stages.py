@@ -26,7 +26,7 @@ from ..design.inner_loop import smooth_ramp_at
 from .background import BackgroundJob
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
-from .cusum import noise_from_samples
+from .cusum import noise_from_samples, rest_spread_nm
 from .estimator import ContactEstimate, choose_estimate, estimate_window
 from .measure import Measure, rod_weight_load
 from .retract import smoothstep
@@ -148,7 +148,7 @@ class Tare(StageBase):
         rows = np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
         torque = rows[:, AXIS_CHANNELS[ctx.axis_index][1]]
         ctx.torque_noise_nm = noise_from_samples(torque)
-        ctx.detector.learn_noise(ctx.torque_noise_nm)
+        ctx.detector.learn_noise(rest_spread_nm(torque))
         mean = np.mean(rows, axis=0)
         expected = rod_weight_load(ctx.robot, m.angles[1])
         ctx.offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
