@@ -125,9 +125,8 @@ def procedures_table(
     notes = (
         "The same scenarios and noise seeds run twice on the twin: with the paper's "
         "procedure (its lumped-model w1 -> lc table, its impact test with a calibrated "
-        "threshold) and with this project's defaults (the exact pinned beam's table; the "
-        "same impact test, so the delays agree; docs/estimation.md). Errors are means over "
-        "forces and "
+        "threshold) and with this project's defaults (the exact pinned beam's table and the "
+        "CUSUM impact test; docs/estimation.md). Errors are means over forces and "
         "repetitions; the last row is the mean of the absolute errors (and of the "
         "uncertainties and delays). ± is the estimator's own uncertainty."
         + (
