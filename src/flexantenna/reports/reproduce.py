@@ -189,8 +189,8 @@ def _report_md(
         lines += [
             "",
             "The same runs with this project's defaults (the exact beam's frequency table; "
-            "the same impact test)" + (", and with the static probe after the hold:" if probe
-                                       else ":"),
+            "the CUSUM impact test)" + (", and with the static probe after the hold:" if probe
+                                        else ":"),
             "",
             *head,
         ]  # fmt: skip
