@@ -336,6 +336,32 @@ def test_the_probe_places_the_contact_beside_the_peak_and_near_the_clamp(
     assert np.any(stage == STAGES.index("probe")) and STAGES.index("probe") == len(STAGES) - 1
 
 
+def test_near_the_clamp_the_probe_unloads_instead(calibrated: SystemParams) -> None:
+    """At lc 0.15 the hold's push already presses near its cap (the rod is stiff there),
+    so the probe's second load is a lighter one: the press unloads to well below the
+    hold's load, the contact stays, the channels agree, and the contact comes within a
+    millimetre and three of its deviations."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.probe import UNLOAD_FLOOR
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    settings = dataclasses.replace(PROBE, force_n=0.05)
+    obj = place_cylinder(calibrated, "elevation", 0.15, theta_e_rad=0.08)
+    twin = DigitalTwin(calibrated, [obj], seed=3)
+    sup = Supervisor(controller_config(calibrated), settings, axis="elevation")
+    run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+    ch = sup.channels
+    assert ch is not None and sup.final_state == "completed"
+    hold, press = abs(ch.hold.force_n), abs(ch.press.force_n)
+    assert UNLOAD_FLOOR * hold * 0.9 < press < 0.8 * hold
+    assert ch.fusion.agree and ch.static.object_rigid
+    truth = 0.15 * calibrated.beam.length_m
+    error = ch.fusion.contact_m - truth
+    assert abs(error) <= min(1e-3, 3 * ch.fusion.uncertainty_m)
+
+
 def test_a_tip_mass_and_a_clamp_in_the_model_bring_back_the_frequency_and_the_compliance() -> None:
     """A rod with a tip mass of 10 % of its own and a clamp of kL/EI = 100 at lc 0.78:
     with both in the controller's model (and so in the twin), the three channels agree and

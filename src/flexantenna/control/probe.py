@@ -1,11 +1,13 @@
-"""The static probe: after the hold, a second, larger load on the same contact, measured,
-and back to the hold's load; the lever arm and the rotational compliance between the two
+"""The static probe: after the hold, a second load on the same contact (a larger one, or,
+where the hold already presses near its cap, a lighter one), measured, and back to the
+hold's load; the lever arm and the rotational compliance between the two
 loads, fused with the ring's frequency (:mod:`.channels`), become the contact estimate the
 force stage uses.
 
-The press is designed from the hold: the force the hold's push gave per radian beyond the
-detected contact angle says how far to turn for the probe's force (the rod's model, where
-the hold cannot say).  It stops short where the measured force reaches the hold's own cap
+The press is designed from the hold and the rod's model: the force the hold's push gave
+per radian beyond the detected contact angle, and the rigid rod's pinned at the estimate,
+say how far to turn for the probe's force (the softer of the two to press, the stiffer to
+unload).  It stops short where the measured force reaches the hold's own cap
 (:data:`~.constants.PUSH_FORCE_FRACTION` of the force limit), and the safety layer guards
 every tick.  The fit and the fusion run beside the loop (:mod:`.background`) while the
 motor goes back to the hold's reference, so that the force stage starts where it would
@@ -40,10 +42,13 @@ most there)."""
 PRESS_MARGIN = 0.5
 """Where the hold already presses harder than the probe's force, the probe presses this
 fraction of its force more than the hold."""
+UNLOAD_FLOOR = 0.25
+"""Where the hold presses too near the cap to press more, the probe's second load is a
+lighter one, down to this fraction of the hold's (the contact kept)."""
 
 
 class Probe(StageBase):
-    """Press to a second load, measure it, go back; fuse the channels.
+    """Press to a second load (or unload to one), measure it, go back; fuse the channels.
 
     Parameters
     ----------
@@ -81,23 +86,37 @@ class Probe(StageBase):
         n = max(3, round(HOLD_LEVEL_S / ctx.sample_time_s))
         force_a = st.direction * float(np.mean(window[1][-n:]))
         angle_a = float(np.mean(angles[-n:]))
-        target = max(st.probe_force_n, force_a + PRESS_MARGIN * st.probe_force_n)
-        target = min(target, PUSH_FORCE_FRACTION * st.force_limit_n)
-        # The force per radian beyond the detected contact, as the hold found it; where it
-        # cannot tell (no contact angle, no load), the rod's model pinned at the estimate.
+        cap = PUSH_FORCE_FRACTION * st.force_limit_n
+        wanted = max(st.probe_force_n, force_a + PRESS_MARGIN * st.probe_force_n) - force_a
+        up = min(wanted, cap - force_a)
+        down = min(wanted, (1.0 - UNLOAD_FLOOR) * force_a)
+        # Where the hold already presses near the cap (near the clamp its push does), the
+        # second load is a lighter one: the two loads need only differ.
+        unload = up < wanted and down > up
+        target = force_a - down if unload else force_a + max(up, 0.0)
+        # The force per radian beyond the detected contact, as the hold found it, and the
+        # rod's model pinned at the estimate (a rigid object: no stiffer can it be).  The
+        # smaller to press (near the clamp the hold's turn is a few milliradians, and the
+        # angle the impact was detected at lies a detection delay past the touch, which
+        # makes the hold's stiffness several times too large and the press that much too
+        # small); the larger to unload (never more than planned, so the contact stays).
         beyond = (
             st.direction * (angle_a - ctx.contact_angle_rad)
             if ctx.contact_angle_rad is not None
             else math.nan
         )
-        per_rad = force_a / beyond if beyond > 0 and force_a > 0 else math.nan
-        if not math.isfinite(per_rad):
-            lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
-            per_rad = 3.0 * ctx.robot.beam.flexural_rigidity_nm2 / lc**2
+        held = force_a / beyond if beyond > 0 and force_a > 0 else math.nan
+        lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
+        beam = ctx.robot.beam
+        rigid = 1.0 / (
+            lc**2 / (3.0 * beam.flexural_rigidity_nm2) + beam.clamp_compliance_rad_per_nm
+        )
+        finite = [x for x in (held, rigid) if math.isfinite(x) and x > 0]
+        per_rad = (max(finite) if unload else min(finite)) if finite else math.nan
         if not (math.isfinite(per_rad) and per_rad > 0):
             return Outcome("done")  # no press can be designed: the hold's estimate stands
         self._from = ctx.reference_rad[k]
-        self._to = self._from + st.direction * max(target - force_a, 0.0) / per_rad
+        self._to = self._from + st.direction * (target - force_a) / per_rad
         self._reached = self._to
         # A smoothstep's top speed is 1.5 x its mean: no faster than the sweep.
         self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.sweep_speed_rad_s)
