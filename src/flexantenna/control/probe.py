@@ -108,9 +108,8 @@ class Probe(StageBase):
         held = force_a / beyond if beyond > 0 and force_a > 0 else math.nan
         lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
         beam = ctx.robot.beam
-        rigid = 1.0 / (
-            lc**2 / (3.0 * beam.flexural_rigidity_nm2) + beam.clamp_compliance_rad_per_nm
-        )
+        compliance = lc**2 / (3.0 * beam.flexural_rigidity_nm2) + beam.clamp_compliance_rad_per_nm
+        rigid = 1.0 / compliance if compliance > 0 else math.nan  # (NaN: no estimate)
         finite = [x for x in (held, rigid) if math.isfinite(x) and x > 0]
         per_rad = (max(finite) if unload else min(finite)) if finite else math.nan
         if not (math.isfinite(per_rad) and per_rad > 0):
