@@ -502,3 +502,28 @@ def test_run_probe_option_prints_the_channels(
     assert main(bad) != 0
     err = capsys.readouterr().err
     assert "probe_force_n=2.0" in err and "force_limit_n" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("elevation_rad", [0.0, 0.4])
+def test_the_measured_load_takes_off_a_declared_tip_masss_weight(elevation_rad: float) -> None:
+    """A rod at rest on the elevation with a tip mass as heavy as itself (declared, so the
+    twin has it): the shear and the coupling torque, less the weight the controller
+    knows, read zero to the sensor's resolution; the tip's weight alone would be more than
+    twice that."""
+    from flexantenna.control.measure import measure
+    from flexantenna.twin import DigitalTwin
+
+    beam = SystemParams().beam
+    tip = beam.mass_kg
+    p = SystemParams(beam=dataclasses.replace(beam, tip_mass_kg=tip))
+    quiet = dataclasses.replace(
+        p.twin.sensor, noise_force_n=(0.0, 0.0, 0.0), noise_torque_nm=0.0, bias_force_n=0.0,
+        bias_torque_nm=0.0, drift_force_n_per_sqrt_s=0.0, drift_torque_nm_per_sqrt_s=0.0,
+    )  # fmt: skip
+    p = dataclasses.replace(p, twin=dataclasses.replace(p.twin, sensor=quiet))
+    sample = DigitalTwin(p, [], seed=1, initial_angles_rad=(0.0, elevation_rad)).reset()
+    m = measure(sample, (0.0, elevation_rad), (0.0,) * 6, 1, p)
+    force_step, torque_step = max(quiet.resolution_force_n), quiet.resolution_torque_nm
+    tip_weight = tip * p.gravity_m_s2 * math.cos(elevation_rad)
+    assert abs(m.force_c) <= force_step < 0.5 * tip_weight
+    assert abs(m.torque_c) <= torque_step < 0.5 * tip_weight * beam.length_m

@@ -68,7 +68,8 @@ def measure(
     force = shear_forces_n(ft)[k_axis]
     if k_axis == 1:  # eq. (85)-(86): remove the rod's weight
         torque_c = torque - gravity_torque_nm(robot, elevation)
-        force_c = force - robot.beam.mass_kg * robot.gravity_m_s2 * math.cos(elevation)
+        weight = (robot.beam.mass_kg + robot.beam.tip_mass_kg) * robot.gravity_m_s2
+        force_c = force - weight * math.cos(elevation)
     else:
         torque_c, force_c = torque, force
     return Measure(s.time_s, angles, ft, torque, torque_c, force_c, s.ft)
@@ -84,6 +85,6 @@ def rod_weight_load(robot: RobotParams, elevation_rad: float) -> tuple[float, ..
     elevation_rad : float
         The elevation angle (rad).
     """
-    m, g = robot.beam.mass_kg, robot.gravity_m_s2
+    m, g = robot.beam.mass_kg + robot.beam.tip_mass_kg, robot.gravity_m_s2
     tg = gravity_torque_nm(robot, elevation_rad)
     return (m * g * math.cos(elevation_rad), 0.0, m * g * math.sin(elevation_rad), 0.0, tg, 0.0)
