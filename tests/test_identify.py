@@ -295,3 +295,40 @@ def test_a_press_that_never_completes_is_tried_again_then_refused() -> None:
     short = dataclasses.replace(PRESS_SETTINGS, sweep_timeout_s=0.05)
     with pytest.raises(SettingsError, match=f"no_contact in {PRESS_TRIES} tries"):
         presses_on_twin(BASE, (0.9,), settings=short)
+
+
+def test_identify_reads_presses_from_earlier_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Two runs with the static probe on rigid objects of a rod in a compliant clamp
+    (``flexantenna run --probe``, as on a rig), then ``identify --press-runs``: the clamp
+    resolved and EI within three of its deviations.  A run without the probe and a file
+    that is no summary are refused by name."""
+    (tmp_path / "clamp.toml").write_text("[twin.rod]\nclamp_stiffness_nm_per_rad = 18.25\n")
+    params = str(tmp_path / "clamp.toml")
+    runs = []
+    for lc in ("0.4", "0.95"):
+        out = tmp_path / f"run_{lc}"
+        run = ["run", "--params", params, "--contact", lc, "--probe", "0.6", "--force", "0.1"]
+        assert main([*run, "--out", str(out)]) == 0
+        runs.append(str(out))
+    capsys.readouterr()
+    rod = tmp_path / "rod.toml"
+    args = ["identify", "--params", params, "--out", str(rod), "--json"]
+    assert main([*args, "--press-runs", *runs]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    st = summary["static"]
+    truth = load_params(tmp_path / "clamp.toml").twin_beam
+    assert st["presses"] == 2
+    assert st["clamp_compliance_rad_per_nm"] > 3 * st["clamp_compliance_std_rad_per_nm"]
+    ei = truth.flexural_rigidity_nm2
+    assert abs(st["flexural_rigidity_n_m2"] - ei) <= 3 * st["flexural_rigidity_std_n_m2"]
+    assert math.isfinite(load_params(rod).beam.clamp_stiffness_nm_per_rad)
+    plain = tmp_path / "plain"
+    assert main(["run", "--params", params, "--contact", "0.5", "--out", str(plain)]) == 0
+    capsys.readouterr()
+    assert main([*args, "--press-runs", str(plain)]) != 0
+    assert "no press" in capsys.readouterr().err
+    (tmp_path / "bad.json").write_text("[1, 2]")
+    assert main([*args, "--press-runs", str(tmp_path / "bad.json")]) != 0
+    assert "cannot read the run summary" in capsys.readouterr().err

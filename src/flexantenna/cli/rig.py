@@ -103,6 +103,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         identification_json,
         identified_params,
         identify_on,
+        presses_from_runs,
         presses_on_twin,
     )
     from ..params import save_params
@@ -112,14 +113,21 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     on_rig = args.hardware is not None or args.hil is not None
     if args.press and on_rig:
         raise UserError(
-            "identify --press places its objects on the twin only; on a rig, identify "
-            "without --press (EI from the free sweeps)"
+            "identify --press places its objects on the twin only; on a rig, press with "
+            "flexantenna run --probe on rigid objects and pass those runs with --press-runs"
         )
-    presses = presses_on_twin(params, args.press, axis=args.axis) if args.press else ()
+    if args.press and args.press_runs:
+        raise UserError("identify: --press or --press-runs, not both")
+    presses = (
+        presses_on_twin(params, args.press, axis=args.axis)
+        if args.press
+        else presses_from_runs(args.press_runs)
+    )
     if on_rig:
         rig = rig_of(args, params.control.sample_time_s)
         with realtime(priority=args.rt_priority, lock_memory=args.lock_memory):
-            ident = identify_on(params, lambda i: rig, axis=args.axis)  # one rig, every sweep
+            # One rig, every sweep.
+            ident = identify_on(params, lambda i: rig, axis=args.axis, presses=presses)
     else:
         ident = identify_on(params, axis=args.axis, presses=presses)
     save_params(identified_params(params, ident), args.out)
@@ -195,6 +203,15 @@ def add_commands(
         metavar="LC",
         help="first press on a rigid object at each contact point (fraction of the rod's "
         "length) of the twin: EI and the clamp from their static compliance",
+    )
+    p.add_argument(
+        "--press-runs",
+        type=Path,
+        nargs="+",
+        default=(),
+        metavar="RUN",
+        help="the same from earlier runs with the static probe on rigid objects (each run's "
+        "directory or summary.json: flexantenna run --probe, on the rig or the twin)",
     )
     p.set_defaults(func=_cmd_identify)
 

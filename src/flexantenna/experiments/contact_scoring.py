@@ -55,6 +55,8 @@ def channel_metrics(sup: Supervisor) -> dict[str, Any]:
         "contact_lever_uncertainty_mm": st.lever_std_m * 1e3,
         "contact_compliance_mm": st.contact_compliance_m * 1e3,
         "contact_compliance_uncertainty_mm": st.contact_compliance_std_m * 1e3,
+        "probe_compliance_rad_per_nm": st.compliance_rad_per_nm,
+        "probe_compliance_uncertainty_rad_per_nm": st.compliance_std_rad_per_nm,
         "fused_channels": ";".join(fu.channels),
         "channels_agree": fu.agree,
         "object_rigid": st.object_rigid,

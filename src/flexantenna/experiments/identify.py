@@ -5,9 +5,11 @@ controller's ``[beam]``."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from pathlib import Path
+from typing import Any, Protocol
 
 from ..backend import Backend
 from ..control.channels import StaticChannels
@@ -19,7 +21,14 @@ from ..params import SystemParams
 from ..twin import DigitalTwin, place_cylinder
 from .prepare import CALIBRATION_SEED, controller_config, designed_and_calibrated, max_run_time_s
 
-__all__ = ["PRESS_SETTINGS", "identified_params", "identify_on", "presses_on_twin"]
+__all__ = [
+    "PRESS_SETTINGS",
+    "Press",
+    "identified_params",
+    "identify_on",
+    "presses_from_runs",
+    "presses_on_twin",
+]
 
 PRESS_SETTINGS = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_average_s=0.3)
 """The presses' procedure: the static probe's (a 0.6 N press measured for 0.3 s)."""
@@ -28,6 +37,84 @@ PRESS_SEED = CALIBRATION_SEED + 1000
 PRESS_TRIES = 3
 """Presses at one point before giving up: a press the detector ended early (a false
 impact, on a rod the free model does not know) is pressed again, on a new twin seed."""
+
+
+class PressLike(Protocol):
+    """What a press on a rigid object says: its lever arm and its rotational compliance,
+    each with its standard deviation (:class:`~flexantenna.control.channels.
+    StaticChannels` has them, and so has :class:`Press`)."""
+
+    @property
+    def lever_m(self) -> float: ...
+    @property
+    def lever_std_m(self) -> float: ...
+    @property
+    def compliance_rad_per_nm(self) -> float: ...
+    @property
+    def compliance_std_rad_per_nm(self) -> float: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class Press:
+    """One press read back from a run's ``summary.json`` (:func:`presses_from_runs`).
+
+    Attributes
+    ----------
+    lever_m, lever_std_m : float
+        Its lever arm (m) and deviation.
+    compliance_rad_per_nm, compliance_std_rad_per_nm : float
+        Its rotational compliance (rad / N m) and deviation.
+    source : str
+        The file it came from.
+    """
+
+    lever_m: float
+    lever_std_m: float
+    compliance_rad_per_nm: float
+    compliance_std_rad_per_nm: float
+    source: str
+
+
+def presses_from_runs(paths: Sequence[str | Path]) -> list[Press]:
+    """The presses of earlier runs with the static probe on rigid objects (a rig's or the
+    twin's: ``flexantenna run --probe``), from their ``summary.json``.  That the objects
+    were rigid is the operator's to say: the run's own judgement came from the model being
+    identified (a clamp it does not know reads as a compliant object).
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Each a run's output directory or its ``summary.json``.
+    """
+    out = []
+    for given in paths:
+        path = Path(given)
+        file = path / "summary.json" if path.is_dir() else path
+        try:
+            metrics = json.loads(file.read_text())
+            if not isinstance(metrics, dict):
+                raise TypeError("not a JSON object")
+        except (OSError, ValueError, TypeError) as exc:
+            raise SettingsError(
+                f"identify: cannot read the run summary {str(file)!r}: {exc}"
+            ) from exc
+        values = [
+            metrics.get(k)
+            for k in (
+                "contact_lever_mm",
+                "contact_lever_uncertainty_mm",
+                "probe_compliance_rad_per_nm",
+                "probe_compliance_uncertainty_rad_per_nm",
+            )
+        ]
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+            raise SettingsError(
+                f"identify: {str(file)!r} has no press (run it with the static probe, "
+                "--probe N, on a rigid object)"
+            )
+        lever, lever_sd, comp, comp_sd = (float(v) for v in values if v is not None)
+        out.append(Press(lever * 1e-3, lever_sd * 1e-3, comp, comp_sd, str(file)))
+    return out
 
 
 def presses_on_twin(
@@ -76,7 +163,7 @@ def presses_on_twin(
     return out
 
 
-def static_fit(params: SystemParams, presses: Sequence[StaticChannels]) -> StaticRodFit:
+def static_fit(params: SystemParams, presses: Sequence[PressLike]) -> StaticRodFit:
     """``EI`` and the clamp from the presses: the clamp fitted unless the model declares
     one, and then taken as rigid where it comes out within three of its deviations.
 
@@ -84,8 +171,9 @@ def static_fit(params: SystemParams, presses: Sequence[StaticChannels]) -> Stati
     ----------
     params : SystemParams
         The model (its clamp, if declared).
-    presses : sequence of StaticChannels
-        The presses' channels.
+    presses : sequence
+        The presses (:class:`~flexantenna.control.channels.StaticChannels` or
+        :class:`Press`).
     """
     cols = [
         [p.lever_m for p in presses],
@@ -106,7 +194,7 @@ def identify_on(
     *,
     axis: Axis = "azimuth",
     settings: ExperimentSettings | None = None,
-    presses: Sequence[StaticChannels] = (),
+    presses: Sequence[PressLike] = (),
 ) -> RodIdentification:
     """Identify the rod on a backend (free twins of ``params`` if none is given).
 
@@ -126,8 +214,9 @@ def identify_on(
         The axis that sweeps.
     settings : ExperimentSettings, optional
         The procedure (its sweep speed).
-    presses : sequence of StaticChannels
-        Presses on rigid objects (none: the sweeps alone).
+    presses : sequence
+        Presses on rigid objects (:func:`presses_on_twin`, :func:`presses_from_runs`;
+        none: the sweeps alone).
     """
     static = static_fit(params, presses) if presses else None
     make = backend_for_sweep or (lambda i: DigitalTwin(params, seed=CALIBRATION_SEED + i))

@@ -54,7 +54,6 @@ numbers; when the tick's sample arrived
 (``tick_start_s``, wall clock from the start) and how long the previous tick computed."""
 
 
-
 @dataclass(frozen=True)
 class MeasuredMetrics:
     """The force metrics computed the paper's way, from the noisy measured signals.
@@ -176,6 +175,10 @@ class RunMetrics:
     contact_compliance_mm, contact_compliance_uncertainty_mm : float
         The contact point the probe's rotational compliance gives on a rigid object, and
         its standard deviation (mm).
+    probe_compliance_rad_per_nm, probe_compliance_uncertainty_rad_per_nm : float
+        That compliance itself, ``d theta / d tau`` between the probe's two loads, and its
+        standard deviation (rad / N m): with the lever arm, what ``identify --press-runs``
+        reads of a press on a rigid object.
     fused_channels : str
         The channels the estimate fused, ``;``-separated (``frequency;lever;compliance``;
         empty without the probe).
@@ -244,6 +247,8 @@ class RunMetrics:
     contact_lever_uncertainty_mm: float = math.nan
     contact_compliance_mm: float = math.nan
     contact_compliance_uncertainty_mm: float = math.nan
+    probe_compliance_rad_per_nm: float = math.nan
+    probe_compliance_uncertainty_rad_per_nm: float = math.nan
     fused_channels: str = ""
     channels_agree: bool = False
     object_rigid: bool = False
