@@ -360,3 +360,26 @@ def test_the_impact_replayed_without_noise_is_the_runs(
     with caplog.at_level(logging.WARNING, logger="flexantenna.experiments.detection_bound"):
         off = impact_delay_bound_ms(params, obj, axis, log, rate, contact + 0.01)  # type: ignore[arg-type]
     assert math.isnan(off) and "no detection bound" in caplog.text
+
+
+def test_a_declared_tip_mass_and_clamp_enter_the_detectors_free_model() -> None:
+    """A rod with a tip mass of 10 % of its own and a clamp of kL/EI = 100: declared in the
+    model, the detector's free model has them and the CUSUM test's calibrated model error
+    is a fraction of what it is when only the twin has them; with neither, the free model
+    is the paper's, unchanged."""
+    from flexantenna.beam.lumped import LumpedBeam
+
+    beam = SystemParams().beam
+    extras = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
+    declared = SystemParams(beam=dataclasses.replace(beam, **extras))
+    hidden_rod = dataclasses.replace(declared.twin.rod, **extras)
+    hidden = SystemParams(twin=dataclasses.replace(declared.twin, rod=hidden_rod))
+    assert hidden.twin_beam == declared.twin_beam
+    cusum = ExperimentSettings(detector="cusum")
+    _, known = calibrated_params(declared, cusum)
+    _, blind = calibrated_params(hidden, cusum)
+    assert known.model_error_nm < 0.5 * blind.model_error_nm
+    paper = LumpedBeam()
+    np.testing.assert_array_equal(paper.free().K, paper.free(0.0, 0.0).K)
+    heavier = paper.free(declared.beam.tip_mass_nd, declared.beam.clamp_compliance_nd)
+    assert np.all(heavier.frequencies_nd < paper.free().frequencies_nd)

@@ -236,9 +236,31 @@ class LumpedBeam:
         if not (np.isfinite(contact_nd) and 0.0 < contact_nd <= 1.0 + AT_MASS_TOL):
             raise UserError(f"contact point {contact_nd=} must lie in (0, 1]")
 
-    def free(self) -> LinearBeamModel:
-        """Free vibration model, eq. (31)-(32)."""
-        return _assemble(self.masses_nd, self.positions_nd, None, 0.0, "free", None, None, 0.0)
+    def free(self, tip_mass_nd: float = 0.0, clamp_compliance_nd: float = 0.0) -> LinearBeamModel:
+        """Free vibration model, eq. (31)-(32); with a tip mass (in units of the rod's
+        mass, added to a mass at the tip) and a clamp compliance (``EI / (k L)``) where the
+        rod has them.
+
+        Parameters
+        ----------
+        tip_mass_nd : float
+            The tip mass (0: none); the layout must have a mass at the tip.
+        clamp_compliance_nd : float
+            The clamp's compliance (0: rigid).
+        """
+        mu = self.masses_nd
+        if tip_mass_nd:
+            if not (np.isfinite(tip_mass_nd) and tip_mass_nd > 0):
+                raise UserError(f"{tip_mass_nd=} must be >= 0")
+            if abs(self.positions_nd[-1] - 1.0) > AT_MASS_TOL:
+                raise UserError("a tip mass needs a layout with a mass at the tip")
+            mu = mu.copy()
+            mu[-1] += tip_mass_nd
+        if not (np.isfinite(clamp_compliance_nd) and clamp_compliance_nd >= 0):
+            raise UserError(f"{clamp_compliance_nd=} must be >= 0")
+        return _assemble(
+            mu, self.positions_nd, None, 0.0, "free", None, None, 0.0, clamp_compliance_nd
+        )
 
     def contact(self, contact_nd: float, *, stiffness_nd: float | None = None) -> LinearBeamModel:
         """Contact at ``lambda_c``: rigid (eq. 47-49, or 59-61 at a mass) or compliant (43-46).

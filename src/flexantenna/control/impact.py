@@ -207,7 +207,8 @@ class ImpactDetector:
         self.threshold_nm_s = (
             params.control.impact_threshold_nm_s if threshold_nm_s is None else threshold_nm_s
         )
-        model = LumpedBeam(params.layout).free()
+        beam = params.beam
+        model = LumpedBeam(params.layout).free(beam.tip_mass_nd, beam.clamp_compliance_nd)
         scales = params.beam.scales
         ts = params.control.sample_time_s
         d = DiscreteFreeRod.of(model, ts / scales.time_s, scales.factor("torque"))
