@@ -3,6 +3,7 @@ thread in each worker of a parallel run."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from flexantenna.params import BeamParams
+from flexantenna.params import BeamParams, SystemParams
 
 BLAS_THREAD_VARIABLES = (
     "OPENBLAS_NUM_THREADS",
@@ -96,3 +97,29 @@ def _tip_mass_roots(mu: float, count: int) -> np.ndarray:
 def tip_mass_roots() -> Callable[[float, int], np.ndarray]:
     """The exact tip-mass cantilever's ``beta L`` (an independent route for the models)."""
     return _tip_mass_roots
+
+
+TIP_MASS_AND_CLAMP = {
+    "tip_mass_kg": 0.1 * BeamParams().mass_kg,
+    "clamp_stiffness_nm_per_rad": 18.25,
+}
+"""A rod unlike the uniform one: a tip mass of 10 % of the rod's and a clamp of kL/EI = 100."""
+
+
+def _declared_and_hidden(
+    base: SystemParams, rod: dict[str, float] | None = None
+) -> tuple[SystemParams, SystemParams]:
+    rod = TIP_MASS_AND_CLAMP if rod is None else rod
+    declared = dataclasses.replace(base, beam=dataclasses.replace(base.beam, **rod))
+    twin_rod = dataclasses.replace(declared.twin.rod, **rod)
+    hidden = dataclasses.replace(base, twin=dataclasses.replace(declared.twin, rod=twin_rod))
+    assert declared.twin_beam == hidden.twin_beam  # the same physical rod
+    return declared, hidden
+
+
+@pytest.fixture
+def declared_and_hidden() -> Callable[..., tuple[SystemParams, SystemParams]]:
+    """``(base, rod=TIP_MASS_AND_CLAMP) -> (declared, hidden)``: the same twin's rod, with
+    ``rod``'s tip mass or clamp declared in the controller's model, or known to the twin
+    alone."""
+    return _declared_and_hidden

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -364,18 +365,15 @@ def test_near_the_clamp_the_probe_unloads_instead(calibrated: SystemParams) -> N
     assert abs(error) <= min(1e-3, 3 * ch.fusion.uncertainty_m)
 
 
-def test_a_tip_mass_and_a_clamp_in_the_model_bring_back_the_frequency_and_the_compliance() -> None:
+def test_a_tip_mass_and_a_clamp_in_the_model_bring_back_the_frequency_and_the_compliance(
+    declared_and_hidden: Callable[..., tuple[SystemParams, SystemParams]],
+) -> None:
     """A rod with a tip mass of 10 % of its own and a clamp of kL/EI = 100 at lc 0.78:
     with both in the controller's model (and so in the twin), the three channels agree and
     the contact comes within a millimetre and three of its deviations, the frequency
     within a few; with the nominal model the clamp's compliance reads as the object's, and
     the lever arm alone places the contact."""
-    beam = SystemParams().beam
-    rod = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
-    declared = SystemParams(beam=dataclasses.replace(beam, **rod))
-    twin = dataclasses.replace(declared.twin.rod, **rod)
-    nominal = SystemParams(twin=dataclasses.replace(declared.twin, rod=twin))
-    assert declared.twin_beam == nominal.twin_beam
+    declared, nominal = declared_and_hidden(SystemParams())
     scenario = Scenario(axis="azimuth", contact_nd=0.78, seed=2)
     m = run_scenario(declared, scenario, settings=PROBE).metrics
     assert m.final_state == "completed" and m.estimate_source == "fused"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -362,19 +363,16 @@ def test_the_impact_replayed_without_noise_is_the_runs(
     assert math.isnan(off) and "no detection bound" in caplog.text
 
 
-def test_a_declared_tip_mass_and_clamp_enter_the_detectors_free_model() -> None:
+def test_a_declared_tip_mass_and_clamp_enter_the_detectors_free_model(
+    declared_and_hidden: Callable[..., tuple[SystemParams, SystemParams]],
+) -> None:
     """A rod with a tip mass of 10 % of its own and a clamp of kL/EI = 100: declared in the
     model, the detector's free model has them and the CUSUM test's calibrated model error
     is a fraction of what it is when only the twin has them; with neither, the free model
     is the paper's, unchanged."""
     from flexantenna.beam.lumped import LumpedBeam
 
-    beam = SystemParams().beam
-    extras = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
-    declared = SystemParams(beam=dataclasses.replace(beam, **extras))
-    hidden_rod = dataclasses.replace(declared.twin.rod, **extras)
-    hidden = SystemParams(twin=dataclasses.replace(declared.twin, rod=hidden_rod))
-    assert hidden.twin_beam == declared.twin_beam
+    declared, hidden = declared_and_hidden(SystemParams())
     cusum = ExperimentSettings(detector="cusum")
     _, known = calibrated_params(declared, cusum)
     _, blind = calibrated_params(hidden, cusum)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -105,19 +106,16 @@ def test_identify_finds_the_twins_rod(axis: str, rod: dict[str, float]) -> None:
     _assert_identifies(params, identify_on(params, axis=axis))  # type: ignore[arg-type]
 
 
-def test_identify_takes_a_declared_tip_mass_and_clamp() -> None:
+def test_identify_takes_a_declared_tip_mass_and_clamp(
+    declared_and_hidden: Callable[..., tuple[SystemParams, SystemParams]],
+) -> None:
     """A rod 15 % stiffer than the model, with a tip mass of 10 % of its own and a clamp of
     kL/EI = 100 that the model declares: identified as the other rods are.  Without them in
     the model the same sweeps are fitted as well (to the sensor's noise) by a uniform rod
     whose EI is several per cent off: the free sweeps do not tell them apart, so they must
     be declared (docs/estimation.md)."""
-    beam = BASE.beam
-    extras = {"tip_mass_kg": 0.1 * beam.mass_kg, "clamp_stiffness_nm_per_rad": 18.25}
-    declared = dataclasses.replace(_rod(**STIFF_ROD), beam=dataclasses.replace(beam, **extras))
+    declared, hidden = declared_and_hidden(_rod(**STIFF_ROD))
     _assert_identifies(declared, identify_on(declared, axis="azimuth"))
-    twin_rod = dataclasses.replace(declared.twin.rod, **extras)
-    hidden = dataclasses.replace(BASE, twin=dataclasses.replace(declared.twin, rod=twin_rod))
-    assert hidden.twin_beam == declared.twin_beam
     blind = identify_on(hidden, axis="azimuth")
     truth = hidden.twin_beam.flexural_rigidity_nm2
     assert abs(blind.flexural_rigidity_n_m2 / truth - 1) > 0.03
