@@ -14,7 +14,12 @@ import numpy as np
 import pytest
 
 from flexantenna.beam.fem import BeamMesh, element_matrices
-from flexantenna.control.channels import LoadLevel, levels_through_ring, static_channels
+from flexantenna.control.channels import (
+    LoadLevel,
+    interpolated_level,
+    levels_through_ring,
+    static_channels,
+)
 from flexantenna.control.fusion import AGREE_SIGMAS, fuse_contact
 from flexantenna.control.settings import STAGES, ExperimentSettings
 from flexantenna.experiments.prepare import calibrated_params
@@ -232,6 +237,41 @@ def test_levels_are_read_through_a_decaying_ring_and_a_creep() -> None:
     assert np.all(np.asarray(reported) > 0.9) and np.all(np.asarray(reported) < 3.0)
 
 
+@pytest.mark.parametrize("lc_m", [0.15, 0.42])
+@pytest.mark.parametrize("times_s", [(0.0, 0.8, 2.0), (-0.15, 1.1, 1.6)])
+def test_the_hold_measured_again_cancels_a_linear_drift(
+    lc_m: float, times_s: tuple[float, float, float]
+) -> None:
+    """Two loads on a contact at ``lc_m`` read by a sensor whose biases drift linearly in
+    time: the lever arm between the hold's load and the press is off by the drift, and
+    exact (to round-off) once the hold, measured before and after the press, is
+    interpolated to the press's instant; the interpolated level's deviation is the
+    weighted sum of the two's."""
+    t_a, t_b, t_again = times_s
+    rate_n_s, rate_nm_s = 2e-3, -2e-4
+
+    def read(force_n: float, t_s: float, std_n: float) -> LoadLevel:
+        return LoadLevel(
+            force_n * lc_m + rate_nm_s * t_s, 1e-2 * std_n, force_n + rate_n_s * t_s, std_n,
+            force_n / 20.0, 1e-5, samples=300,
+        )  # fmt: skip
+
+    hold, press, again = read(0.15, t_a, 2e-3), read(0.6, t_b, 2e-3), read(0.15, t_again, 1e-3)
+    ei = 0.0377
+    drifted = static_channels(hold, press, ei)
+    assert abs(drifted.lever_m / lc_m - 1.0) > 2e-3  # several times the lever's noise
+    fraction = (t_b - t_a) / (t_again - t_a)
+    level = interpolated_level(hold, again, fraction)
+    fixed = static_channels(level, press, ei)
+    assert fixed.lever_m == pytest.approx(lc_m, rel=1e-12)
+    assert level.samples == 600
+    expected = math.hypot((1 - fraction) * 2e-3, fraction * 1e-3)
+    assert level.force_std_n == pytest.approx(expected, rel=1e-12)
+    assert interpolated_level(hold, again, 0.0) == dataclasses.replace(hold, samples=600)
+    with pytest.raises(ValueError, match="fraction"):
+        interpolated_level(hold, again, 1.5)
+
+
 def _peaked_table() -> tuple[np.ndarray, np.ndarray]:
     """A ``w1(lc)`` like the rod's: rising, a flat peak at 0.8, falling (rad/s)."""
     lc = np.linspace(0.01, 0.475, 1000)
@@ -444,6 +484,37 @@ def test_a_soft_object_read_as_rigid_is_allowed_for_when_declared(calibrated: Sy
     error = allowed.fusion.contact_m - true_m
     assert abs(error) <= 3 * allowed.fusion.uncertainty_m
     assert allowed.fusion.contact_m < rigid.fusion.contact_m  # drawn back from beyond
+
+
+def test_measuring_the_hold_again_narrows_the_lever_arm_later(calibrated: SystemParams) -> None:
+    """The same soft object, the same noise, the hold's load measured again for 0.3 s once
+    back at it: the hold's level holds both measurements, its force deviation and the
+    lever arm's shrink, the estimate is ready later by at least that measurement, and
+    the contact lies within three of its deviations."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    obj = dataclasses.replace(
+        place_cylinder(calibrated, "azimuth", 0.5, theta_e_rad=0.08), stiffness_n_m=300.0
+    )
+    channels = {}
+    for again_s in (0.0, 0.3):
+        settings = dataclasses.replace(PROBE, probe_return_average_s=again_s)
+        twin = DigitalTwin(calibrated, [obj], seed=4)
+        sup = Supervisor(controller_config(calibrated), settings, axis="azimuth")
+        run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+        assert sup.channels is not None and sup.final_state == "completed"
+        channels[again_s] = sup.channels
+        true_m = float(np.median(twin.ground_truth().contact_point_m[-500:, 0]))
+    once, twice = channels[0.0], channels[0.3]
+    assert twice.hold.samples >= once.hold.samples + round(0.3 / calibrated.control.sample_time_s)
+    assert twice.hold.force_std_n < 0.8 * once.hold.force_std_n
+    assert twice.static.lever_std_m < once.static.lever_std_m
+    assert twice.ready_s >= once.ready_s + 0.3
+    assert not twice.static.object_rigid and twice.fusion.channels == ("lever",)
+    assert abs(twice.fusion.contact_m - true_m) <= 3 * twice.fusion.uncertainty_m
 
 
 @pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])

@@ -59,6 +59,9 @@ def test_every_setting_is_in_its_range_or_refused_by_name(name: str, value: obje
         ({"force_check_n": -0.01}, "force_check_n=-0.01"),
         ({"force_check_n": True}, "force_check_n=True"),
         ({"force_check_n": math.nan}, "force_check_n=nan"),
+        ({"probe_return_average_s": -0.1}, "probe_return_average_s=-0.1 must be 0"),
+        ({"probe_return_average_s": math.inf}, "probe_return_average_s=inf must be 0"),
+        ({"probe_return_average_s": True}, "probe_return_average_s=True must be a number"),
     ],
 )
 def test_unsafe_settings_are_refused_with_their_range(

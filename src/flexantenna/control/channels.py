@@ -35,6 +35,7 @@ __all__ = [
     "ContactChannels",
     "LoadLevel",
     "StaticChannels",
+    "interpolated_level",
     "levels_through_ring",
     "load_level",
     "static_channels",
@@ -163,6 +164,40 @@ def load_level(
         float(levels[0]), float(errors[0]), float(levels[1]), float(errors[1]),
         float(levels[2]), float(errors[2]), samples=int(np.size(torque_nm)),
     )  # fmt: skip
+
+
+def interpolated_level(before: LoadLevel, after: LoadLevel, fraction: float) -> LoadLevel:
+    """One load measured twice, before and after another, interpolated to the other's
+    instant: a drift of the sensor's bias (or a creep of the contact) that is linear in
+    time cancels in the difference from the other load.
+
+    Parameters
+    ----------
+    before, after : LoadLevel
+        The same load, measured before and after.
+    fraction : float
+        Where the other load's instant lies between theirs (0: at ``before``'s, 1: at
+        ``after``'s).
+    """
+    if not 0.0 <= fraction <= 1.0:
+        raise ValueError(f"interpolated_level: fraction={fraction!r} must lie in [0, 1]")
+    u, v = 1.0 - fraction, fraction
+
+    def mix(x: float, y: float) -> float:
+        return u * x + v * y
+
+    def spread(x: float, y: float) -> float:
+        return math.hypot(u * x, v * y)
+
+    return LoadLevel(
+        mix(before.torque_nm, after.torque_nm),
+        spread(before.torque_std_nm, after.torque_std_nm),
+        mix(before.force_n, after.force_n),
+        spread(before.force_std_n, after.force_std_n),
+        mix(before.angle_rad, after.angle_rad),
+        spread(before.angle_std_rad, after.angle_std_rad),
+        samples=before.samples + after.samples,
+    )
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,9 @@ force stage uses.
 The press is designed from the hold and the rod's model: the force the hold's push gave
 per radian beyond the detected contact angle, and the rigid rod's pinned at the estimate,
 say how far to turn for the probe's force (the softer of the two to press, the stiffer to
-unload).  It stops short where the measured force reaches the hold's own cap
+unload).  Back at the hold's load, it may be measured again
+(``probe_return_average_s``): the two, interpolated to the press's instant, cancel a
+linear drift.  It stops short where the measured force reaches the hold's own cap
 (:data:`~.constants.PUSH_FORCE_FRACTION` of the force limit), and the safety layer guards
 every tick.  The fit and the fusion run beside the loop (:mod:`.background`) while the
 motor goes back to the hold's reference, so that the force stage starts where it would
@@ -23,7 +25,13 @@ from array import array
 import numpy as np
 
 from .background import BackgroundJob
-from .channels import ContactChannels, load_level, static_channels, weight_shift_rad
+from .channels import (
+    ContactChannels,
+    interpolated_level,
+    load_level,
+    static_channels,
+    weight_shift_rad,
+)
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
 from .estimator import ContactEstimate, ring_frequency_std_rad_s
@@ -64,9 +72,12 @@ class Probe(StageBase):
         self._from = self._to = self._reached = 0.0
         self._capped = False
         self._torque, self._force, self._angle = array("d"), array("d"), array("d")
+        self._first_s = self._last_s = math.nan
+        self._press: _Window | None = None
         self._job: BackgroundJob[ContactChannels | None] | None = None
         self._back_s = math.inf
         self._move_s = settings.probe_move_s
+        self._hold_mid_s = 0.0
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Design the press from the hold's load.
@@ -121,12 +132,52 @@ class Probe(StageBase):
         self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.sweep_speed_rad_s)
         self._capped = False
         self._torque, self._force, self._angle = array("d"), array("d"), array("d")
+        self._first_s = self._last_s = math.nan
+        self._press = None
         self._job = None
         self._back_s = math.inf
+        self._hold_mid_s = -0.5 * n * ctx.sample_time_s  # the hold's level, before the probe
         return None
 
+    def _record(self, m: Measure, k: int, tau_s: float) -> None:
+        """One sample of a load's measurement."""
+        if not self._torque:
+            self._first_s = tau_s
+        self._last_s = tau_s
+        self._torque.append(m.torque_c)
+        self._force.append(m.force_c)
+        self._angle.append(m.angles[k])
+
+    def _recorded(self) -> _Window:
+        """The measurement recorded so far, and its middle (s since the probe began); the
+        record starts afresh."""
+        window = _Window(
+            (
+                np.frombuffer(self._torque),
+                np.frombuffer(self._force),
+                np.frombuffer(self._angle),
+            ),
+            0.5 * (self._first_s + self._last_s),
+        )
+        self._torque, self._force, self._angle = array("d"), array("d"), array("d")
+        return window
+
+    def _start(self, ctx: RunContext, again: _Window | None) -> None:
+        """The fit and the fusion, beside the loop."""
+        assert self._press is not None
+        fraction = math.nan
+        if again is not None:
+            span = again.middle_s - self._hold_mid_s
+            fraction = (self._press.middle_s - self._hold_mid_s) / span
+        inputs = _ProbeInputs.of(
+            ctx, self._press.signals, self.settings,
+            again=again.signals if again is not None else None, fraction=fraction,
+        )  # fmt: skip
+        self._job = BackgroundJob(inputs.run, "flexantenna-probe")
+
     def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
-        """Move, settle, measure; then go back while the channels are fused.
+        """Move, settle, measure; go back (and measure the hold's load again, if set) while
+        the channels are fused.
 
         Parameters
         ----------
@@ -150,33 +201,43 @@ class Probe(StageBase):
         if tau_s < measured_from:
             ctx.reference_rad[k] = self._reached
             return None
-        if self._job is None:
-            self._torque.append(m.torque_c)
-            self._force.append(m.force_c)
-            self._angle.append(m.angles[k])
+        if self._press is None:
+            self._record(m, k, tau_s)
             if tau_s < measured_from + st.probe_average_s:
                 return None
-            press = (
-                np.frombuffer(self._torque),
-                np.frombuffer(self._force),
-                np.frombuffer(self._angle),
-            )
-            job_inputs = _ProbeInputs.of(ctx, press, st)
-            self._job = BackgroundJob(job_inputs.run, "flexantenna-probe")
+            self._press = self._recorded()
             self._back_s = tau_s
-        # Back to the hold's reference while the job runs.
+            if st.probe_return_average_s <= 0.0:
+                self._start(ctx, None)
+        # Back to the hold's reference (while the job runs, if it already does).
         back = min((tau_s - self._back_s) / move_s, 1.0)
         ctx.reference_rad[k] = self._reached + (self._from - self._reached) * smoothstep(back)
+        again_from = self._back_s + move_s + st.probe_settle_s
+        if back < 1.0 or tau_s < again_from:
+            return None  # back, and the ring of the move let decay
+        if self._job is None:  # the hold's load, measured again
+            self._record(m, k, tau_s)
+            if tau_s < again_from + st.probe_return_average_s:
+                return None
+            self._start(ctx, self._recorded())
+        assert self._job is not None
         if not self._job.due():
             return None
-        if back < 1.0 or tau_s < self._back_s + move_s + st.probe_settle_s:
-            return None  # back, and the ring of the move let decay
         channels = self._job.result()
         if channels is not None:
             channels = dataclasses.replace(channels, ready_s=m.t)
             ctx.channels = channels
             ctx.estimate, ctx.estimate_source = _adopted(ctx.estimate, channels)
         return Outcome("done")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Window:
+    """One load's measurement: torque, force and angle, and its middle (s since the probe
+    began)."""
+
+    signals: tuple[np.ndarray, np.ndarray, np.ndarray]
+    middle_s: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,6 +257,8 @@ class _ProbeInputs:
     weight_n_per_m: float
     tip_weight_n: float
     softest_object_n_per_m: float
+    again: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    fraction: float
 
     @classmethod
     def of(
@@ -203,6 +266,9 @@ class _ProbeInputs:
         ctx: RunContext,
         press: tuple[np.ndarray, np.ndarray, np.ndarray],
         st: ProbeSettings,
+        *,
+        again: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        fraction: float = math.nan,
     ) -> _ProbeInputs:
         assert ctx.estimate is not None and ctx.hold_window is not None
         assert ctx.hold_angle_rad is not None
@@ -227,6 +293,8 @@ class _ProbeInputs:
             weight_n_per_m=beam.linear_density_kg_m * g,
             tip_weight_n=beam.tip_mass_kg * g,
             softest_object_n_per_m=st.probe_softest_object_n_per_m,
+            again=again,
+            fraction=fraction,
         )
 
     def run(self) -> ContactChannels | None:
@@ -244,6 +312,8 @@ class _ProbeInputs:
             flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
             clamp_compliance_rad_per_nm=self.clamp_compliance_rad_per_nm,
             softest_object_n_per_m=self.softest_object_n_per_m,
+            hold_again=self.again,
+            hold_again_fraction=self.fraction,
         )
 
 
@@ -262,6 +332,8 @@ def probe_channels(
     flexural_rigidity_rel_std: float = 0.0,
     clamp_compliance_rad_per_nm: float = 0.0,
     softest_object_n_per_m: float = math.inf,
+    hold_again: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    hold_again_fraction: float = math.nan,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
 
@@ -301,6 +373,8 @@ def probe_channels(
     n = force_hold.size
     w = 2 * math.pi * estimate.frequency_hz
     a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
+    if hold_again is not None:
+        a = interpolated_level(a, load_level(*hold_again, sample_time_s, w), hold_again_fraction)
     b = load_level(*press, sample_time_s, w)
     rod = {
         "flexural_rigidity_rel_std": flexural_rigidity_rel_std,

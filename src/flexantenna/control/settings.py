@@ -22,6 +22,7 @@ from .stage_settings import (
     RetractSettings,
     SafetySettings,
     SweepSettings,
+    check_return_average,
 )
 
 __all__ = [
@@ -217,6 +218,12 @@ class ExperimentSettings:
         The static probe after the hold (:class:`~.stage_settings.ProbeSettings`): the
         press's shear force (N; 0: no probe), its shortest move, settling and measurement
         (s).
+    probe_return_average_s : float
+        How long the hold's load is measured again once the probe is back at it (s; 0:
+        not again).  The hold's two measurements, interpolated to the press's instant,
+        cancel a drift of the sensor's bias that is linear in time, and average its noise
+        down: the lever arm, which carries the contact point on a compliant object, gains
+        most.  It delays the estimate by the time taken.
     probe_softest_object_n_per_m : float
         The softest object the probe may meet (N/m; ``inf``: rigid objects only).  An
         object whose compliance the probe cannot resolve reads as rigid, and the
@@ -265,6 +272,7 @@ class ExperimentSettings:
     probe_move_s: float = 0.05
     probe_settle_s: float = 0.05
     probe_average_s: float = 0.15
+    probe_return_average_s: float = 0.0
     probe_softest_object_n_per_m: float = math.inf
 
     def __post_init__(self) -> None:
@@ -286,6 +294,7 @@ class ExperimentSettings:
                 f"{owner}: probe_force_n={probe!r} must be 0 (no probe) or lie in "
                 f"(0, force_limit_n={self.force_limit_n!r})"
             )
+        check_return_average(owner, self.probe_return_average_s)
         soft = self.probe_softest_object_n_per_m
         if isinstance(soft, bool) or not isinstance(soft, int | float) or not soft > 0:
             raise SettingsError(

@@ -27,6 +27,16 @@ __all__ = [
 ]
 
 
+def check_return_average(owner: str, value: object) -> None:
+    """Refuse a ``probe_return_average_s`` that is not 0 (not again) or in ``(0, 10]`` s."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SettingsError(f"{owner}: probe_return_average_s={value!r} must be a number (s)")
+    if not 0.0 <= value <= 10.0:
+        raise SettingsError(
+            f"{owner}: probe_return_average_s={value!r} must be 0 (not again) or lie in (0, 10] s"
+        )
+
+
 def _check(group: object) -> None:
     owner = type(group).__name__
     for f in dataclasses.fields(group):  # type: ignore[arg-type]
@@ -123,6 +133,8 @@ class ProbeSettings:
         The ``w1 -> lc`` table the fusion uses (``ExperimentSettings``).
     probe_softest_object_n_per_m : float
         The softest object the probe may meet (N/m; ``inf``: rigid only).
+    probe_return_average_s : float
+        How long the hold's load is measured again once back at it (s; 0: not again).
     """
 
     direction: int
@@ -134,9 +146,11 @@ class ProbeSettings:
     force_limit_n: float
     estimator: Literal["exact", "paper"]
     probe_softest_object_n_per_m: float = math.inf
+    probe_return_average_s: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self)
+        check_return_average("ProbeSettings", self.probe_return_average_s)
         if not 0.0 < self.probe_force_n < self.force_limit_n:
             raise SettingsError(
                 f"ProbeSettings: probe_force_n={self.probe_force_n!r} must lie in "

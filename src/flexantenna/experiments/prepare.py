@@ -211,6 +211,7 @@ def max_run_time_s(params: SystemParams, settings: ExperimentSettings) -> float:
     if probe is not None:  # two moves (each no faster than the sweep), two waits, the press
         move_s = max(probe.probe_move_s, 1.5 * settings.angle_limit_rad / probe.sweep_speed_rad_s)
         probe_s = 2 * (move_s + probe.probe_settle_s) + probe.probe_average_s
+        probe_s += probe.probe_return_average_s
     return (
         settings.tare_s
         + settings.sweep_timeout_s
