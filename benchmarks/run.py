@@ -429,7 +429,7 @@ def bench_cli(runs: int = 5) -> dict[str, float]:
 
 def bench_contact() -> dict[str, float]:
     """The static probe's contact estimate over the fine grid (``estimation.toml``'s
-    ``probe`` grid, one repetition, both axes, 0.05 and 0.3 N): each channel's largest
+    ``probe`` grid, three repetitions (seeds), both axes, 0.05 and 0.3 N): each channel's largest
     error, how many runs lie within two of their reported uncertainty, when the estimate
     was ready, the force error."""
     import dataclasses
@@ -445,7 +445,7 @@ def bench_contact() -> dict[str, float]:
         full = load_campaign(path)
     campaign = dataclasses.replace(
         full, grids=tuple(g for g in full.grids if g.name == "probe")
-    ).with_repetitions(1)
+    ).with_repetitions(3)
     with tempfile.TemporaryDirectory() as tmp:
         report = run_campaign(campaign, tmp, progress=True)
         rows = ResultStore(tmp).table().to_pylist()
@@ -465,6 +465,7 @@ def bench_contact() -> dict[str, float]:
         "contact_probe_max_error_mm": float(np.nanmax(np.abs(err))),
         "contact_probe_mean_error_mm": float(np.nanmean(np.abs(err))),
         "contact_probe_within_2sigma": float(np.mean(np.abs(err) <= 2 * sigma)),
+        "contact_probe_error_over_sigma_spread": float(np.nanstd(err / sigma)),
         "contact_probe_ready_max_s": float(np.nanmax(column("estimate_ready_s", rows))),
         "contact_probe_force_error_max_pct": float(
             np.nanmax(np.abs(column("force_error_pct", done)))

@@ -15,9 +15,13 @@ import pytest
 
 from flexantenna.beam.fem import BeamMesh, element_matrices
 from flexantenna.control.channels import (
+    COMPLIANCE_FLOOR,
+    LEVER_FLOOR,
     LoadLevel,
+    StaticChannels,
     interpolated_level,
     levels_through_ring,
+    load_level,
     static_channels,
 )
 from flexantenna.control.fusion import AGREE_SIGMAS, fuse_contact
@@ -253,7 +257,7 @@ def test_the_hold_measured_again_cancels_a_linear_drift(
     def read(force_n: float, t_s: float, std_n: float) -> LoadLevel:
         return LoadLevel(
             force_n * lc_m + rate_nm_s * t_s, 1e-2 * std_n, force_n + rate_n_s * t_s, std_n,
-            force_n / 20.0, 1e-5, samples=300,
+            force_n / 20.0, 1e-5, samples=300, torque_force_corr=0.3, torque_angle_corr=-0.2,
         )  # fmt: skip
 
     hold, press, again = read(0.15, t_a, 2e-3), read(0.6, t_b, 2e-3), read(0.15, t_again, 1e-3)
@@ -270,6 +274,53 @@ def test_the_hold_measured_again_cancels_a_linear_drift(
     assert interpolated_level(hold, again, 0.0) == dataclasses.replace(hold, samples=600)
     with pytest.raises(ValueError, match="fraction"):
         interpolated_level(hold, again, 1.5)
+
+
+@pytest.mark.parametrize(("compliance", "lever_m"), [(0.3, 0.12), (4.0, 0.4)])
+def test_a_load_that_fluctuates_along_the_compliance_is_weighed_by_its_covariance(
+    compliance: float, lever_m: float
+) -> None:
+    """Two windows in which the load fluctuates (a common white term moving the torque,
+    the force and the angle along the compliance and the lever arm) over small
+    independent noise: the ratios' reported deviations, which take in the levels'
+    covariance, match their spread over 300 realisations; taken apart (the correlations
+    dropped) they would be several times too wide."""
+    rng = np.random.default_rng(11)
+    n, dt, w = 300, 1e-3, 2 * math.pi * 30.0
+
+    def window(torque_nm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        common = 1e-3 * rng.standard_normal(n)
+        torque = torque_nm + common + 1e-4 * rng.standard_normal(n)
+        force = (torque_nm + common) / lever_m + 1e-4 * rng.standard_normal(n)
+        angle = compliance * (torque_nm + common) + compliance * 1e-4 * rng.standard_normal(n)
+        return torque, force, angle
+
+    got, apart = [], []
+    for _ in range(300):
+        a, b = load_level(*window(0.05), dt, w), load_level(*window(0.08), dt, w)
+        got.append(static_channels(a, b, 1.0))
+        a0, b0 = (
+            dataclasses.replace(x, torque_force_corr=0.0, torque_angle_corr=0.0) for x in (a, b)
+        )
+        apart.append(static_channels(a0, b0, 1.0))
+    # The lever arm's deviation carries a floor for what the fits do not see; taken off.
+    floors = {"compliance_rad_per_nm": COMPLIANCE_FLOOR, "lever_m": LEVER_FLOOR}
+    for value, std in (
+        ("compliance_rad_per_nm", "compliance_std_rad_per_nm"),
+        ("lever_m", "lever_std_m"),
+    ):
+        values = np.array([getattr(c, value) for c in got])
+        spread = float(np.std(values))
+
+        def reported(chans: list[StaticChannels], value: str = value, std: str = std) -> float:
+            s = np.array([getattr(c, std) for c in chans])
+            v = np.array([getattr(c, value) for c in chans])
+            return float(np.mean(np.sqrt(np.maximum(s**2 - (floors[value] * v) ** 2, 0.0))))
+
+        assert reported(got) == pytest.approx(spread, rel=0.15)
+        assert reported(apart) > 2.5 * spread
+    mean = float(np.mean([c.compliance_rad_per_nm for c in got]))
+    assert mean == pytest.approx(compliance, rel=1e-3)
 
 
 def _peaked_table() -> tuple[np.ndarray, np.ndarray]:

@@ -70,6 +70,9 @@ class LoadLevel:
         The motor angle's level (rad).
     samples : int
         How many samples the window held.
+    torque_force_corr, torque_angle_corr : float
+        The correlation of the torque's error with the force's and the angle's (from the
+        residuals: a fluctuation of the load moves the three together).
     """
 
     torque_nm: float
@@ -79,6 +82,8 @@ class LoadLevel:
     angle_rad: float
     angle_std_rad: float
     samples: int
+    torque_force_corr: float = 0.0
+    torque_angle_corr: float = 0.0
 
 
 def levels_through_ring(
@@ -92,7 +97,8 @@ def levels_through_ring(
     motor's loop settling against the contact), so that every signal is read at the same
     instant, ``t_mid``; the decay ``s`` is one for all the signals, from a grid, the one
     that leaves the least residual summed over the signals (each relative to its own
-    spread).  The noise is taken white, from each residual.  Without a frequency (NaN) the
+    spread).  The noise is taken white in time, from each residual (:func:`load_level` also
+    takes the residuals' covariance across the signals).  Without a frequency (NaN) the
     ring is left out.
 
     Parameters
@@ -107,6 +113,16 @@ def levels_through_ring(
     y = np.asarray(signals, dtype=float)
     if y.ndim != 2 or y.shape[0] < 4:
         raise ValueError(f"levels_through_ring: signals of shape {y.shape}; (n >= 4, m) needed")
+    levels, cov = _fit_levels(y, sample_time_s, w_rad_s)
+    return levels, np.sqrt(np.diag(cov))
+
+
+def _fit_levels(
+    signals: FloatArray, sample_time_s: float, w_rad_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`levels_through_ring`'s levels and their errors' covariance across the signals
+    (from the residuals' covariance, the noise taken white in time)."""
+    y = np.asarray(signals, dtype=float)
     n = y.shape[0]
     t = np.arange(n) * sample_time_s
     u = t - t[-1] / 2
@@ -120,7 +136,7 @@ def levels_through_ring(
         for d in decays
     ]
     spread = np.maximum(np.var(y, axis=0), np.finfo(float).tiny)
-    best: tuple[float, FloatArray, FloatArray] | None = None  # score, levels, errors
+    best: tuple[float, FloatArray, FloatArray] | None = None  # score, levels, covariance
     for a in bases:
         try:
             inv = np.linalg.inv(a.T @ a)
@@ -128,10 +144,10 @@ def levels_through_ring(
             continue
         coef = inv @ (a.T @ y)
         r = y - a @ coef
-        noise_var = np.sum(r * r, axis=0) / max(n - a.shape[1], 1)
-        score = float(np.sum(noise_var / spread))
+        noise_cov = (r.T @ r) / max(n - a.shape[1], 1)
+        score = float(np.sum(np.diag(noise_cov) / spread))
         if best is None or score < best[0]:
-            best = (score, coef[0], np.sqrt(noise_var * inv[0, 0]))
+            best = (score, coef[0], noise_cov * inv[0, 0])
     assert best is not None  # (the quadratic alone is well posed for n >= 4)
     return best[1], best[2]
 
@@ -157,13 +173,22 @@ def load_level(
     sizes = {np.size(torque_nm), np.size(force_n), np.size(angle_rad)}
     if len(sizes) != 1:
         raise ValueError(f"load_level: the three signals differ in length ({sorted(sizes)})")
-    levels, errors = levels_through_ring(
-        np.column_stack([torque_nm, force_n, angle_rad]), sample_time_s, w_rad_s
-    )
+    y = np.column_stack([torque_nm, force_n, angle_rad])
+    if y.shape[0] < 4:
+        raise ValueError(f"load_level: {y.shape[0]} samples; 4 or more needed")
+    levels, cov = _fit_levels(y, sample_time_s, w_rad_s)
+    errors = np.sqrt(np.diag(cov))
     return LoadLevel(
         float(levels[0]), float(errors[0]), float(levels[1]), float(errors[1]),
         float(levels[2]), float(errors[2]), samples=int(np.size(torque_nm)),
+        torque_force_corr=_corr(cov, errors, 1), torque_angle_corr=_corr(cov, errors, 2),
     )  # fmt: skip
+
+
+def _corr(cov: FloatArray, errors: FloatArray, j: int) -> float:
+    """The correlation of signal 0's error with signal ``j``'s (0 where either is 0)."""
+    scale = float(errors[0] * errors[j])
+    return float(np.clip(cov[0, j] / scale, -1.0, 1.0)) if scale > 0 else 0.0
 
 
 def interpolated_level(before: LoadLevel, after: LoadLevel, fraction: float) -> LoadLevel:
@@ -189,15 +214,31 @@ def interpolated_level(before: LoadLevel, after: LoadLevel, fraction: float) -> 
     def spread(x: float, y: float) -> float:
         return math.hypot(u * x, v * y)
 
+    torque = spread(before.torque_std_nm, after.torque_std_nm)
+    force = spread(before.force_std_n, after.force_std_n)
+    angle = spread(before.angle_std_rad, after.angle_std_rad)
+
+    def corr(x: LoadLevel, y: LoadLevel, other: float, cx: float, cy: float) -> float:
+        # The mixed covariance over the mixed deviations.
+        cov = u * u * cx * x.torque_std_nm + v * v * cy * y.torque_std_nm
+        return 0.0 if torque * other == 0 else cov / (torque * other)
+
     return LoadLevel(
-        mix(before.torque_nm, after.torque_nm),
-        spread(before.torque_std_nm, after.torque_std_nm),
-        mix(before.force_n, after.force_n),
-        spread(before.force_std_n, after.force_std_n),
-        mix(before.angle_rad, after.angle_rad),
-        spread(before.angle_std_rad, after.angle_std_rad),
+        mix(before.torque_nm, after.torque_nm), torque,
+        mix(before.force_n, after.force_n), force,
+        mix(before.angle_rad, after.angle_rad), angle,
         samples=before.samples + after.samples,
-    )
+        torque_force_corr=corr(
+            before, after, force,
+            before.torque_force_corr * before.force_std_n,
+            after.torque_force_corr * after.force_std_n,
+        ),
+        torque_angle_corr=corr(
+            before, after, angle,
+            before.torque_angle_corr * before.angle_std_rad,
+            after.torque_angle_corr * after.angle_std_rad,
+        ),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -243,13 +284,16 @@ class StaticChannels:
         return math.isinf(self.object_stiffness_n_per_m)
 
 
-def _ratio(num: float, num_std: float, den: float, den_std: float) -> tuple[float, float]:
-    """``num / den`` and its standard deviation (first order; NaN unless ``den`` is
-    resolved, beyond three of its deviations)."""
+def _ratio(
+    num: float, num_std: float, den: float, den_std: float, cov: float = 0.0
+) -> tuple[float, float]:
+    """``num / den`` and its standard deviation (first order, with the covariance of their
+    errors; NaN unless ``den`` is resolved, beyond three of its deviations)."""
     if not (math.isfinite(den) and abs(den) > 3.0 * den_std and den != 0.0):
         return math.nan, math.nan
     r = num / den
-    return r, math.hypot(num_std / den, r * den_std / den)
+    var = (num_std**2 - 2.0 * r * cov + (r * den_std) ** 2) / den**2
+    return r, math.sqrt(max(var, 0.0))
 
 
 def weight_shift_rad(
@@ -329,9 +373,15 @@ def static_channels(
     d_f_std = math.hypot(a.force_std_n, b.force_std_n)
     d_th = b.angle_rad - a.angle_rad + weight_shift_rad
     d_th_std = math.hypot(a.angle_std_rad, b.angle_std_rad)
-    lever, lever_std = _ratio(d_tau, d_tau_std, d_f, d_f_std)
+    # The two windows' errors are independent; within one, a load's fluctuation moves
+    # the torque with the force and the angle.
+    cov_tf, cov_ta = (
+        sum(x.torque_force_corr * x.torque_std_nm * x.force_std_n for x in (a, b)),
+        sum(x.torque_angle_corr * x.torque_std_nm * x.angle_std_rad for x in (a, b)),
+    )
+    lever, lever_std = _ratio(d_tau, d_tau_std, d_f, d_f_std, cov_tf)
     lever_std = math.hypot(lever_std, LEVER_FLOOR * lever)
-    comp, comp_std = _ratio(d_th, d_th_std, d_tau, d_tau_std)
+    comp, comp_std = _ratio(d_th, d_th_std, d_tau, d_tau_std, cov_ta)
     comp_std = math.hypot(comp_std, COMPLIANCE_FLOOR * comp)
     rod_comp = comp - clamp_compliance_rad_per_nm
     # 1/k_o = rod_comp lever^2 - lever^3 / (3 EI); its deviation to first order.

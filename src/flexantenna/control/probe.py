@@ -25,18 +25,12 @@ from array import array
 import numpy as np
 
 from .background import BackgroundJob
-from .channels import (
-    ContactChannels,
-    interpolated_level,
-    load_level,
-    static_channels,
-    weight_shift_rad,
-)
+from .channels import ContactChannels
 from .constants import PUSH_FORCE_FRACTION
 from .context import Outcome, RunContext
-from .estimator import ContactEstimate, ring_frequency_std_rad_s
-from .fusion import fuse_contact
+from .estimator import ContactEstimate
 from .measure import Measure
+from .probe_fusion import HOLD_LEVEL_S, ProbeInputs, probe_channels
 from .retract import smoothstep
 from .settings import EstimateSource, StageName
 from .stage_settings import ProbeSettings
@@ -44,9 +38,6 @@ from .stages import StageBase
 
 __all__ = ["Probe", "probe_channels"]
 
-HOLD_LEVEL_S = 0.3
-"""The hold's load is measured over the last 0.3 s of its window (the ring has decayed
-most there)."""
 PRESS_MARGIN = 0.5
 """Where the hold already presses harder than the probe's force, the probe presses this
 fraction of its force more than the hold."""
@@ -169,7 +160,7 @@ class Probe(StageBase):
         if again is not None:
             span = again.middle_s - self._hold_mid_s
             fraction = (self._press.middle_s - self._hold_mid_s) / span
-        inputs = _ProbeInputs.of(
+        inputs = ProbeInputs.of(
             ctx, self._press.signals, self.settings,
             again=again.signals if again is not None else None, fraction=fraction,
         )  # fmt: skip
@@ -238,195 +229,6 @@ class _Window:
 
     signals: tuple[np.ndarray, np.ndarray, np.ndarray]
     middle_s: float
-
-
-@dataclasses.dataclass(frozen=True)
-class _ProbeInputs:
-    """What the job beside the loop reads (the loop changes none of it meanwhile)."""
-
-    estimate: ContactEstimate
-    hold: tuple[np.ndarray, np.ndarray, np.ndarray]
-    press: tuple[np.ndarray, np.ndarray, np.ndarray]
-    sample_time_s: float
-    contact_grid_m: np.ndarray
-    w1_rad_s: np.ndarray
-    flexural_rigidity_nm2: float
-    flexural_rigidity_rel_std: float
-    clamp_compliance_rad_per_nm: float
-    length_m: float
-    weight_n_per_m: float
-    tip_weight_n: float
-    softest_object_n_per_m: float
-    again: tuple[np.ndarray, np.ndarray, np.ndarray] | None
-    fraction: float
-
-    @classmethod
-    def of(
-        cls,
-        ctx: RunContext,
-        press: tuple[np.ndarray, np.ndarray, np.ndarray],
-        st: ProbeSettings,
-        *,
-        again: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-        fraction: float = math.nan,
-    ) -> _ProbeInputs:
-        assert ctx.estimate is not None and ctx.hold_window is not None
-        assert ctx.hold_angle_rad is not None
-        tables = ctx.config.tables
-        n = max(3, round(HOLD_LEVEL_S / ctx.sample_time_s))
-        torque, force = ctx.hold_window
-        hold = (torque, force, ctx.hold_angle_rad)
-        w1 = tables.w1_exact_rad_s if st.estimator == "exact" else tables.w1_rad_s
-        beam = ctx.robot.beam
-        g = ctx.robot.gravity_m_s2 if ctx.axis_index == 1 else 0.0
-        return cls(
-            estimate=ctx.estimate,
-            hold=(hold[0], hold[1][-n:], hold[2][-n:]),
-            press=press,
-            sample_time_s=ctx.sample_time_s,
-            contact_grid_m=tables.contact_nd * tables.params.beam.length_m,
-            w1_rad_s=w1,
-            flexural_rigidity_nm2=beam.flexural_rigidity_nm2,
-            flexural_rigidity_rel_std=beam.flexural_rigidity_rel_std,
-            clamp_compliance_rad_per_nm=beam.clamp_compliance_rad_per_nm,
-            length_m=beam.length_m,
-            weight_n_per_m=beam.linear_density_kg_m * g,
-            tip_weight_n=beam.tip_mass_kg * g,
-            softest_object_n_per_m=st.probe_softest_object_n_per_m,
-            again=again,
-            fraction=fraction,
-        )
-
-    def run(self) -> ContactChannels | None:
-        return probe_channels(
-            self.estimate,
-            self.hold,
-            self.press,
-            self.sample_time_s,
-            self.contact_grid_m,
-            self.w1_rad_s,
-            self.flexural_rigidity_nm2,
-            length_m=self.length_m,
-            weight_n_per_m=self.weight_n_per_m,
-            tip_weight_n=self.tip_weight_n,
-            flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
-            clamp_compliance_rad_per_nm=self.clamp_compliance_rad_per_nm,
-            softest_object_n_per_m=self.softest_object_n_per_m,
-            hold_again=self.again,
-            hold_again_fraction=self.fraction,
-        )
-
-
-def probe_channels(
-    estimate: ContactEstimate,
-    hold: tuple[np.ndarray, np.ndarray, np.ndarray],
-    press: tuple[np.ndarray, np.ndarray, np.ndarray],
-    sample_time_s: float,
-    contact_grid_m: np.ndarray,
-    w1_rad_s: np.ndarray,
-    flexural_rigidity_nm2: float,
-    *,
-    length_m: float = math.nan,
-    weight_n_per_m: float = 0.0,
-    tip_weight_n: float = 0.0,
-    flexural_rigidity_rel_std: float = 0.0,
-    clamp_compliance_rad_per_nm: float = 0.0,
-    softest_object_n_per_m: float = math.inf,
-    hold_again: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-    hold_again_fraction: float = math.nan,
-) -> ContactChannels | None:
-    """The probe's channels and their fusion (beside the loop).
-
-    Parameters
-    ----------
-    estimate : ContactEstimate
-        The hold's estimate (its frequency and candidates).
-    hold : tuple of ndarray
-        The hold window's whole torque (for the frequency's deviation), and its last part's
-        force and angle; the torque's last part is taken to match them.
-    press : tuple of ndarray
-        The probe's torque (N m), force (N) and angle (rad) over its measurement.
-    sample_time_s : float
-        Sampling time (s).
-    contact_grid_m, w1_rad_s : ndarray, shape (C,)
-        The frequency table: contact points (m) and first pinned frequencies (rad/s).
-    flexural_rigidity_nm2 : float
-        The rod's ``EI`` of the controller's model (N m^2).
-    length_m : float
-        Its length (m), for the weight's share.
-    weight_n_per_m : float
-        Its weight per length where the probe turns it against gravity (the elevation's
-        ``rho g``; N/m), 0 where not: the sag the weight's change between the loads
-        takes away from the turn (:func:`~.channels.weight_shift_rad`) is given back.
-    tip_weight_n : float
-        The tip mass's weight there (N; 0: none, or not the elevation).
-    flexural_rigidity_rel_std : float
-        How uncertain that ``EI`` is (relative standard deviation; 0: exact).
-    clamp_compliance_rad_per_nm : float
-        The clamp's ``1 / k`` in the controller's model (rad / N m; 0: rigid): the
-        compliance channel takes it off.
-    softest_object_n_per_m : float
-        The softest object expected (N/m; ``inf``: rigid only): what an object read as
-        rigid may still yield (:func:`~.fusion.fuse_contact`'s ``compliance_softness_m3``).
-    """
-    torque_hold, force_hold, angle_hold = hold
-    n = force_hold.size
-    w = 2 * math.pi * estimate.frequency_hz
-    a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
-    if hold_again is not None:
-        a = interpolated_level(a, load_level(*hold_again, sample_time_s, w), hold_again_fraction)
-    b = load_level(*press, sample_time_s, w)
-    rod = {
-        "flexural_rigidity_rel_std": flexural_rigidity_rel_std,
-        "clamp_compliance_rad_per_nm": clamp_compliance_rad_per_nm,
-    }
-    static = static_channels(a, b, flexural_rigidity_nm2, **rod)
-    if weight_n_per_m or tip_weight_n:
-        # The weight's sag at the contact the compliance gives, once (its share is small).
-        ca, cb = math.cos(a.angle_rad), math.cos(b.angle_rad)
-        shift = weight_shift_rad(
-            static.contact_compliance_m, length_m, flexural_rigidity_nm2,
-            weight_n_per_m * ca, weight_n_per_m * cb,
-            tip_weight_a_n=tip_weight_n * ca, tip_weight_b_n=tip_weight_n * cb,
-            clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
-        )  # fmt: skip
-        if math.isfinite(shift):
-            static = static_channels(
-                a, b, flexural_rigidity_nm2, weight_shift_rad=shift, **rod
-            )  # fmt: skip
-    sigma_w = (
-        ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
-        if math.isfinite(w) and w > 0
-        else math.nan
-    )
-    # All three channels on an object that reads as rigid; where they disagree, the
-    # frequency is left out first (a soft or moving contact shifts the ring, whose table
-    # pins the rod rigidly), then the compliance (it holds the object's too): the lever
-    # arm, which holds neither, is left.  A compliant object: the lever arm alone.
-    rigid = static.object_rigid
-    lever = {"lever_m": static.lever_m, "lever_std_m": static.lever_std_m}
-    # An object read as rigid may still be as soft as the softest one expected, or as
-    # the press's bound on its compliance allows, whichever is stiffer.
-    bound = static.object_stiffness_min_n_per_m
-    c_max = min(1.0 / softest_object_n_per_m, 1.0 / bound if bound > 0 else math.inf)
-    compliance = {
-        "compliance_m": static.contact_compliance_m,
-        "compliance_std_m": static.contact_compliance_std_m,
-        "compliance_softness_m3": 3.0 * flexural_rigidity_nm2 * c_max,
-    }
-    frequency = {"frequency_rad_s": w, "frequency_std_rad_s": sigma_w}
-    tries = [{**frequency, **lever, **compliance}, {**lever, **compliance}] if rigid else []
-    fusion = None
-    for channels in [*tries, lever]:
-        fusion = fuse_contact(contact_grid_m, w1_rad_s, **channels)
-        if fusion.agree:
-            break
-    assert fusion is not None
-    if not math.isfinite(fusion.contact_m):
-        return None
-    cands = estimate.candidates_m
-    freq_contact = min(cands, key=lambda c: abs(c - fusion.contact_m)) if cands else math.nan
-    return ContactChannels(a, b, static, fusion, freq_contact, sigma_w, math.nan)
 
 
 def _adopted(
