@@ -156,10 +156,9 @@ def fuse_contact(
     info = 0.0
     at = np.array([best])
     for name, _, std in terms:
-        slope = (
-            float(model(name, np.array([best + h]))[0] - model(name, np.array([best - h]))[0])
-            / (2 * h)
-        )
+        slope = float(
+            model(name, np.array([best + h]))[0] - model(name, np.array([best - h]))[0]
+        ) / (2 * h)
         info += (slope / float(deviation(name, std, at)[0])) ** 2
     curvature_std = 1.0 / math.sqrt(info) if info > 0 else math.inf
     spacing = float(np.median(np.diff(lc)))
