@@ -427,11 +427,11 @@ def bench_cli(runs: int = 5) -> dict[str, float]:
     return {"cli_help_s": median_s([]), "cli_help_slowest_command_s": slowest}
 
 
-def bench_contact() -> dict[str, float]:
+def bench_contact(grid: str = "probe", prefix: str = "contact_probe") -> dict[str, float]:
     """The static probe's contact estimate over the fine grid (``estimation.toml``'s
-    ``probe`` grid, three repetitions (seeds), both axes, 0.05 and 0.3 N): each channel's largest
-    error, how many runs lie within two of their reported uncertainty, when the estimate
-    was ready, the force error."""
+    ``probe`` grid, three repetitions (seeds), both axes, 0.05 and 0.3 N): each channel's
+    largest error, how many runs lie within two of their reported uncertainty, when the
+    estimate was ready, the force error."""
     import dataclasses
     import importlib.resources
     import tempfile
@@ -444,7 +444,7 @@ def bench_contact() -> dict[str, float]:
     with importlib.resources.as_file(ref) as path:
         full = load_campaign(path)
     campaign = dataclasses.replace(
-        full, grids=tuple(g for g in full.grids if g.name == "probe")
+        full, grids=tuple(g for g in full.grids if g.name == grid)
     ).with_repetitions(3)
     with tempfile.TemporaryDirectory() as tmp:
         report = run_campaign(campaign, tmp, progress=True)
@@ -459,25 +459,29 @@ def bench_contact() -> dict[str, float]:
     err = column("contact_error_mm", rows)
     sigma = column("contact_uncertainty_mm", rows)
     out = {
-        "contact_probe_runs": float(len(rows)),
-        "contact_probe_completed_fraction": len(done) / max(len(rows), 1),
-        "contact_probe_failed": float(len(report.failed)),
-        "contact_probe_max_error_mm": float(np.nanmax(np.abs(err))),
-        "contact_probe_mean_error_mm": float(np.nanmean(np.abs(err))),
-        "contact_probe_within_2sigma": float(np.mean(np.abs(err) <= 2 * sigma)),
-        "contact_probe_error_over_sigma_spread": float(np.nanstd(err / sigma)),
-        "contact_probe_ready_max_s": float(np.nanmax(column("estimate_ready_s", rows))),
-        "contact_probe_force_error_max_pct": float(
-            np.nanmax(np.abs(column("force_error_pct", done)))
-        ),
-        "contact_probe_agree_fraction": float(np.mean([bool(r["channels_agree"]) for r in rows])),
+        f"{prefix}_runs": float(len(rows)),
+        f"{prefix}_completed_fraction": len(done) / max(len(rows), 1),
+        f"{prefix}_failed": float(len(report.failed)),
+        f"{prefix}_max_error_mm": float(np.nanmax(np.abs(err))),
+        f"{prefix}_mean_error_mm": float(np.nanmean(np.abs(err))),
+        f"{prefix}_within_2sigma": float(np.mean(np.abs(err) <= 2 * sigma)),
+        f"{prefix}_error_over_sigma_spread": float(np.nanstd(err / sigma)),
+        f"{prefix}_ready_max_s": float(np.nanmax(column("estimate_ready_s", rows))),
+        f"{prefix}_ready_median_s": float(np.nanmedian(column("estimate_ready_s", rows))),
+        f"{prefix}_force_error_max_pct": float(np.nanmax(np.abs(column("force_error_pct", done)))),
+        f"{prefix}_agree_fraction": float(np.mean([bool(r["channels_agree"]) for r in rows])),
     }
     for channel in ("frequency", "lever", "compliance"):
         e = column(f"contact_{channel}_mm", rows) - true
-        out[f"contact_probe_{channel}_max_error_mm"] = float(np.nanmax(np.abs(e)))
+        out[f"{prefix}_{channel}_max_error_mm"] = float(np.nanmax(np.abs(e)))
     peak = (true >= 0.74 * 475) & (true <= 0.84 * 475)
-    out["contact_probe_peak_max_error_mm"] = float(np.nanmax(np.abs(err[peak])))
+    out[f"{prefix}_peak_max_error_mm"] = float(np.nanmax(np.abs(err[peak])))
     return out
+
+
+def bench_contact_ramp() -> dict[str, float]:
+    """The same grid with the probe measured along its turn (``probe_ramp``)."""
+    return bench_contact("probe_ramp", "contact_ramp")
 
 
 def bench_identify(seeds: int = 8) -> dict[str, float]:
@@ -507,6 +511,7 @@ def bench_identify(seeds: int = 8) -> dict[str, float]:
 
 BENCHMARKS: dict[str, Benchmark] = {
     "contact": bench_contact,
+    "contact_ramp": bench_contact_ramp,
     "force": bench_force,
     "detection": bench_detection,
     "loop": bench_loop,

@@ -241,6 +241,40 @@ def test_levels_are_read_through_a_decaying_ring_and_a_creep() -> None:
     assert np.all(np.asarray(reported) > 0.9) and np.all(np.asarray(reported) < 3.0)
 
 
+@pytest.mark.parametrize("lc_nd", [0.3, 0.8])
+@pytest.mark.parametrize("weighs", [False, True])
+def test_the_slopes_along_a_turn_are_the_finite_element_press(
+    beam: BeamParams, lc_nd: float, weighs: bool
+) -> None:
+    """A quasi-static turn of the finite element rod onto a rigid object (0.02 to 0.05 rad
+    on a smoothstep, 150 samples), a ring on the torque and the shear at another ratio than
+    the lever arm's and 10 % off the frequency given, the rod's weight across it or not:
+    the slopes give the lever arm and the compliance's contact point to 1e-4 of ``lc``, the
+    object rigid."""
+    from flexantenna.control.ramp import ramp_channels
+    from flexantenna.control.retract import smoothstep
+
+    L, ei = beam.length_m, beam.flexural_rigidity_nm2
+    lc = lc_nd * L
+    k_obj = 1e6 * 3 * ei / lc**3
+    q = 9.81 * beam.linear_density_kg_m if weighs else 0.0
+    n, dt = 150, 1e-3
+    theta = np.array([0.02 + 0.03 * smoothstep(x) for x in np.linspace(0.0, 1.0, n)])
+    levels = [_press(beam, lc, k_obj, 0.0, th, weight_n_per_m=q) for th in theta]
+    torque = np.array([x.torque_nm for x in levels])
+    force = np.array([x.force_n for x in levels])
+    w = 2 * math.pi * 40.0
+    ring = 0.05 * np.ptp(torque) * np.cos(w * np.arange(n) * dt + 0.3)
+    torque, force = torque + ring, force + 0.7 * ring / lc
+    static, start, end = ramp_channels(
+        torque, force, theta, dt, w / 1.1, ei, length_m=L, weight_n_per_m=q
+    )
+    assert static.lever_m == pytest.approx(lc, rel=1e-4)
+    assert static.contact_compliance_m == pytest.approx(lc, rel=1e-4)
+    assert static.object_rigid
+    assert end.force_n > start.force_n  # (the heavy rod's weight may pull it off at first)
+
+
 @pytest.mark.parametrize("lc_m", [0.15, 0.42])
 @pytest.mark.parametrize("times_s", [(0.0, 0.8, 2.0), (-0.15, 1.1, 1.6)])
 def test_the_hold_measured_again_cancels_a_linear_drift(
@@ -566,6 +600,32 @@ def test_measuring_the_hold_again_narrows_the_lever_arm_later(calibrated: System
     assert twice.ready_s >= once.ready_s + 0.3
     assert not twice.static.object_rigid and twice.fusion.channels == ("lever",)
     assert abs(twice.fusion.contact_m - true_m) <= 3 * twice.fusion.uncertainty_m
+
+
+def test_the_probe_along_its_turn_is_ready_sooner(calibrated: SystemParams) -> None:
+    """The same press at lc 0.78 (the peak of ``w1``), measured along its turn rather than
+    at two settled loads: the contact within a millimetre and three of its deviations,
+    the object rigid, the channels agreeing, and the estimate ready sooner than the two
+    loads'."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    obj = place_cylinder(calibrated, "azimuth", 0.78, theta_e_rad=0.08)
+    ready = {}
+    for ramp in (False, True):
+        settings = dataclasses.replace(PROBE, probe_ramp=ramp)
+        twin = DigitalTwin(calibrated, [obj], seed=2)
+        sup = Supervisor(controller_config(calibrated), settings, axis="azimuth")
+        run_on_backend(twin, sup, max_time_s=max_run_time_s(calibrated, settings))
+        ch = sup.channels
+        assert ch is not None and sup.final_state == "completed"
+        ready[ramp] = ch.ready_s
+        true_m = float(np.median(twin.ground_truth().contact_point_m[-500:, 0]))
+    assert ch.static.object_rigid and ch.fusion.agree
+    assert abs(ch.fusion.contact_m - true_m) <= min(1e-3, 3 * ch.fusion.uncertainty_m)
+    assert ready[True] < ready[False] - 0.2
 
 
 @pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])

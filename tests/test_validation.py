@@ -62,6 +62,9 @@ def test_every_setting_is_in_its_range_or_refused_by_name(name: str, value: obje
         ({"probe_return_average_s": -0.1}, "probe_return_average_s=-0.1 must be 0"),
         ({"probe_return_average_s": math.inf}, "probe_return_average_s=inf must be 0"),
         ({"probe_return_average_s": True}, "probe_return_average_s=True must be a number"),
+        ({"probe_speed_rad_s": 3.0}, "probe_speed_rad_s=3.0 must be 0 (the sweep's) or lie in"),
+        ({"probe_speed_rad_s": -1.0}, "probe_speed_rad_s=-1.0"),
+        ({"probe_ramp": 1}, "probe_ramp=1 must be a bool"),
     ],
 )
 def test_unsafe_settings_are_refused_with_their_range(

@@ -14,9 +14,9 @@ Each load level is the constant of a fit through the window (the ring of the pin
 decaying, fitted and taken out), with its standard error (:mod:`.levels`); or the two
 ratios are slopes along the press itself (:mod:`.ramp`).  The channels are fused with
 the ring's frequency by likelihood over ``lc`` (:func:`.fusion.fuse_contact`): the
-frequency's two branches about the peak of ``w1(lc)`` are told apart by the static channels, and where
-``w1`` is flat the static channels carry the estimate.  ``docs/estimation.md`` derives the
-channels and gives their errors.
+frequency's two branches about the peak of ``w1(lc)`` are told apart by the static
+channels, and where ``w1`` is flat the static channels carry the estimate.
+``docs/estimation.md`` derives the channels and gives their errors.
 """
 
 from __future__ import annotations

@@ -31,6 +31,7 @@ from .context import Outcome, RunContext
 from .estimator import ContactEstimate
 from .measure import Measure
 from .probe_fusion import HOLD_LEVEL_S, ProbeInputs, probe_channels
+from .ramp import RAMP_PERIODS
 from .retract import smoothstep
 from .settings import EstimateSource, StageName
 from .stage_settings import ProbeSettings
@@ -69,6 +70,7 @@ class Probe(StageBase):
         self._back_s = math.inf
         self._move_s = settings.probe_move_s
         self._hold_mid_s = 0.0
+        self._adopted = False
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Design the press from the hold's load.
@@ -119,8 +121,13 @@ class Probe(StageBase):
         self._from = ctx.reference_rad[k]
         self._to = self._from + st.direction * (target - force_a) / per_rad
         self._reached = self._to
-        # A smoothstep's top speed is 1.5 x its mean: no faster than the sweep.
-        self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.sweep_speed_rad_s)
+        # A smoothstep's top speed is 1.5 x its mean: no faster than the sweep (or the
+        # probe's own top speed).  Measured along the turn, it spans a few ring periods.
+        self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.top_speed_rad_s)
+        w = 2.0 * math.pi * est.frequency_hz
+        if st.probe_ramp and math.isfinite(w) and w > 0:
+            self._move_s = max(self._move_s, RAMP_PERIODS * 2.0 * math.pi / w)
+        self._adopted = False
         self._capped = False
         self._torque, self._force, self._angle = array("d"), array("d"), array("d")
         self._first_s = self._last_s = math.nan
@@ -180,6 +187,9 @@ class Probe(StageBase):
             Time since the probe began (s).
         """
         st, k, move_s = self.settings, ctx.axis_index, self._move_s
+        measured_from = move_s + st.probe_settle_s
+        if st.probe_ramp and self._press is None and tau_s < measured_from:
+            self._record(m, k, tau_s)  # along the turn and its settling
         if tau_s < move_s:
             if not self._capped:
                 blend = smoothstep(tau_s / move_s)
@@ -188,21 +198,23 @@ class Probe(StageBase):
                 if self._capped:  # pressing harder than the hold may: stay where it is
                     self._reached = ctx.reference_rad[k] = m.angles[k]
             return None
-        measured_from = move_s + st.probe_settle_s
         if tau_s < measured_from:
             ctx.reference_rad[k] = self._reached
             return None
         if self._press is None:
-            self._record(m, k, tau_s)
-            if tau_s < measured_from + st.probe_average_s:
-                return None
+            if not st.probe_ramp:
+                self._record(m, k, tau_s)
+                if tau_s < measured_from + st.probe_average_s:
+                    return None
             self._press = self._recorded()
             self._back_s = tau_s
-            if st.probe_return_average_s <= 0.0:
+            if st.probe_ramp or st.probe_return_average_s <= 0.0:
                 self._start(ctx, None)
         # Back to the hold's reference (while the job runs, if it already does).
         back = min((tau_s - self._back_s) / move_s, 1.0)
         ctx.reference_rad[k] = self._reached + (self._from - self._reached) * smoothstep(back)
+        if st.probe_ramp and self._job is not None and self._job.due():
+            self._adopt(ctx, m)  # ready at the turn's end, not once back
         again_from = self._back_s + move_s + st.probe_settle_s
         if back < 1.0 or tau_s < again_from:
             return None  # back, and the ring of the move let decay
@@ -214,12 +226,19 @@ class Probe(StageBase):
         assert self._job is not None
         if not self._job.due():
             return None
+        self._adopt(ctx, m)
+        return Outcome("done")
+
+    def _adopt(self, ctx: RunContext, m: Measure) -> None:
+        """The job's channels into the run's estimate (once)."""
+        if self._adopted or self._job is None:
+            return
+        self._adopted = True
         channels = self._job.result()
         if channels is not None:
             channels = dataclasses.replace(channels, ready_s=m.t)
             ctx.channels = channels
             ctx.estimate, ctx.estimate_source = _adopted(ctx.estimate, channels)
-        return Outcome("done")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .channels import (
     ContactChannels,
+    StaticChannels,
     interpolated_level,
     load_level,
     static_channels,
@@ -20,9 +21,17 @@ from .channels import (
 from .context import RunContext
 from .estimator import ContactEstimate, ring_frequency_std_rad_s
 from .fusion import fuse_contact
+from .levels import LoadLevel
+from .ramp import ramp_channels
 from .stage_settings import ProbeSettings
 
-__all__ = ["HOLD_LEVEL_S", "ProbeInputs", "probe_channels"]
+__all__ = [
+    "HOLD_LEVEL_S",
+    "ProbeInputs",
+    "fuse_probe",
+    "probe_channels",
+    "ramp_probe_channels",
+]
 
 HOLD_LEVEL_S = 0.3
 """The hold's load is measured over the last 0.3 s of its window (the ring has decayed
@@ -48,6 +57,7 @@ class ProbeInputs:
     softest_object_n_per_m: float
     again: tuple[np.ndarray, np.ndarray, np.ndarray] | None
     fraction: float
+    ramp: bool
 
     @classmethod
     def of(
@@ -99,10 +109,22 @@ class ProbeInputs:
             softest_object_n_per_m=st.probe_softest_object_n_per_m,
             again=again,
             fraction=fraction,
+            ramp=st.probe_ramp,
         )
 
     def run(self) -> ContactChannels | None:
-        """The channels and their fusion (:func:`probe_channels`)."""
+        """The channels and their fusion (:func:`probe_channels`, or
+        :func:`ramp_probe_channels` along the turn)."""
+        if self.ramp:
+            return ramp_probe_channels(
+                self.estimate, self.hold[0], self.press, self.sample_time_s,
+                self.contact_grid_m, self.w1_rad_s, self.flexural_rigidity_nm2,
+                length_m=self.length_m, weight_n_per_m=self.weight_n_per_m,
+                tip_weight_n=self.tip_weight_n,
+                flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
+                clamp_compliance_rad_per_nm=self.clamp_compliance_rad_per_nm,
+                softest_object_n_per_m=self.softest_object_n_per_m,
+            )  # fmt: skip
         return probe_channels(
             self.estimate,
             self.hold,
@@ -205,6 +227,101 @@ def probe_channels(
             static = static_channels(
                 a, b, flexural_rigidity_nm2, weight_shift_rad=shift, **rod
             )  # fmt: skip
+    return fuse_probe(
+        estimate, torque_hold, a, b, static, sample_time_s, contact_grid_m, w1_rad_s,
+        flexural_rigidity_nm2, softest_object_n_per_m=softest_object_n_per_m,
+    )  # fmt: skip
+
+
+def ramp_probe_channels(
+    estimate: ContactEstimate,
+    hold_torque_nm: np.ndarray,
+    press: tuple[np.ndarray, np.ndarray, np.ndarray],
+    sample_time_s: float,
+    contact_grid_m: np.ndarray,
+    w1_rad_s: np.ndarray,
+    flexural_rigidity_nm2: float,
+    *,
+    length_m: float = math.nan,
+    weight_n_per_m: float = 0.0,
+    tip_weight_n: float = 0.0,
+    flexural_rigidity_rel_std: float = 0.0,
+    clamp_compliance_rad_per_nm: float = 0.0,
+    softest_object_n_per_m: float = math.inf,
+) -> ContactChannels | None:
+    """The probe's channels as slopes along its turn (:func:`~.ramp.ramp_channels`), fused
+    as :func:`probe_channels` fuses them.
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The hold's estimate (its frequency and candidates).
+    hold_torque_nm : ndarray
+        The hold window's torque (for the frequency's deviation).
+    press : tuple of ndarray
+        The torque (N m), force (N) and angle (rad) over the turn and its settling.
+    sample_time_s : float
+        Sampling time (s).
+    contact_grid_m, w1_rad_s : ndarray, shape (C,)
+        The frequency table.
+    flexural_rigidity_nm2 : float
+        The rod's ``EI`` of the controller's model (N m^2).
+    length_m, weight_n_per_m, tip_weight_n : float
+        As in :func:`probe_channels`.
+    flexural_rigidity_rel_std, clamp_compliance_rad_per_nm : float
+        As in :func:`probe_channels`.
+    softest_object_n_per_m : float
+        As in :func:`probe_channels`.
+    """
+    w = 2 * math.pi * estimate.frequency_hz
+    static, start, end = ramp_channels(
+        *press, sample_time_s, w, flexural_rigidity_nm2,
+        length_m=length_m, weight_n_per_m=weight_n_per_m, tip_weight_n=tip_weight_n,
+        clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
+        flexural_rigidity_rel_std=flexural_rigidity_rel_std,
+    )  # fmt: skip
+    return fuse_probe(
+        estimate, hold_torque_nm, start, end, static, sample_time_s, contact_grid_m, w1_rad_s,
+        flexural_rigidity_nm2, softest_object_n_per_m=softest_object_n_per_m,
+    )  # fmt: skip
+
+
+def fuse_probe(
+    estimate: ContactEstimate,
+    hold_torque_nm: np.ndarray,
+    a: LoadLevel,
+    b: LoadLevel,
+    static: StaticChannels,
+    sample_time_s: float,
+    contact_grid_m: np.ndarray,
+    w1_rad_s: np.ndarray,
+    flexural_rigidity_nm2: float,
+    *,
+    softest_object_n_per_m: float = math.inf,
+) -> ContactChannels | None:
+    """The static channels fused with the hold's frequency (None: no estimate).
+
+    Parameters
+    ----------
+    estimate : ContactEstimate
+        The hold's estimate (its frequency and candidates).
+    hold_torque_nm : ndarray
+        The hold window's torque (for the frequency's deviation).
+    a, b : LoadLevel
+        The two loads (or the turn's two ends), for the record.
+    static : StaticChannels
+        The lever arm and the compliance.
+    sample_time_s : float
+        Sampling time (s).
+    contact_grid_m, w1_rad_s : ndarray, shape (C,)
+        The frequency table.
+    flexural_rigidity_nm2 : float
+        The rod's ``EI`` (N m^2).
+    softest_object_n_per_m : float
+        The softest object expected (N/m; ``inf``: rigid only).
+    """
+    torque_hold = hold_torque_nm
+    w = 2 * math.pi * estimate.frequency_hz
     sigma_w = (
         ring_frequency_std_rad_s(torque_hold, sample_time_s, w)
         if math.isfinite(w) and w > 0

@@ -22,6 +22,7 @@ from .stage_settings import (
     RetractSettings,
     SafetySettings,
     SweepSettings,
+    check_probe_speed,
     check_return_average,
 )
 
@@ -230,6 +231,13 @@ class ExperimentSettings:
         compliance then places the contact up to ``3 EI / (k lc^2)`` beyond it; the fusion
         allows for that much (and no more than the press's own bound on the object's
         compliance), at the cost of the compliance's precision on a rigid object.
+    probe_ramp : bool
+        Measure the lever arm and the compliance along the press's turn, as slopes through
+        its ring (:mod:`~.ramp`), rather than between two settled loads: the estimate is
+        ready at the turn's end.  The turn then spans at least a few periods of the
+        pinned ring, and ``probe_average_s`` and ``probe_return_average_s`` are not used.
+    probe_speed_rad_s : float
+        The press's top speed (rad/s; 0: the sweep's), below ``speed_limit_rad_s``.
     """
 
     direction: int = 1
@@ -274,6 +282,8 @@ class ExperimentSettings:
     probe_average_s: float = 0.15
     probe_return_average_s: float = 0.0
     probe_softest_object_n_per_m: float = math.inf
+    probe_ramp: bool = False
+    probe_speed_rad_s: float = 0.0
 
     def __post_init__(self) -> None:
         owner = "ExperimentSettings"
@@ -295,6 +305,9 @@ class ExperimentSettings:
                 f"(0, force_limit_n={self.force_limit_n!r})"
             )
         check_return_average(owner, self.probe_return_average_s)
+        check_probe_speed(owner, self.probe_speed_rad_s, self.speed_limit_rad_s)
+        if not isinstance(self.probe_ramp, bool):
+            raise SettingsError(f"{owner}: probe_ramp={self.probe_ramp!r} must be a bool")
         soft = self.probe_softest_object_n_per_m
         if isinstance(soft, bool) or not isinstance(soft, int | float) or not soft > 0:
             raise SettingsError(

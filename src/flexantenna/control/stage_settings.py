@@ -37,6 +37,17 @@ def check_return_average(owner: str, value: object) -> None:
         )
 
 
+def check_probe_speed(owner: str, value: object, limit_rad_s: float) -> None:
+    """Refuse a ``probe_speed_rad_s`` that is not 0 (the sweep's) or below the speed limit."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SettingsError(f"{owner}: probe_speed_rad_s={value!r} must be a number (rad/s)")
+    if not (value == 0.0 or 0.0 < value < limit_rad_s):
+        raise SettingsError(
+            f"{owner}: probe_speed_rad_s={value!r} must be 0 (the sweep's) or lie in "
+            f"(0, speed_limit_rad_s={limit_rad_s!r})"
+        )
+
+
 def _check(group: object) -> None:
     owner = type(group).__name__
     for f in dataclasses.fields(group):  # type: ignore[arg-type]
@@ -135,6 +146,10 @@ class ProbeSettings:
         The softest object the probe may meet (N/m; ``inf``: rigid only).
     probe_return_average_s : float
         How long the hold's load is measured again once back at it (s; 0: not again).
+    probe_ramp : bool
+        The channels as slopes along the press's turn (:mod:`~.ramp`), not two loads.
+    probe_speed_rad_s : float
+        The press's top speed (rad/s; 0: the sweep's).
     """
 
     direction: int
@@ -147,10 +162,18 @@ class ProbeSettings:
     estimator: Literal["exact", "paper"]
     probe_softest_object_n_per_m: float = math.inf
     probe_return_average_s: float = 0.0
+    probe_ramp: bool = False
+    probe_speed_rad_s: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self)
         check_return_average("ProbeSettings", self.probe_return_average_s)
+        check_probe_speed("ProbeSettings", self.probe_speed_rad_s, math.inf)
+
+    @property
+    def top_speed_rad_s(self) -> float:
+        """The press's top speed (rad/s): its own, or the sweep's."""
+        return self.probe_speed_rad_s or self.sweep_speed_rad_s
         if not 0.0 < self.probe_force_n < self.force_limit_n:
             raise SettingsError(
                 f"ProbeSettings: probe_force_n={self.probe_force_n!r} must lie in "
