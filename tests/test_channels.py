@@ -248,9 +248,9 @@ def test_the_slopes_along_a_turn_are_the_finite_element_press(
 ) -> None:
     """A quasi-static turn of the finite element rod onto a rigid object (0.02 to 0.05 rad
     on a smoothstep, 150 samples), a ring on the torque and the shear at another ratio than
-    the lever arm's and 10 % off the frequency given, the rod's weight across it or not:
-    the slopes give the lever arm and the compliance's contact point to 1e-4 of ``lc``, the
-    object rigid."""
+    the lever arm's, its frequency somewhere in a band four times wide, the rod's weight
+    across it or not: the slopes give the lever arm and the compliance's contact point to
+    1e-4 of ``lc``, the object rigid."""
     from flexantenna.control.ramp import ramp_channels
     from flexantenna.control.retract import smoothstep
 
@@ -267,7 +267,7 @@ def test_the_slopes_along_a_turn_are_the_finite_element_press(
     ring = 0.05 * np.ptp(torque) * np.cos(w * np.arange(n) * dt + 0.3)
     torque, force = torque + ring, force + 0.7 * ring / lc
     static, start, end = ramp_channels(
-        torque, force, theta, dt, w / 1.1, ei, length_m=L, weight_n_per_m=q
+        torque, force, theta, dt, (0.5 * w, 2.0 * w), ei, length_m=L, weight_n_per_m=q
     )
     assert static.lever_m == pytest.approx(lc, rel=1e-4)
     assert static.contact_compliance_m == pytest.approx(lc, rel=1e-4)

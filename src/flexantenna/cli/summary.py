@@ -61,8 +61,7 @@ def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
     if math.isfinite(force_n):
         error = m.force_error_pct if truth else 100.0 * (1.0 - force_n / force_target_n)
         print(
-            f"force             {force_n:.4f} N, target {force_target_n:g} N "
-            f"(error {error:+.2f} %)"
+            f"force             {force_n:.4f} N, target {force_target_n:g} N (error {error:+.2f} %)"
         )
         if truth:
             print(
@@ -84,8 +83,7 @@ def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
         )
     if truth:
         print(
-            "(scored on the twin's ground truth; summary.json also has the measured-signal "
-            "metrics)"
+            "(scored on the twin's ground truth; summary.json also has the measured-signal metrics)"
         )
     else:
         print("(on the rig: no ground truth; the force is the measured torque over the estimate)")

@@ -42,6 +42,9 @@ __all__ = ["Probe", "probe_channels"]
 PRESS_MARGIN = 0.5
 """Where the hold already presses harder than the probe's force, the probe presses this
 fraction of its force more than the hold."""
+HELD_FRACTION = 0.1
+"""A hold pressing less than this fraction of the probe's force is not taken to have
+settled on the contact (its force per radian is not used to design the press)."""
 UNLOAD_FLOOR = 0.25
 """Where the hold presses too near the cap to press more, the probe's second load is a
 lighter one, down to this fraction of the hold's (the contact kept)."""
@@ -71,6 +74,8 @@ class Probe(StageBase):
         self._move_s = settings.probe_move_s
         self._hold_mid_s = 0.0
         self._adopted = False
+        self._return_s = settings.probe_move_s
+        self._unload = False
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Design the press from the hold's load.
@@ -91,6 +96,8 @@ class Probe(StageBase):
         force_a = st.direction * float(np.mean(window[1][-n:]))
         angle_a = float(np.mean(angles[-n:]))
         cap = PUSH_FORCE_FRACTION * st.force_limit_n
+        if st.probe_ramp:  # measured while the ring still rides on the load: room for it
+            cap -= 0.5 * float(np.ptp(window[1][-n:]))
         wanted = max(st.probe_force_n, force_a + PRESS_MARGIN * st.probe_force_n) - force_a
         up = min(wanted, cap - force_a)
         down = min(wanted, (1.0 - UNLOAD_FLOOR) * force_a)
@@ -98,6 +105,7 @@ class Probe(StageBase):
         # second load is a lighter one: the two loads need only differ.
         unload = up < wanted and down > up
         target = force_a - down if unload else force_a + max(up, 0.0)
+        self._unload = unload
         # The force per radian beyond the detected contact, as the hold found it, and the
         # rod's model pinned at the estimate (a rigid object: no stiffer can it be).  The
         # smaller to press (near the clamp the hold's turn is a few milliradians, and the
@@ -109,24 +117,33 @@ class Probe(StageBase):
             if ctx.contact_angle_rad is not None
             else math.nan
         )
-        held = force_a / beyond if beyond > 0 and force_a > 0 else math.nan
+        # (A hold that presses less than a tenth of the probe's force has not settled on
+        # the contact, e.g. still bouncing: its stiffness says nothing.)
+        settled = force_a > HELD_FRACTION * st.probe_force_n
+        held = force_a / beyond if beyond > 0 and settled else math.nan
         lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
         beam = ctx.robot.beam
+        lc = min(lc, beam.length_m)  # (a short hold's estimate may lie beyond the rod)
         compliance = lc**2 / (3.0 * beam.flexural_rigidity_nm2) + beam.clamp_compliance_rad_per_nm
         rigid = 1.0 / compliance if compliance > 0 else math.nan  # (NaN: no estimate)
         finite = [x for x in (held, rigid) if math.isfinite(x) and x > 0]
         per_rad = (max(finite) if unload else min(finite)) if finite else math.nan
         if not (math.isfinite(per_rad) and per_rad > 0):
             return Outcome("done")  # no press can be designed: the hold's estimate stands
+        # Never softer than the softest object expected on this rod (or twice as soft as
+        # the rigid one's, if rigid only): a hold that read too soft would turn the motor
+        # on and on where the drive no longer follows.
+        softest = st.probe_softest_object_n_per_m
+        softest_c = 1.0 / (softest * lc**2) if math.isfinite(softest) else compliance
+        per_rad = max(per_rad, 1.0 / (compliance + softest_c))
         self._from = ctx.reference_rad[k]
         self._to = self._from + st.direction * (target - force_a) / per_rad
         self._reached = self._to
         # A smoothstep's top speed is 1.5 x its mean: no faster than the sweep (or the
         # probe's own top speed).  Measured along the turn, it spans a few ring periods.
         self._move_s = max(st.probe_move_s, 1.5 * abs(self._to - self._from) / st.top_speed_rad_s)
-        w = 2.0 * math.pi * est.frequency_hz
-        if st.probe_ramp and math.isfinite(w) and w > 0:
-            self._move_s = max(self._move_s, RAMP_PERIODS * 2.0 * math.pi / w)
+        if st.probe_ramp:
+            self._move_s = max(self._move_s, RAMP_PERIODS * 2.0 * math.pi / _slowest_ring(ctx))
         self._adopted = False
         self._capped = False
         self._torque, self._force, self._angle = array("d"), array("d"), array("d")
@@ -194,9 +211,12 @@ class Probe(StageBase):
             if not self._capped:
                 blend = smoothstep(tau_s / move_s)
                 ctx.reference_rad[k] = self._from + (self._to - self._from) * blend
-                self._capped = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
-                if self._capped:  # pressing harder than the hold may: stay where it is
+                # (Unloading, the turn moves off the object: the ring's peaks end nothing.)
+                over = abs(m.force_c) > PUSH_FORCE_FRACTION * st.force_limit_n
+                self._capped = over and not self._unload
+                if self._capped:  # pressing harder than the hold may: stay, the turn ends
                     self._reached = ctx.reference_rad[k] = m.angles[k]
+                    self._move_s = tau_s
             return None
         if tau_s < measured_from:
             ctx.reference_rad[k] = self._reached
@@ -208,14 +228,16 @@ class Probe(StageBase):
                     return None
             self._press = self._recorded()
             self._back_s = tau_s
+            turn = abs(self._reached - self._from)
+            self._return_s = max(st.probe_move_s, 1.5 * turn / st.top_speed_rad_s)
             if st.probe_ramp or st.probe_return_average_s <= 0.0:
                 self._start(ctx, None)
         # Back to the hold's reference (while the job runs, if it already does).
-        back = min((tau_s - self._back_s) / move_s, 1.0)
+        back = min((tau_s - self._back_s) / self._return_s, 1.0)
         ctx.reference_rad[k] = self._reached + (self._from - self._reached) * smoothstep(back)
         if st.probe_ramp and self._job is not None and self._job.due():
             self._adopt(ctx, m)  # ready at the turn's end, not once back
-        again_from = self._back_s + move_s + st.probe_settle_s
+        again_from = self._back_s + self._return_s + st.probe_settle_s
         if back < 1.0 or tau_s < again_from:
             return None  # back, and the ring of the move let decay
         if self._job is None:  # the hold's load, measured again
@@ -248,6 +270,17 @@ class _Window:
 
     signals: tuple[np.ndarray, np.ndarray, np.ndarray]
     middle_s: float
+
+
+def _slowest_ring(ctx: RunContext) -> float:
+    """The slowest pinned ring the contact may have (rad/s): the table's, beyond half the
+    hold's static estimate (a short hold's frequency may be far off; its lever arm less)."""
+    tables, est = ctx.config.tables, ctx.estimate
+    w1 = tables.w1_exact_rad_s if ctx.settings.estimator == "exact" else tables.w1_rad_s
+    contact_m = tables.contact_nd * tables.params.beam.length_m
+    near = 0.5 * est.static_m if est is not None and math.isfinite(est.static_m) else 0.0
+    beyond = w1[contact_m >= near]
+    return float(np.min(beyond if beyond.size else w1))
 
 
 def _adopted(

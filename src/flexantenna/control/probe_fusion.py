@@ -273,9 +273,10 @@ def ramp_probe_channels(
     softest_object_n_per_m : float
         As in :func:`probe_channels`.
     """
-    w = 2 * math.pi * estimate.frequency_hz
+    # The pinned ring lies within the table's frequencies (a soft object's lower).
+    band = (0.5 * float(np.min(w1_rad_s)), 1.2 * float(np.max(w1_rad_s)))
     static, start, end = ramp_channels(
-        *press, sample_time_s, w, flexural_rigidity_nm2,
+        *press, sample_time_s, band, flexural_rigidity_nm2,
         length_m=length_m, weight_n_per_m=weight_n_per_m, tip_weight_n=tip_weight_n,
         clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
         flexural_rigidity_rel_std=flexural_rigidity_rel_std,

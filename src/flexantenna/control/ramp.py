@@ -6,9 +6,10 @@ is linear: the base torque follows the angle through the compliance, ``d tau = d
 C``, and the shear follows the torque through the lever arm, ``d F = d tau / lc``.  A turn
 slow against the pinned ring but spanning a few of its periods carries both, under the ring
 the turn itself excites.  Each slope is one least-squares fit of the window, ``y = c + s x
-+ exp(-d t) (a cos wt + b sin wt)``, with the ring's frequency and decay from a grid about
-the hold's frequency (the one that leaves the least residual); the quantity in error (the
-torque against the angle, the force against the torque) is the regressand.  On the
++ exp(-d t) (a cos wt + b sin wt)``, with the ring's frequency and decay from a grid over
+the band the pinned frequencies span (the pair that leaves the least residual); the
+quantity in error (the torque against the angle, the force against the torque) is the
+regressand.  On the
 elevation the weight's sag at the contact, which changes with ``cos theta`` along the turn,
 is given back to the angle sample by sample (:func:`~.channels.weight_shift_rad`).
 
@@ -26,16 +27,20 @@ from numpy.typing import NDArray
 from .channels import StaticChannels, channels_from_ratios, weight_shift_rad
 from .levels import LoadLevel
 
-__all__ = ["RAMP_PERIODS", "ramp_channels", "slope_through_ring"]
+__all__ = ["RAMP_COMPLIANCE_FLOOR", "RAMP_PERIODS", "ramp_channels", "slope_through_ring"]
 
 FloatArray = NDArray[np.float64]
 
 RAMP_PERIODS = 2.5
 """The turn spans at least this many periods of the pinned ring: shorter, the ring and the
 turn's own slope cannot be told apart."""
-_SPAN = 0.3
-"""The ring's frequency is looked for within this fraction of the hold's."""
-_FREQUENCIES = 13
+RAMP_COMPLIANCE_FLOOR = 3e-4
+"""Relative error of the compliance along a turn beyond what its fit reports: the rod's
+inertia and damping during the turn, which the quasi-static slope leaves in (0.08-0.10 %
+of ``lc`` on average on the twin's fine grid, 0.16-0.18 % rms); with it the errors over
+the deviations have unit spread on one repetition of that grid (docs/estimation.md)."""
+_FREQUENCIES = 25
+_REFINE = 9
 _DECAYS = 8
 
 
@@ -43,11 +48,15 @@ def slope_through_ring(
     y: FloatArray,
     x: FloatArray,
     sample_time_s: float,
-    w_rad_s: float,
-    extra: tuple[FloatArray, ...] = (),
+    band_rad_s: tuple[float, float],
 ) -> tuple[float, float]:
-    """The slope of ``y`` against ``x`` over one window, under a decaying ring, and its
-    standard error (the noise in ``y`` taken white, from the residual).
+    """The slope of ``y`` against ``x`` over one window, under a decaying ring whose
+    frequency lies in a band, and its standard error (the noise in ``y`` taken white, from
+    the residual).
+
+    The ring's frequency is looked for on a geometric grid over the band, then about the
+    best of it; its decay on a grid up to 0.3 of it (and none); the pair that leaves the
+    least residual is taken.
 
     Parameters
     ----------
@@ -55,33 +64,45 @@ def slope_through_ring(
         The regressand and the regressor, n >= 8 samples.
     sample_time_s : float
         Sampling time (s).
-    w_rad_s : float
-        The ring's frequency as far as it is known (rad/s; NaN: no ring).
-    extra : tuple of ndarray
-        Further regressors, shape (n,) each.
+    band_rad_s : (float, float)
+        Where the ring's frequency may lie (rad/s); an empty or non-finite band: no ring.
     """
     y, x = np.asarray(y, dtype=float), np.asarray(x, dtype=float)
     n = y.size
     if x.size != n or n < 8:
         raise ValueError(f"slope_through_ring: {n} and {x.size} samples; 8 or more of each needed")
     t = np.arange(n) * sample_time_s
-    base = [np.ones(n), x - float(np.mean(x)), *(np.asarray(e, dtype=float) for e in extra)]
-    bases = [np.column_stack(base)]
-    if math.isfinite(w_rad_s) and w_rad_s > 0:
-        for w in w_rad_s * np.linspace(1.0 - _SPAN, 1.0 + _SPAN, _FREQUENCIES):
-            for d in (0.0, *np.geomspace(0.5, 0.3 * w, _DECAYS - 1)):
-                ring = np.exp(-d * t)
-                bases.append(np.column_stack([*base, ring * np.cos(w * t), ring * np.sin(w * t)]))
-    best: tuple[float, float, float] | None = None  # residual, slope, its error
-    for a in bases:
+    base = [np.ones(n), x - float(np.mean(x))]
+
+    def fit(a: FloatArray) -> tuple[float, float, float] | None:
         coef, _, rank, _ = np.linalg.lstsq(a, y, rcond=None)
         if rank < a.shape[1]:
-            continue
+            return None
         r = y - a @ coef
         ss = float(r @ r)
-        if best is None or ss < best[0]:
-            inv = np.linalg.inv(a.T @ a)
-            best = (ss, float(coef[1]), math.sqrt(ss / max(n - a.shape[1], 1) * inv[1, 1]))
+        inv = np.linalg.inv(a.T @ a)
+        return ss, float(coef[1]), math.sqrt(ss / max(n - a.shape[1], 1) * inv[1, 1])
+
+    def best_of(ws: FloatArray) -> tuple[tuple[float, float, float] | None, float]:
+        best, best_w = None, math.nan
+        for w in ws:
+            for d in (0.0, *np.geomspace(0.5, 0.3 * w, _DECAYS - 1)):
+                ring = np.exp(-d * t)
+                got = fit(np.column_stack([*base, ring * np.cos(w * t), ring * np.sin(w * t)]))
+                if got is not None and (best is None or got[0] < best[0]):
+                    best, best_w = got, float(w)
+        return best, best_w
+
+    lo, hi = band_rad_s
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        plain = fit(np.column_stack(base))
+        return (plain[1], plain[2]) if plain is not None else (math.nan, math.nan)
+    coarse = np.geomspace(lo, hi, _FREQUENCIES)
+    step = (hi / lo) ** (1.0 / (_FREQUENCIES - 1))
+    _, w0 = best_of(coarse)
+    if not math.isfinite(w0):
+        return math.nan, math.nan
+    best, _ = best_of(w0 * np.geomspace(1.0 / step, step, _REFINE))
     if best is None:
         return math.nan, math.nan
     return best[1], best[2]
@@ -102,7 +123,7 @@ def ramp_channels(
     force_n: FloatArray,
     angle_rad: FloatArray,
     sample_time_s: float,
-    w_rad_s: float,
+    band_rad_s: tuple[float, float],
     flexural_rigidity_nm2: float,
     *,
     length_m: float = math.nan,
@@ -119,8 +140,8 @@ def ramp_channels(
         The coupling torque (N m), shear force (N) and motor angle (rad) over the turn.
     sample_time_s : float
         Sampling time (s).
-    w_rad_s : float
-        The pinned ring's frequency as far as it is known (rad/s; NaN: none).
+    band_rad_s : (float, float)
+        Where the pinned ring's frequency may lie (rad/s).
     flexural_rigidity_nm2 : float
         The rod's ``EI`` (N m^2).
     length_m : float
@@ -150,15 +171,16 @@ def ramp_channels(
         "clamp_compliance_rad_per_nm": clamp_compliance_rad_per_nm,
         "flexural_rigidity_rel_std": flexural_rigidity_rel_std,
     }
-    inv_lever, inv_lever_std = slope_through_ring(force, tau, dt, w_rad_s)
+    inv_lever, inv_lever_std = slope_through_ring(force, tau, dt, band_rad_s)
     lever = 1.0 / inv_lever if inv_lever != 0 else math.nan
     lever_std = inv_lever_std / inv_lever**2 if inv_lever != 0 else math.nan
     d_force = float(np.ptp(force))
 
     def channels(turned: FloatArray) -> StaticChannels:
-        stiff, stiff_std = slope_through_ring(tau, turned, dt, w_rad_s)
+        stiff, stiff_std = slope_through_ring(tau, turned, dt, band_rad_s)
         comp = 1.0 / stiff if stiff != 0 else math.nan
         comp_std = stiff_std / stiff**2 if stiff != 0 else math.nan
+        comp_std = math.hypot(comp_std, RAMP_COMPLIANCE_FLOOR * comp)
         return channels_from_ratios(lever, lever_std, comp, comp_std, d_force, ei, **rod)
 
     static = channels(angle)

@@ -168,9 +168,7 @@ def calibrated_params(
     return _calibrate(params, controller_config(params), settings, axis, sweeps)
 
 
-def collect_series(
-    supervisor: Supervisor, truth: GroundTruth, axis: Axis
-) -> dict[str, FloatArray]:
+def collect_series(supervisor: Supervisor, truth: GroundTruth, axis: Axis) -> dict[str, FloatArray]:
     """The run's time series: the supervisor's log and the twin's truth for ``axis``.
 
     Parameters

@@ -26,6 +26,7 @@ FloatArray = NDArray[np.float64]
 CONTACT_RANGE_ND = (0.05, 1.0)
 """Where an object may stand, as a contact point (fraction of L)."""
 
+
 class ScenarioError(UserError):
     """A scenario value is out of its range."""
 
@@ -80,5 +81,3 @@ class Scenario:
                 f"Scenario: kick_n_s={self.kick_n_s!r} must be finite, kick_position_nd="
                 f"{self.kick_position_nd!r} in (0, 1] and kick_after_s={self.kick_after_s!r} >= 0"
             )
-
-

@@ -270,7 +270,11 @@ def score_run(
     count_rad = 2 * math.pi / params.twin.counts_per_rev
     base = dataclasses.replace(
         controller_metrics(
-            params, settings, sup, calibrated_here=calibrated_here, estimate=est,
+            params,
+            settings,
+            sup,
+            calibrated_here=calibrated_here,
+            estimate=est,
             with_measured=False,
         ),
         impact_delay_ms=delay,

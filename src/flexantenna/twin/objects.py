@@ -22,7 +22,6 @@ from ..params import SystemParams
 __all__ = ["Axis", "Cylinder", "place_cylinder"]
 
 
-
 @dataclass(frozen=True)
 class Cylinder:
     """A cylinder in one plane of motion.
