@@ -628,6 +628,39 @@ def test_the_probe_along_its_turn_is_ready_sooner(calibrated: SystemParams) -> N
     assert ready[True] < ready[False] - 0.2
 
 
+def test_a_press_designed_from_a_hold_still_bouncing_stays_bounded() -> None:
+    """A hold of 0.12 s ends while the rod still bounces at lc 0.95: its force per radian
+    says nothing and its estimate lies beyond the rod.  The press's turn stays within what
+    the rigid rod at its tip needs (once it was 7 rad, which the drive stopped following
+    short of the force cap, until the run timed out); the run completes and the estimate
+    is ready within half a second of the impact, within 2 mm."""
+    from flexantenna.control.loop import run_on_backend
+    from flexantenna.control.supervisor import Supervisor
+    from flexantenna.experiments.prepare import controller_config, max_run_time_s
+    from flexantenna.twin import DigitalTwin, place_cylinder
+
+    base = SystemParams()
+    base = dataclasses.replace(base, control=dataclasses.replace(base.control, window_s=0.12))
+    settings = dataclasses.replace(
+        PROBE, probe_ramp=True, probe_speed_rad_s=2.5, probe_settle_s=0.03, probe_move_s=0.03
+    )
+    params, _ = calibrated_params(base, settings)
+    twin = DigitalTwin(params, [place_cylinder(params, "azimuth", 0.95, theta_e_rad=0.08)], seed=1)
+    sup = Supervisor(controller_config(params), settings, axis="azimuth")
+    run_on_backend(twin, sup, max_time_s=max_run_time_s(params, settings))
+    assert sup.final_state == "completed" and sup.channels is not None
+    log = sup.log.arrays()
+    probe = log["stage"] == STAGES.index("probe")
+    hold = log["stage"] == STAGES.index("hold")
+    ei, L = params.beam.flexural_rigidity_nm2, params.beam.length_m
+    rigid_turn = settings.probe_force_n * L**2 / (3 * ei)  # the rigid rod at its tip
+    turn = np.ptp(log["reference_rad"][probe])
+    assert turn <= 1.5 * rigid_turn
+    assert sup.channels.ready_s - log["time_s"][hold][0] < 0.5
+    true_m = float(np.median(twin.ground_truth().contact_point_m[-500:, 0]))
+    assert abs(sup.channels.fusion.contact_m - true_m) < 2e-3
+
+
 @pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])
 def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, kind: str) -> None:
     """The probe is guarded as every stage after the tare is: a sensor that reads NaN or
