@@ -35,8 +35,8 @@ RAMP_PERIODS = 2.5
 """The turn spans at least this many periods of the pinned ring: shorter, the ring and the
 turn's own slope cannot be told apart."""
 RAMP_COMPLIANCE_FLOOR = 3e-4
-"""Relative error of the compliance along a turn beyond what its fit reports: the rod's
-inertia and damping during the turn, which the quasi-static slope leaves in (0.08-0.10 %
+"""Relative error of the compliance along a turn beyond what its fit reports: something of
+the turn's dynamics that the quasi-static slope leaves in (0.08-0.10 %
 of ``lc`` on average on the twin's fine grid, 0.16-0.18 % rms); with it the errors over
 the deviations have unit spread on one repetition of that grid (docs/estimation.md)."""
 _FREQUENCIES = 25
