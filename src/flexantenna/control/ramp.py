@@ -36,9 +36,9 @@ RAMP_PERIODS = 2.5
 turn's own slope cannot be told apart."""
 RAMP_COMPLIANCE_FLOOR = 3e-4
 """Relative error of the compliance along a turn beyond what its fit reports: something of
-the turn's dynamics that the quasi-static slope leaves in (0.08-0.10 %
-of ``lc`` on average on the twin's fine grid, 0.16-0.18 % rms); with it the errors over
-the deviations have unit spread on one repetition of that grid (docs/estimation.md)."""
+the turn's dynamics that the quasi-static slope leaves in; with it the errors over the
+deviations have unit spread on one repetition of the twin's fine grid (docs/estimation.md
+gives the bias and the spread)."""
 _FREQUENCIES = 25
 _REFINE = 9
 _DECAYS = 8
