@@ -177,6 +177,7 @@ force_limit_n = 0.1
 
     params = SystemParams()
     config = controller_config(params)
+
     def twin(i: int) -> DigitalTwin:
         return DigitalTwin(params, seed=1000 + i)
 

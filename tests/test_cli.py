@@ -67,8 +67,12 @@ def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_infinite_mse_is_null_in_json(capsys: pytest.CaptureFixture[str]) -> None:
-    out = _json(capsys, ["score", "--masses", "1", "--positions", "1", "--json"])
-    assert out["mse"] is None
+    """An infinite MSE is null in the JSON, and the JSON says why (``fit`` once left it
+    unexplained); a finite one carries no note."""
+    for argv in (["score", "--masses", "1", "--positions", "1"], ["fit", "--masses", "1"]):
+        out = _json(capsys, [*argv, "--json"])
+        assert out["mse"] is None and "no vibration mode" in str(out["mse_note"])
+    assert "mse_note" not in _json(capsys, ["fit", "--masses", "2", "--json"])
 
 
 @pytest.mark.parametrize(
@@ -76,8 +80,7 @@ def test_infinite_mse_is_null_in_json(capsys: pytest.CaptureFixture[str]) -> Non
     [
         (["score", "--masses", "0.5,0.4", "--positions", "0.5,1"], "sum to 0.9"),
         (["score", "--masses", "0.5,0.5", "--positions", "0.5,0.9"], "must be 1"),
-        (["modes", "--contact", "1.5"], "must lie in (0, 1]"),
-        (["modes", "--contact", "0"], "must lie in (0, 1]"),
+        (["run", "--rdt-port", "5"], "--rdt-port is for --hil HOST (a served twin) only"),
         (["modes", "--masses", "1"], "give both --masses and --positions"),
         (["modes", "--params", "/nonexistent/p.toml"], "cannot read parameter file"),
         (["fit", "--masses", "4", "--method", "grid"], "n <= 3"),
@@ -92,18 +95,30 @@ def test_user_errors_give_one_line_and_status_2(
 
 
 @pytest.mark.parametrize(
-    "argv",
+    ("argv", "message"),
     [
-        ["score", "--masses", "a,b", "--positions", "1"],
-        ["modes", "--contact", "x"],
-        ["fit", "--masses", "0"],
-        ["modes", "--contact", "nan"],
+        (["score", "--masses", "a,b", "--positions", "1"], "not a comma-separated list"),
+        (["modes", "--contact", "x"], "'x' is not a number"),
+        (["fit", "--masses", "0"], "--masses"),
+        (["modes", "--contact", "nan"], "'nan' is not finite"),
+        (["modes", "--contact", "1.5"], "not a contact point in [0.001, 1]"),
+        (["modes", "--contact", "0"], "not a contact point in [0.001, 1]"),
+        # Once a division by zero and a mesh error: a contact at the clamp.
+        (["modes", "--contact", "5e-324"], "not a contact point in [0.001, 1]"),
+        (["twin", "modes", "--contact", "5e-324"], "not a contact point in [0.001, 1]"),
+        (["design", "--contact", "1e-9"], "not a contact point in [0.001, 1]"),
+        # Once an encoding error from the name resolver.
+        (["run", "--hil", "not..a..host"], "'not..a..host' is not an IP address or a host name"),
+        (["twin", "serve", "--host", "bad_name"], "is not an IP address or a host name"),
     ],
 )
-def test_argument_errors_exit_2(argv: list[str]) -> None:
+def test_argument_errors_exit_2(
+    capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
+    assert message in capsys.readouterr().err
 
 
 def test_every_command_has_help() -> None:

@@ -357,7 +357,9 @@ def test_design_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
 def test_design_cli_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     assert main(["design", "--contact", "0.5", "--theta-e-deg", "120"]) == 2
     assert "[-90, 90]" in capsys.readouterr().err
-    assert main(["design", "--contact", "1.5"]) == 2
+    with pytest.raises(SystemExit) as exc:  # refused by the parser, before any design
+        main(["design", "--contact", "1.5"])
+    assert exc.value.code == 2 and "not a contact point" in capsys.readouterr().err
     assert main(["tables", "--out", str(tmp_path / "t.npz")]) == 0
     assert (tmp_path / "t.npz").stat().st_size > 10_000
 

@@ -240,9 +240,9 @@ def test_work_beside_the_loop_is_taken_a_fixed_number_of_ticks_later() -> None:
 
     job = BackgroundJob(lambda: 42)
     job.result()  # finished long before it is due
-    assert [job.due() for _ in range(BACKGROUND_SAMPLES)] == [False] * (
-        BACKGROUND_SAMPLES - 1
-    ) + [True]
+    assert [job.due() for _ in range(BACKGROUND_SAMPLES)] == [False] * (BACKGROUND_SAMPLES - 1) + [
+        True
+    ]
     assert job.result() == 42
 
     def fails() -> int:

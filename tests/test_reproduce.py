@@ -219,10 +219,7 @@ def test_reproduced_tables_match_the_raw_results(reproduced: Path) -> None:
         tuple(r[k] for k in key) for r in project
     )
     assert {(r["axis"], float(r["contact_nd"]), float(r["force_n"])) for r in raw} == {
-        (a, lc, f)
-        for a in ("azimuth", "elevation")
-        for lc in CONTACTS
-        for f in (FORCE_N,)
+        (a, lc, f) for a in ("azimuth", "elevation") for lc in CONTACTS for f in (FORCE_N,)
     }
     assert {r["final_state"] for r in raw} == {"completed"}
 

@@ -263,6 +263,40 @@ def test_cal_file_errors_name_the_file_and_the_element(tmp_path: Path) -> None:
         read_calibration(tmp_path / "missing.cal")
 
 
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        # Fz's row repeats Fy's: the gauges cannot tell those two loads apart.
+        ([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0],
+          [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 1]], "singular"),
+        ([[1e300 if i == j else 0 for j in range(6)] for i in range(6)], "rated load"),
+    ],
+)  # fmt: skip
+def test_a_calibration_matrix_no_sensor_has_is_refused(
+    tmp_path: Path, rows: list[list[float]], message: str
+) -> None:
+    """A singular matrix and one that turns 10 V into 1e301 N were once taken without a
+    word; a matrix of the same layout that is a sensor's is taken."""
+
+    def write(values: list[list[float]]) -> Path:
+        names = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+        body = "".join(
+            f"<UserAxis Name='{n}' values='{' '.join(str(v) for v in r)}' max='40'/>"
+            for n, r in zip(names, values, strict=True)
+        )
+        p = tmp_path / "m.cal"
+        p.write_text(
+            "<FTSensor NumGages='6'><Calibration ForceUnits='N' TorqueUnits='N-m'>"
+            f"{body}</Calibration></FTSensor>"
+        )
+        return p
+
+    with pytest.raises(CalibrationError, match=message):
+        read_calibration(write(rows))
+    good = read_calibration(write([[5.0 if i == j else 0.1 for j in range(6)] for i in range(6)]))
+    assert good.matrix_si.shape == (6, 6)
+
+
 # -------------------------------------------------------------------- the deadline timer
 def test_deadline_timer_counts_an_injected_stall_and_realigns() -> None:
     timer = DeadlineTimer(1e-3)

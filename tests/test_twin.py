@@ -314,6 +314,27 @@ def test_twin_modes_cli(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["twin"][0] == pytest.approx(3.5160, rel=RTOL_FREQ)
 
 
+def test_twin_modes_of_a_rod_unlike_the_model_show_both_exact_systems(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A twin rod with a tip mass and a compliant clamp the model does not have: the
+    model's exact frequencies are labelled as the model's, and the twin rod's own exact
+    ones (Wittrick-Williams with the tip mass and the clamp, on the model's time scale)
+    match the twin's mesh; once the model's alone were printed beside the twin's."""
+    import json
+
+    from flexantenna.cli import main
+
+    params = tmp_path / "rod.toml"
+    params.write_text("[twin.rod]\nclamp_stiffness_nm_per_rad = 18.25\ntip_mass_kg = 0.00024\n")
+    assert main(["twin", "modes", "--contact", "0.78", "--params", str(params), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.allclose(out["twin"], out["exact_twin_rod"], rtol=1e-3)
+    assert out["exact"][0] > 1.1 * out["twin"][0]  # the model's rod: another system
+    assert main(["twin", "modes", "--contact", "0.78", "--params", str(params)]) == 0
+    assert "the twin's own rod" in capsys.readouterr().out
+
+
 # ------------------------------------------------ issue G, defect 4: tip and stiff contacts
 @pytest.mark.parametrize(
     "beam",
@@ -736,3 +757,21 @@ def test_the_sensors_noise_drawn_in_pieces_is_the_noise_drawn_in_blocks() -> Non
     want = np.concatenate(blocks)[:n]
     assert np.abs(want).max() < min(p.range_torque_nm, *p.range_force_n)  # no clipping
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("quantised", [True, False])
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan])
+def test_a_diverged_load_reads_as_no_reading(quantised: bool, bad: float) -> None:
+    """A load that is no number (a simulation that diverged) reads as NaN on every channel,
+    which the safety layer stops on, instead of raising from the quantiser (it once did:
+    an infinity does not round); the next finite load reads as before."""
+    from flexantenna.twin.sensor import FTSensor
+
+    p = SensorParams()
+    if not quantised:
+        p = dataclasses.replace(p, resolution_force_n=(0.0, 0.0, 0.0), resolution_torque_nm=0.0)
+    sensor = FTSensor(p, 1e-3, np.random.default_rng(3))
+    reading = sensor.read((0.1, bad, 0.0, 0.0, 0.0, 0.01))
+    assert all(math.isnan(v) for v in reading)
+    after = sensor.read((0.1, 0.0, 0.0, 0.0, 0.0, 0.01))
+    assert all(math.isfinite(v) for v in after) and abs(after[0] - 0.1) < 0.2

@@ -157,7 +157,6 @@ def test_system_params_validate_the_twin() -> None:
         (["modes", "--params", "{beam_tiny}"], "length_m=5e-324"),
         (["modes", "--params", "{binary}"], "not a TOML parameter file"),
         (["fit", "--masses", "40"], "must be an integer in [1, 12]"),
-        (["twin", "modes", "--contact", "1e-6"], "too close to the clamp"),
         (["run", "--settings", "{long}", "--out", "{tmp}"], "force_s='long'"),
         (["campaign", "{escape}", "--out", "{tmp}"], "must be a plain name"),
         (["modes", "--params", "{fast}"], "sample_time_s=0.5 must lie in"),
@@ -208,3 +207,36 @@ def test_a_negative_seed_is_refused_before_anything_runs(
         main(["run", "--seed", "-1"])
     assert exc.value.code == 2 and time.perf_counter() - start < 1.0  # no calibration first
     assert "--seed" in capsys.readouterr().err
+
+
+def test_a_clamp_or_a_tip_mass_beyond_what_holds_a_rod_is_refused() -> None:
+    """A clamp softer than a hundredth of ``EI / L`` (once ``5e-324`` ran the twin until
+    its state diverged) and a tip mass over ten rod masses are refused with their bounds,
+    in ``[beam]`` and in ``[twin.rod]`` alike; the bounds themselves are accepted."""
+    from flexantenna.params import SystemParams
+    from flexantenna.params.robot import CLAMP_MIN_ND, TIP_MASS_MAX_ND
+    from flexantenna.params.twin import RodParams, TwinParams
+
+    beam = BeamParams()
+    least = CLAMP_MIN_ND * beam.flexural_rigidity_nm2 / beam.length_m
+    assert BeamParams(clamp_stiffness_nm_per_rad=least).clamp_stiffness_nd == pytest.approx(
+        CLAMP_MIN_ND
+    )
+    with pytest.raises(ParameterError, match="does not hold the rod"):
+        BeamParams(clamp_stiffness_nm_per_rad=5e-324)
+    with pytest.raises(ParameterError, match="times the rod's own mass"):
+        BeamParams(tip_mass_kg=1.01 * TIP_MASS_MAX_ND * beam.mass_kg)
+    for rod in (RodParams(clamp_stiffness_nm_per_rad=5e-324), RodParams(tip_mass_kg=1e3)):
+        with pytest.raises(ParameterError, match=r"\[twin.rod\]"):
+            SystemParams(twin=TwinParams(rod=rod))
+
+
+@pytest.mark.parametrize("angle", [1e300, -0.05, 0.0, 2 * math.pi, math.pi / 2, math.nan])
+def test_a_touch_angle_outside_the_workspace_is_refused(angle: float) -> None:
+    """The object's touch angle lies ahead of the rod's start, within a quarter turn: 1e300
+    once gave a 1497 N run, -0.05 an object inside the rod, 2 pi a wrapped 'completed'."""
+    from flexantenna.experiments.scenario import Scenario, ScenarioError
+
+    with pytest.raises(ScenarioError, match="touch angle"):
+        Scenario(theta_e_rad=angle)
+    assert Scenario(theta_e_rad=0.08).theta_e_rad == 0.08

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
 import logging
 import math
+import re
 from typing import TYPE_CHECKING, Any
 
 from ..errors import UserError
@@ -104,6 +106,50 @@ def number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return value
+
+
+_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)")
+
+
+def host(text: str) -> str:
+    """A host: an IP address or a host name of dot-separated labels (an argparse type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    try:
+        ipaddress.ip_address(text)
+        return text
+    except ValueError:
+        pass
+    name = text[:-1] if text.endswith(".") else text
+    if not name or len(name) > 253 or not all(_LABEL.fullmatch(x) for x in name.split(".")):
+        raise argparse.ArgumentTypeError(f"{text!r} is not an IP address or a host name")
+    return text
+
+
+CONTACT_MIN_ND = 1e-3
+"""The nearest contact point to the clamp the model's commands take (a thousandth of the
+rod: nearer, it is the clamp, and the pinned rod's matrices are singular)."""
+
+
+def contact_point(text: str) -> float:
+    """A contact point in ``[CONTACT_MIN_ND, 1]``, as a fraction of the rod (an argparse
+    type).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    """
+    value = number(text)
+    if not CONTACT_MIN_ND <= value <= 1.0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a contact point in [{CONTACT_MIN_ND:g}, 1] (a fraction of the rod)"
+        )
     return value
 
 

@@ -17,6 +17,7 @@ from .common import (
     add_command,
     add_realtime_options,
     headless,
+    host,
     number,
     one_executor,
     params_of,
@@ -46,6 +47,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         settings = dataclasses.replace(settings, force_n=args.force)
     if args.probe is not None:
         settings = dataclasses.replace(settings, probe_force_n=args.probe)
+    given = ("rdt", "http", "motor")
+    stray = [f"--{n}-port" for n in given if getattr(args, f"{n}_port") is not None]
+    if stray and args.hil is None:
+        verb = "is" if len(stray) == 1 else "are"
+        raise UserError(f"run: {', '.join(stray)} {verb} for --hil HOST (a served twin) only")
     if args.hardware is not None:
         return run_on_rig_cli(args, settings)
     if args.hil is not None:
@@ -348,6 +354,7 @@ def add_commands(
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument(
         "--hil",
+        type=host,
         metavar="HOST",
         help="run on a served twin (flexantenna twin serve) over the wire; its scenario, "
         "not --axis/--contact/--seed, says where the object is",

@@ -14,8 +14,10 @@ from .common import (
     EXIT_OK,
     add_command,
     add_realtime_options,
+    contact_point,
     floats,
     headless,
+    host,
     number,
     params_of,
     port,
@@ -61,6 +63,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 "method": result.method,
                 "evaluations": result.evaluations,
                 "wall_time_s": result.wall_time_s,
+                **_mse_note(result.mse),
             }
         )
     else:
@@ -71,7 +74,20 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         print("positions  " + ", ".join(f"{p:.6f}" for p in lay.positions))
         print(f"MSE        {result.mse:.6g}   (eq. 66, contact step 0.01)")
         print(f"MSE fine   {result.mse_fine:.6g}   (contact step 0.001)")
+        if not math.isfinite(result.mse):
+            print(f"({NO_MODE_NOTE})")
     return EXIT_OK
+
+
+NO_MODE_NOTE = (
+    "infinite, null in JSON: at some contact point the model keeps no vibration mode "
+    "(a single mass at the tip has none once the rod is pinned inside it)"
+)
+
+
+def _mse_note(mse: float) -> dict[str, str]:
+    """Why the MSE is null, for the JSON (nothing where it is finite)."""
+    return {} if math.isfinite(mse) else {"mse_note": NO_MODE_NOTE}
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
@@ -82,12 +98,12 @@ def _cmd_score(args: argparse.Namespace) -> int:
     mse = score_layout(layout)
     mse_fine = score_layout(layout, step=FINE_GRID_STEP)
     if args.json:
-        print_json({"mse": mse, "mse_fine": mse_fine})
+        print_json({"mse": mse, "mse_fine": mse_fine, **_mse_note(mse)})
     else:
         print(f"MSE        {mse:.6g}   (eq. 66, contact step 0.01)")
         print(f"MSE fine   {mse_fine:.6g}   (contact step 0.001)")
         if not math.isfinite(mse):
-            print("(infinite: at some contact point the model keeps no vibration mode)")
+            print(f"({NO_MODE_NOTE})")
     return EXIT_OK
 
 
@@ -209,19 +225,36 @@ def _cmd_twin_serve(args: argparse.Namespace) -> int:
 
 
 def _cmd_twin_modes(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from ..beam.exact import exact_frequencies
+    from ..params import BeamParams
     from ..twin.modes import twin_frequencies_nd
 
     params = params_of(args)
     twin = twin_frequencies_nd(params, args.contact)
-    exact = exact_frequencies(args.contact)
+    model, rod = params.beam, params.twin_beam
+
+    def exact_of(beam: BeamParams) -> np.ndarray:
+        # On the controller's time scale, as the twin's are.
+        w = exact_frequencies(
+            args.contact, tip_mass_nd=beam.tip_mass_nd, clamp_stiffness_nd=beam.clamp_stiffness_nd
+        )
+        return np.asarray(w * model.scales.time_s / beam.scales.time_s)
+
+    exact = exact_of(model)
+    own = exact_of(rod) if rod != model else None
     if args.json:
-        print_json({"contact": args.contact, "twin": twin.tolist(), "exact": exact.tolist()})
+        out = {"contact": args.contact, "twin": twin.tolist(), "exact": exact.tolist()}
+        print_json(out if own is None else {**out, "exact_twin_rod": own.tolist()})
     else:
         where = "free" if args.contact is None else f"rigid object at lc={args.contact:g}"
-        print(f"twin rod, motor held, {where}; nondimensional w = omega T")
+        print(f"twin rod, motor held, {where}; nondimensional w = omega T (the model's T)")
         print("twin   " + "  ".join(f"{w:10.4f}" for w in twin))
-        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact))
+        print("exact  " + "  ".join(f"{w:10.4f}" for w in exact) + "   (the model's [beam])")
+        if own is not None:
+            line = "  ".join(f"{w:10.4f}" for w in own)
+            print("exact  " + line + "   (the twin's own rod, [twin.rod])")
     return EXIT_OK
 
 
@@ -282,9 +315,9 @@ def add_commands(
     p = add("modes", "natural frequencies of the lumped model and the exact beam")
     p.add_argument(
         "--contact",
-        type=number,
+        type=contact_point,
         metavar="LC",
-        help="rigid contact point in (0, 1]; free if omitted",
+        help="rigid contact point in [0.001, 1]; free if omitted",
     )
     p.add_argument("--masses", type=floats, metavar="M1,M2,...", help="default: the paper's model")
     p.add_argument("--positions", type=floats, metavar="L1,L2,...")
@@ -294,7 +327,11 @@ def add_commands(
 
     p = add("design", "plant, PI force controller and closed loop at one contact")
     p.add_argument(
-        "--contact", type=number, required=True, metavar="LC", help="contact point in (0, 1]"
+        "--contact",
+        type=contact_point,
+        required=True,
+        metavar="LC",
+        help="contact point in [0.001, 1]",
     )
     p.add_argument(
         "--theta-e-deg",
@@ -327,7 +364,9 @@ def add_commands(
         parents=[common],
         formatter_class=DEFAULTS_FORMATTER,
     )
-    q.add_argument("--contact", type=number, metavar="LC", help="rigid object at lc in (0, 1]")
+    q.add_argument(
+        "--contact", type=contact_point, metavar="LC", help="rigid object at lc in [0.001, 1]"
+    )
     q.add_argument("--params", metavar="FILE", help="TOML parameter file")
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.set_defaults(func=_cmd_twin_modes)
@@ -344,7 +383,9 @@ def add_commands(
                    metavar="DEG", help="rod angle at which it touches (deg)")  # fmt: skip
     q.add_argument("--seed", type=seed, default=0, help="seed of the sensor noise")
     q.add_argument("--params", metavar="FILE", help="TOML parameter file")
-    q.add_argument("--host", default="127.0.0.1", help="address to bind (loopback by default)")
+    q.add_argument(
+        "--host", type=host, default="127.0.0.1", help="address to bind (loopback by default)"
+    )
     for name, what in (("rdt", "Net F/T RDT (UDP)"), ("http", "netftapi2.xml (HTTP)"),
                        ("motor", "motor link (UDP)")):  # fmt: skip
         q.add_argument(f"--{name}-port", type=port, default=0, help=f"{what}; 0 picks a free one")

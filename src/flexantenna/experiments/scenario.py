@@ -19,11 +19,14 @@ from ..errors import UserError
 if TYPE_CHECKING:
     pass
 
-__all__ = ["CONTACT_RANGE_ND", "Scenario", "ScenarioError"]
+__all__ = ["CONTACT_RANGE_ND", "TOUCH_ANGLE_RANGE_RAD", "Scenario", "ScenarioError"]
 
 FloatArray = NDArray[np.float64]
 
 CONTACT_RANGE_ND = (0.05, 1.0)
+TOUCH_ANGLE_RANGE_RAD = (0.0, math.pi / 2)
+"""Where the object may stand, as the rod's angle when it touches (rad, both ends open):
+ahead of where the sweep starts, within a quarter turn."""
 """Where an object may stand, as a contact point (fraction of L)."""
 
 
@@ -70,8 +73,13 @@ class Scenario:
             raise ScenarioError(
                 f"Scenario: contact_nd={self.contact_nd!r} must lie in [{lo:g}, {hi:g}]"
             )
-        if not math.isfinite(self.theta_e_rad):
-            raise ScenarioError(f"Scenario: theta_e_rad={self.theta_e_rad!r} must be finite")
+        lo, hi = TOUCH_ANGLE_RANGE_RAD
+        if not lo < self.theta_e_rad < hi:
+            raise ScenarioError(
+                f"Scenario: theta_e_rad={self.theta_e_rad!r} (the touch angle) must lie in "
+                f"({lo:g}, {hi:.4g}) rad: the object ahead of the rod's start, within a "
+                "quarter turn"
+            )
         if not (
             math.isfinite(self.kick_n_s)
             and 0 < self.kick_position_nd <= 1

@@ -15,7 +15,9 @@ from .validate import ParameterError, finite, negative, nonnegative, positive
 
 __all__ = [
     "BEAM_RANGES",
+    "CLAMP_MIN_ND",
     "SAMPLE_TIME_RANGE_S",
+    "TIP_MASS_MAX_ND",
     "BeamParams",
     "ControlParams",
     "LumpedLayout",
@@ -24,6 +26,11 @@ __all__ = [
     "RobotParams",
 ]
 
+CLAMP_MIN_ND = 0.01
+"""The softest clamp a rod may have, ``k L / EI``: below it the rod turns on its clamp
+rather than bending (a clamp of 1e-2 EI/L turns a hundred times more than the rod bends)."""
+TIP_MASS_MAX_ND = 10.0
+"""The heaviest tip mass, in rod masses."""
 _LAYOUT_SUM_TOL = 1e-9
 """Tolerance on ``sum(masses) == 1`` and ``positions[-1] == 1`` (round-off of decimal input)."""
 
@@ -102,10 +109,23 @@ class BeamParams:
             if not lo <= v <= hi:
                 raise ParameterError(f"BeamParams: {name}={v!r} must lie in [{lo:g}, {hi:g}]")
         nonnegative("BeamParams", "tip_mass_kg", self.tip_mass_kg)
+        if not self.tip_mass_kg <= TIP_MASS_MAX_ND * self.mass_kg:
+            raise ParameterError(
+                f"BeamParams: tip_mass_kg={self.tip_mass_kg!r} must be at most "
+                f"{TIP_MASS_MAX_ND:g} times the rod's own mass ({self.mass_kg:.3g} kg): "
+                "beyond that the rod is a lever carrying a weight, not a flexible antenna"
+            )
         k = self.clamp_stiffness_nm_per_rad
         if isinstance(k, bool) or not isinstance(k, int | float) or not k > 0 or math.isnan(k):
             raise ParameterError(
                 f"BeamParams: clamp_stiffness_nm_per_rad={k!r} must be > 0 (N m/rad; inf: rigid)"
+            )
+        least = CLAMP_MIN_ND * self.flexural_rigidity_nm2 / self.length_m
+        if not k >= least:
+            raise ParameterError(
+                f"BeamParams: clamp_stiffness_nm_per_rad={k!r} must be at least "
+                f"{least:.3g} N m/rad ({CLAMP_MIN_ND:g} EI/L): a softer clamp does not hold "
+                "the rod (inf: rigid)"
             )
 
     @property

@@ -30,6 +30,10 @@ class SystemParams(RobotParams):
         super().__post_init__()
         if not isinstance(self.twin, TwinParams):
             raise ParameterError(f"SystemParams: twin={self.twin!r} must be a TwinParams")
+        try:
+            _ = self.twin_beam  # the [beam] with [twin.rod]'s own values, checked as one
+        except ParameterError as exc:
+            raise ParameterError(f"[twin.rod] on this [beam]: {exc}") from None
 
     @property
     def twin_beam(self) -> BeamParams:

@@ -119,6 +119,15 @@ class SensorCalibration:
         }
 
 
+MAX_CONDITION = 1e8
+"""The largest condition number a calibration matrix may have."""
+GAUGE_FULL_SCALE_V = 10.0
+"""The DAQ's full scale on a gauge (V)."""
+MAX_OVERLOAD = 1e3
+"""How far beyond its rated load a full-scale gauge reading may map (ATI's own matrices
+give a few times)."""
+
+
 def _rotation(rx: float, ry: float, rz: float) -> NDArray[np.float64]:
     """``(Rx Ry Rz)^T`` of the right-handed rotations about x, y and z."""
     cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
@@ -185,6 +194,29 @@ def _rows(
         np.array([by_name[n][0] for n in AXIS_NAMES]),
         np.array([by_name[n][1] for n in AXIS_NAMES]),
     )
+
+
+def _check_matrix(
+    matrix: NDArray[np.float64], max_load_si: NDArray[np.float64], where: str
+) -> None:
+    """Refuse a matrix no sensor has: one that does not give all six loads from the
+    gauges (rank below six, or so ill-conditioned that round-off decides them), or one
+    that turns a gauge's full-scale voltage into loads far beyond the rated ones."""
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    if singular.size < 6 or not singular[-1] > MAX_CONDITION**-1 * singular[0]:
+        cond = singular[0] / singular[-1] if singular[-1] > 0 else math.inf
+        raise CalibrationError(
+            f"{where}: the calibration matrix is singular or nearly so (condition number "
+            f"{cond:.3g}, more than {MAX_CONDITION:g}): it cannot give the six loads"
+        )
+    rated = float(np.max(np.abs(max_load_si))) if max_load_si.size else 0.0
+    full_scale = float(np.max(np.abs(matrix).sum(axis=1))) * GAUGE_FULL_SCALE_V
+    if rated > 0 and not full_scale <= MAX_OVERLOAD * rated:
+        raise CalibrationError(
+            f"{where}: the calibration matrix turns {GAUGE_FULL_SCALE_V:g} V on the gauges "
+            f"into {full_scale:.3g} (N or N m), over {MAX_OVERLOAD:g} times the rated load "
+            f"({rated:.3g}): not a calibration of this sensor"
+        )
 
 
 def read_calibration(path: str | Path, index: int = 1) -> SensorCalibration:
@@ -255,6 +287,7 @@ def read_calibration(path: str | Path, index: int = 1) -> SensorCalibration:
     else:
         assert user is not None
         matrix, loads, source = user[0] * to_si, user[1], "UserAxis"
+    _check_matrix(matrix, loads * to_si[:, 0], here)
     return SensorCalibration(
         path=where,
         serial=root.get("Serial", ""),

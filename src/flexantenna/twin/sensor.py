@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterator
 
@@ -98,7 +99,9 @@ class FTSensor:
             next(self._pending, None)  # a piece of the next block
         noise = self._noise[k]
         y: Reading
-        if self._quantised:  # every channel: the loop below unrolled (it runs every sample)
+        if not math.isfinite(sum(true_load)):  # a diverged simulation: no reading (NaN),
+            y = (math.nan,) * 6  # which the safety layer stops on as an invalid sensor
+        elif self._quantised:  # every channel: the loop below unrolled (it runs every sample)
             r0, r1, r2, r3, r4, r5 = self._res
             l0, l1, l2, l3, l4, l5 = self._range
             a = round((true_load[0] + noise[0]) / r0) * r0
