@@ -122,12 +122,6 @@ def test_dropped_records_are_counted_and_the_run_ends_safely(tmp_path: Path) -> 
     assert _safe_end(s), _end(s)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known defect: on a loaded machine the injected stalls can trip late_loop at the "
-    "impact, and the encoders-only retract that follows does not always end out of contact "
-    "and at rest (docs/safety.md, 'Known defects'); 2 of 5 parallel suite runs here",
-)
 def test_controller_stalls_are_reported_and_the_run_ends_safely(tmp_path: Path) -> None:
     from flexantenna.experiments.hil_run import run_hil
     from flexantenna.params import SystemParams

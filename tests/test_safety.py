@@ -595,7 +595,8 @@ def test_the_full_fault_campaign_lists_every_kind_of_fault() -> None:
     cases = fault_cases()
     assert {c.axis for c in cases} == {"azimuth", "elevation"}
     names = " ".join(c.name for c in cases)
-    for word in ("dropout", "NaN", "frozen", "zeroed", "noise x2", "noise x5", "noise x10",
+    for word in ("dropout", "NaN", "frozen", "zeroed", "noise x2", "noise x4", "noise x5",
+                 "noise x10",
                  "bias ramp", "saturates", "encoder glitch", "removed, stage 2",
                  "removed, stage 3", "no object", "100 N/m", "1e7 N/m", "EI +30", "EI -30",
                  "density +30", "density -30", "inertia +50", "inertia -50", "0.5 V",
@@ -618,4 +619,35 @@ def test_a_drift_during_force_control_is_caught_by_the_lever_arm(params: SystemP
     fraction = sup.settings.consistency_fraction
     assert fraction is not None
     assert abs(trip.value - trip.limit) > fraction * params.beam.length_m
+    _check_safe_retract(sup, twin)
+
+
+def test_a_missed_impact_backs_off_to_where_the_rod_was_last_free(params: SystemParams) -> None:
+    """An impact the detector misses (made blind here; at high noise it happens): the sweep
+    presses on, the unexpected load stops it, and the retract, which has no contact angle
+    to back away from, backs off to the sweep's start, where the rod was last known free.
+    It once backed off only its own ``retract_rad`` from wherever it was, and ended still
+    pressing."""
+    blind = params.with_impact_threshold(1e6, 10.0)
+    sup, twin = _run(blind, ExperimentSettings())
+    assert sup.final_state == "unexpected_load"
+    _check_safe_retract(sup, twin)
+    truth = twin.ground_truth()
+    assert truth.motor_angle_rad[-1, 0] < TOUCH_RAD  # back behind the object
+
+
+@pytest.mark.parametrize("offset_s", [-0.004, -0.001, 0.0, 0.002])
+def test_a_late_loop_at_the_impact_ends_out_of_contact(
+    params: SystemParams, offset_s: float
+) -> None:
+    """The loop late (commands held two samples) just before, at and after the touch: the
+    stop comes with the motor at the sweep's speed, or with the angle's difference over a
+    held sample reading up to 1.5 times it, and braking carries the motor on into the
+    object by up to 75 mrad.  The retract now backs off that far too and ends out of
+    contact; it once ended 24 mrad past the touch, still pressing."""
+    _, clean = _run(params, ExperimentSettings())
+    touch_s = float(clean.ground_truth().first_contact_s[0])
+    fault = Fault("missed_deadline", start_s=touch_s + offset_s, duration_s=0.01)
+    sup, twin = _run(params, ExperimentSettings(), [fault])
+    assert sup.final_state == "late_loop"
     _check_safe_retract(sup, twin)

@@ -2,7 +2,8 @@
 and a step of a procedure that backs off the object.
 
 Its reference starts bumpless from where the motor is, brakes its motion smoothly, backs
-away to ``retract_rad`` behind the first contact, and ends only with the motors at rest and
+away to ``retract_rad`` behind the first contact (or behind the sweep's start where no
+contact was seen), and ends only with the motors at rest and
 the rod released (backing off again if it is not).  As a stop it follows the trip's
 reaction: a force-limit reflex first (full reverse voltage until the load is off), or, for
 a category-0 stop, no motion at all (the drives are off) until the motors rest."""
@@ -109,12 +110,15 @@ class RetractPlan:
             so that it ends out of contact however far it had pushed past it.
         """
         cap = BRAKE_RATE_FACTOR * settings.sweep_speed_rad_s
+        rate = max(-cap, min(cap, speed_rad_s))
         past = 0.0
         if contact_angle_rad is not None:
             past = max(0.0, settings.direction * (angle_rad - contact_angle_rad))
-        return cls(
-            settings, angle_rad, max(-cap, min(cap, speed_rad_s)), settings.retract_rad + past
-        )
+        # Braking from ``rate`` carries the motor on by ``rate T_b / 3`` (T_b = 2 |rate| /
+        # BRAKE_ACCEL_RAD_S2): the ramp backs that far too, so that it ends ``retract_rad``
+        # behind the contact however fast the motor went at the stop.
+        coast = max(0.0, settings.direction * rate * abs(rate) / (1.5 * BRAKE_ACCEL_RAD_S2))
+        return cls(settings, angle_rad, rate, settings.retract_rad + past + coast)
 
     @property
     def brake_s(self) -> float:
@@ -230,7 +234,13 @@ class Retract:
         """The smooth retract from where the motor is and how fast it moves."""
         k = ctx.axis_index
         speed = (m.angles[k] - ctx.prev_angle_rad) / ctx.sample_time_s
-        self._plan = RetractPlan.begin(self.settings, m.angles[k], speed, ctx.contact_angle_rad)
+        touch = ctx.contact_angle_rad
+        if touch is None:
+            # No contact seen: an impact may have been missed, or the stop came before the
+            # detector saw it (the sensor, in a category-1 stop, is not asked).  Back to
+            # where the rod was last known free, the sweep's start, however far that is.
+            touch = ctx.start_rad[k]
+        self._plan = RetractPlan.begin(self.settings, m.angles[k], speed, touch)
         # The loop's state is set to rest there, whatever it was doing (saturated included).
         ctx.inner[k].hold(m.angles[k])
         self._t0 = m.t

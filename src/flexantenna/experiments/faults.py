@@ -208,6 +208,7 @@ def _kinds(axis: Axis, lc: float) -> list[FaultCase]:
         case("F/T frozen, stage 3", "sensor", faults=(f("frozen", 2.0, 0.1),)),
         case("F/T zeroed, stage 3", "sensor", faults=(f("zeroed", 2.0, 0.1),)),
         case("F/T noise x2", "sensor", twin=_noise(2.0)),
+        case("F/T noise x4", "sensor", twin=_noise(4.0)),
         case("F/T noise x5", "sensor", twin=_noise(5.0)),
         case("F/T noise x10", "sensor", twin=_noise(10.0)),
         case(
