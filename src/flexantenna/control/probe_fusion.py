@@ -30,7 +30,6 @@ __all__ = [
     "ProbeInputs",
     "fuse_probe",
     "probe_channels",
-    "ramp_probe_channels",
 ]
 
 HOLD_LEVEL_S = 0.3
@@ -113,18 +112,7 @@ class ProbeInputs:
         )
 
     def run(self) -> ContactChannels | None:
-        """The channels and their fusion (:func:`probe_channels`, or
-        :func:`ramp_probe_channels` along the turn)."""
-        if self.ramp:
-            return ramp_probe_channels(
-                self.estimate, self.hold[0], self.press, self.sample_time_s,
-                self.contact_grid_m, self.w1_rad_s, self.flexural_rigidity_nm2,
-                length_m=self.length_m, weight_n_per_m=self.weight_n_per_m,
-                tip_weight_n=self.tip_weight_n,
-                flexural_rigidity_rel_std=self.flexural_rigidity_rel_std,
-                clamp_compliance_rad_per_nm=self.clamp_compliance_rad_per_nm,
-                softest_object_n_per_m=self.softest_object_n_per_m,
-            )  # fmt: skip
+        """The channels and their fusion (:func:`probe_channels`)."""
         return probe_channels(
             self.estimate,
             self.hold,
@@ -141,6 +129,7 @@ class ProbeInputs:
             softest_object_n_per_m=self.softest_object_n_per_m,
             hold_again=self.again,
             hold_again_fraction=self.fraction,
+            along_turn=self.ramp,
         )
 
 
@@ -161,6 +150,7 @@ def probe_channels(
     softest_object_n_per_m: float = math.inf,
     hold_again: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     hold_again_fraction: float = math.nan,
+    along_turn: bool = False,
 ) -> ContactChannels | None:
     """The probe's channels and their fusion (beside the loop).
 
@@ -201,8 +191,24 @@ def probe_channels(
         (:func:`~.channels.interpolated_level`).
     hold_again_fraction : float
         Where the press's middle lies between the two measurements' middles (0-1).
+    along_turn : bool
+        ``press`` is the turn onto the contact and its settling, and the channels are its
+        slopes (:func:`~.ramp.ramp_channels`); the hold gives only its torque then.
     """
     torque_hold, force_hold, angle_hold = hold
+    if along_turn:
+        # The pinned ring lies within the table's frequencies (a soft object's lower).
+        band = (0.5 * float(np.min(w1_rad_s)), 1.2 * float(np.max(w1_rad_s)))
+        static, start, end = ramp_channels(
+            *press, sample_time_s, band, flexural_rigidity_nm2,
+            length_m=length_m, weight_n_per_m=weight_n_per_m, tip_weight_n=tip_weight_n,
+            clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
+            flexural_rigidity_rel_std=flexural_rigidity_rel_std,
+        )  # fmt: skip
+        return fuse_probe(
+            estimate, torque_hold, start, end, static, sample_time_s, contact_grid_m,
+            w1_rad_s, flexural_rigidity_nm2, softest_object_n_per_m=softest_object_n_per_m,
+        )  # fmt: skip
     n = force_hold.size
     w = 2 * math.pi * estimate.frequency_hz
     a = load_level(torque_hold[-n:], force_hold, angle_hold, sample_time_s, w)
@@ -229,60 +235,6 @@ def probe_channels(
             )  # fmt: skip
     return fuse_probe(
         estimate, torque_hold, a, b, static, sample_time_s, contact_grid_m, w1_rad_s,
-        flexural_rigidity_nm2, softest_object_n_per_m=softest_object_n_per_m,
-    )  # fmt: skip
-
-
-def ramp_probe_channels(
-    estimate: ContactEstimate,
-    hold_torque_nm: np.ndarray,
-    press: tuple[np.ndarray, np.ndarray, np.ndarray],
-    sample_time_s: float,
-    contact_grid_m: np.ndarray,
-    w1_rad_s: np.ndarray,
-    flexural_rigidity_nm2: float,
-    *,
-    length_m: float = math.nan,
-    weight_n_per_m: float = 0.0,
-    tip_weight_n: float = 0.0,
-    flexural_rigidity_rel_std: float = 0.0,
-    clamp_compliance_rad_per_nm: float = 0.0,
-    softest_object_n_per_m: float = math.inf,
-) -> ContactChannels | None:
-    """The probe's channels as slopes along its turn (:func:`~.ramp.ramp_channels`), fused
-    as :func:`probe_channels` fuses them.
-
-    Parameters
-    ----------
-    estimate : ContactEstimate
-        The hold's estimate (its frequency and candidates).
-    hold_torque_nm : ndarray
-        The hold window's torque (for the frequency's deviation).
-    press : tuple of ndarray
-        The torque (N m), force (N) and angle (rad) over the turn and its settling.
-    sample_time_s : float
-        Sampling time (s).
-    contact_grid_m, w1_rad_s : ndarray, shape (C,)
-        The frequency table.
-    flexural_rigidity_nm2 : float
-        The rod's ``EI`` of the controller's model (N m^2).
-    length_m, weight_n_per_m, tip_weight_n : float
-        As in :func:`probe_channels`.
-    flexural_rigidity_rel_std, clamp_compliance_rad_per_nm : float
-        As in :func:`probe_channels`.
-    softest_object_n_per_m : float
-        As in :func:`probe_channels`.
-    """
-    # The pinned ring lies within the table's frequencies (a soft object's lower).
-    band = (0.5 * float(np.min(w1_rad_s)), 1.2 * float(np.max(w1_rad_s)))
-    static, start, end = ramp_channels(
-        *press, sample_time_s, band, flexural_rigidity_nm2,
-        length_m=length_m, weight_n_per_m=weight_n_per_m, tip_weight_n=tip_weight_n,
-        clamp_compliance_rad_per_nm=clamp_compliance_rad_per_nm,
-        flexural_rigidity_rel_std=flexural_rigidity_rel_std,
-    )  # fmt: skip
-    return fuse_probe(
-        estimate, hold_torque_nm, start, end, static, sample_time_s, contact_grid_m, w1_rad_s,
         flexural_rigidity_nm2, softest_object_n_per_m=softest_object_n_per_m,
     )  # fmt: skip
 
