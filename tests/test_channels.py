@@ -661,6 +661,20 @@ def test_a_press_designed_from_a_hold_still_bouncing_stays_bounded() -> None:
     assert abs(sup.channels.fusion.contact_m - true_m) < 2e-3
 
 
+def test_a_probe_window_too_short_to_fit_leaves_the_holds_estimate(
+    calibrated: SystemParams,
+) -> None:
+    """The hold's load measured again for a millisecond (one sample): the probe's job has
+    nothing to fit, and the run goes on with the hold's estimate, instead of raising in
+    the loop (it once did)."""
+    settings = dataclasses.replace(PROBE, probe_return_average_s=0.001)
+    r = run_scenario(
+        calibrated, Scenario(axis="azimuth", contact_nd=0.5, seed=2), settings=settings
+    )
+    assert r.metrics.final_state == "completed"
+    assert r.metrics.estimate_source not in ("fused", "lever arm (compliant object)")
+
+
 @pytest.mark.parametrize("kind", ["nan", "frozen", "missed_deadline"])
 def test_a_fault_during_the_probe_ends_the_run_safely(calibrated: SystemParams, kind: str) -> None:
     """The probe is guarded as every stage after the tare is: a sensor that reads NaN or

@@ -240,3 +240,15 @@ def test_a_touch_angle_outside_the_workspace_is_refused(angle: float) -> None:
     with pytest.raises(ScenarioError, match="touch angle"):
         Scenario(theta_e_rad=angle)
     assert Scenario(theta_e_rad=0.08).theta_e_rad == 0.08
+
+
+def test_the_probes_own_settings_check_its_force() -> None:
+    """``ProbeSettings`` made directly refuses a press at or over its force limit (a check
+    once left unreachable behind a property)."""
+    from flexantenna.control.stage_settings import ProbeSettings
+
+    kw = dict(direction=1, probe_move_s=0.05, probe_settle_s=0.05, probe_average_s=0.3,
+              sweep_speed_rad_s=1.0, force_limit_n=1.0, estimator="exact")  # fmt: skip
+    with pytest.raises(SettingsError, match=r"probe_force_n=5\.0"):
+        ProbeSettings(probe_force_n=5.0, **kw)  # type: ignore[arg-type]
+    assert ProbeSettings(probe_force_n=0.5, **kw).top_speed_rad_s == 1.0  # type: ignore[arg-type]

@@ -143,12 +143,17 @@ def calibrate_threshold(
     for rows in runs:
         if rows["time_s"].size:
             worst = max(worst, float(abs(rows["residual_rate_nm_s"]).max()))
+    if not any(r["time_s"].size for r in runs):
+        raise SettingsError(
+            f"calibrating the impact detector: none of the {len(runs)} free sweeps ran"
+        )
     if not (math.isfinite(worst) and worst > 0):
         raise SettingsError(
             f"calibrating the impact detector: the {len(runs)} free sweeps read no torque "
             f"rate at all (largest {worst!r} N m/s), so there is no noise to set a threshold "
             "above. The controller needs a sensor with noise (a real one has it; a noiseless "
-            "one also reads as frozen to the stale-sample check): give [twin.sensor] noise"
+            "one also reads as frozen to the stale-sample check); on the twin, give "
+            "[twin.sensor] its noise"
         )
     test = CusumTest.for_rate(settings.false_alarm_rate_per_s, config.robot.control.sample_time_s)
     model_error = calibrate_model_error_nm(

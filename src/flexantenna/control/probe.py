@@ -42,6 +42,9 @@ __all__ = ["Probe", "probe_channels"]
 PRESS_MARGIN = 0.5
 """Where the hold already presses harder than the probe's force, the probe presses this
 fraction of its force more than the hold."""
+RAMP_PICKUP_S = 0.1
+"""Along the turn, the estimate is taken up this long after the turn's measurement ends:
+the fit's time on its own thread (a pick-up sooner would wait for it and hold the loop)."""
 HELD_FRACTION = 0.1
 """A hold pressing less than this fraction of the probe's force is not taken to have
 settled on the contact (its force per radian is not used to design the press)."""
@@ -124,7 +127,10 @@ class Probe(StageBase):
         lc = est.contact_m if math.isfinite(est.contact_m) else est.static_m
         beam = ctx.robot.beam
         lc = min(lc, beam.length_m)  # (a short hold's estimate may lie beyond the rod)
-        compliance = lc**2 / (3.0 * beam.flexural_rigidity_nm2) + beam.clamp_compliance_rad_per_nm
+        # The turn per newton of the contact force (rad/N): the rod's, and the clamp's
+        # turn under the force's moment.
+        ei, c_clamp = beam.flexural_rigidity_nm2, beam.clamp_compliance_rad_per_nm
+        compliance = lc**2 / (3.0 * ei) + lc * c_clamp
         rigid = 1.0 / compliance if compliance > 0 else math.nan  # (NaN: no estimate)
         finite = [x for x in (held, rigid) if math.isfinite(x) and x > 0]
         per_rad = (max(finite) if unload else min(finite)) if finite else math.nan
@@ -134,7 +140,7 @@ class Probe(StageBase):
         # the rigid one's, if rigid only): a hold that read too soft would turn the motor
         # on and on where the drive no longer follows.
         softest = st.probe_softest_object_n_per_m
-        softest_c = 1.0 / (softest * lc**2) if math.isfinite(softest) else compliance
+        softest_c = 1.0 / (softest * lc) if math.isfinite(softest) else compliance
         per_rad = max(per_rad, 1.0 / (compliance + softest_c))
         self._from = ctx.reference_rad[k]
         self._to = self._from + st.direction * (target - force_a) / per_rad
@@ -236,7 +242,8 @@ class Probe(StageBase):
         back = min((tau_s - self._back_s) / self._return_s, 1.0)
         ctx.reference_rad[k] = self._reached + (self._from - self._reached) * smoothstep(back)
         if st.probe_ramp and self._job is not None and self._job.due():
-            self._adopt(ctx, m)  # ready at the turn's end, not once back
+            if tau_s >= self._back_s + RAMP_PICKUP_S:  # the fit's time on its thread
+                self._adopt(ctx, m)  # ready soon after the turn's end, not once back
         again_from = self._back_s + self._return_s + st.probe_settle_s
         if back < 1.0 or tau_s < again_from:
             return None  # back, and the ring of the move let decay

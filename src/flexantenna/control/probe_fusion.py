@@ -32,6 +32,9 @@ __all__ = [
     "probe_channels",
 ]
 
+MIN_WINDOW_SAMPLES = 8
+"""The fewest samples a probe's window is fitted on (a level's fit takes seven
+coefficients)."""
 HOLD_LEVEL_S = 0.3
 """The hold's load is measured over the last 0.3 s of its window (the ring has decayed
 most there)."""
@@ -112,7 +115,11 @@ class ProbeInputs:
         )
 
     def run(self) -> ContactChannels | None:
-        """The channels and their fusion (:func:`probe_channels`)."""
+        """The channels and their fusion (:func:`probe_channels`); None where a window is
+        too short to fit (a measurement set shorter than a few samples)."""
+        windows = [self.press, self.hold, *([self.again] if self.again is not None else [])]
+        if min(min(np.size(x) for x in w) for w in windows) < MIN_WINDOW_SAMPLES:
+            return None
         return probe_channels(
             self.estimate,
             self.hold,

@@ -108,6 +108,14 @@ def slope_through_ring(
     return best[1], best[2]
 
 
+def _inverse(slope: float, slope_std: float) -> tuple[float, float]:
+    """``1 / slope`` and its deviation; NaN unless the slope is resolved (more than three
+    of its deviations from zero), as a ratio of two loads is."""
+    if not (math.isfinite(slope) and abs(slope) > 3.0 * slope_std):
+        return math.nan, math.nan
+    return 1.0 / slope, slope_std / slope**2
+
+
 def _end_level(torque: FloatArray, force: FloatArray, angle: FloatArray, last: bool) -> LoadLevel:
     """The means of a tenth of the window at one end (a record of where the turn went)."""
     m = max(1, torque.size // 10)
@@ -171,15 +179,11 @@ def ramp_channels(
         "clamp_compliance_rad_per_nm": clamp_compliance_rad_per_nm,
         "flexural_rigidity_rel_std": flexural_rigidity_rel_std,
     }
-    inv_lever, inv_lever_std = slope_through_ring(force, tau, dt, band_rad_s)
-    lever = 1.0 / inv_lever if inv_lever != 0 else math.nan
-    lever_std = inv_lever_std / inv_lever**2 if inv_lever != 0 else math.nan
+    lever, lever_std = _inverse(*slope_through_ring(force, tau, dt, band_rad_s))
     d_force = float(np.ptp(force))
 
     def channels(turned: FloatArray) -> StaticChannels:
-        stiff, stiff_std = slope_through_ring(tau, turned, dt, band_rad_s)
-        comp = 1.0 / stiff if stiff != 0 else math.nan
-        comp_std = stiff_std / stiff**2 if stiff != 0 else math.nan
+        comp, comp_std = _inverse(*slope_through_ring(tau, turned, dt, band_rad_s))
         comp_std = math.hypot(comp_std, RAMP_COMPLIANCE_FLOOR * comp)
         return channels_from_ratios(lever, lever_std, comp, comp_std, d_force, ei, **rod)
 

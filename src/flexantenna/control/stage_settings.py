@@ -169,16 +169,16 @@ class ProbeSettings:
         _check(self)
         check_return_average("ProbeSettings", self.probe_return_average_s)
         check_probe_speed("ProbeSettings", self.probe_speed_rad_s, math.inf)
-
-    @property
-    def top_speed_rad_s(self) -> float:
-        """The press's top speed (rad/s): its own, or the sweep's."""
-        return self.probe_speed_rad_s or self.sweep_speed_rad_s
         if not 0.0 < self.probe_force_n < self.force_limit_n:
             raise SettingsError(
                 f"ProbeSettings: probe_force_n={self.probe_force_n!r} must lie in "
                 f"(0, force_limit_n={self.force_limit_n!r})"
             )
+
+    @property
+    def top_speed_rad_s(self) -> float:
+        """The press's top speed (rad/s): its own, or the sweep's."""
+        return self.probe_speed_rad_s or self.sweep_speed_rad_s
 
 
 @dataclass(frozen=True)

@@ -209,8 +209,8 @@ def max_run_time_s(params: SystemParams, settings: ExperimentSettings) -> float:
     probe_s = 0.0
     if probe is not None:  # two moves (each no faster than the sweep), two waits, the press
         move_s = max(probe.probe_move_s, 1.5 * settings.angle_limit_rad / probe.top_speed_rad_s)
-        if probe.probe_ramp:  # a few periods of the ring, 10 Hz at the slowest
-            move_s = max(move_s, RAMP_PERIODS / 10.0)
+        if probe.probe_ramp:  # a few periods of the ring (5 Hz: slower than any pinned one
+            move_s = max(move_s, RAMP_PERIODS / 5.0)  # here, tip masses included)
         probe_s = 2 * (move_s + probe.probe_settle_s) + probe.probe_average_s
         probe_s += probe.probe_return_average_s
     return (

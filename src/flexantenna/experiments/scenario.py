@@ -24,10 +24,10 @@ __all__ = ["CONTACT_RANGE_ND", "TOUCH_ANGLE_RANGE_RAD", "Scenario", "ScenarioErr
 FloatArray = NDArray[np.float64]
 
 CONTACT_RANGE_ND = (0.05, 1.0)
+"""Where an object may stand, as a contact point (fraction of L)."""
 TOUCH_ANGLE_RANGE_RAD = (0.0, math.pi / 2)
 """Where the object may stand, as the rod's angle when it touches (rad, both ends open):
 ahead of where the sweep starts, within a quarter turn."""
-"""Where an object may stand, as a contact point (fraction of L)."""
 
 
 class ScenarioError(UserError):
