@@ -186,3 +186,21 @@ def test_the_parser_offers_the_truncations_the_model_has() -> None:
     from flexantenna.linear import TRUNCATIONS as MODEL_TRUNCATIONS
 
     assert TRUNCATIONS == MODEL_TRUNCATIONS
+
+
+def test_a_late_loop_says_its_timing_and_what_to_try() -> None:
+    """A run that ended ``late_loop`` prints the loop's period percentiles and late ticks,
+    and the options it did not use (a real-time priority, locked memory), besides an idle
+    machine."""
+    from flexantenna.cli.summary import late_loop_advice
+
+    summary = {"loop_period_p50_us": 1000.2, "loop_period_p99_us": 2350.0,
+               "loop_period_max_us": 9120.0, "late_ticks": 7}  # fmt: skip
+    plain = late_loop_advice(summary, 3, priority=None, lock_memory=False)
+    assert "p50 1000 us, p99 2350 us, max 9120 us; 7 late ticks" in plain
+    assert "more than 3 in a row" in plain
+    assert "--rt-priority" in plain and "--lock-memory" in plain and "idle machine" in plain
+    tuned = late_loop_advice(summary, 3, priority=80, lock_memory=True)
+    assert "--rt-priority" not in tuned and "--lock-memory" not in tuned
+    assert "idle machine" in tuned
+    assert "p99 ? us" in late_loop_advice({}, 3, priority=None, lock_memory=False)

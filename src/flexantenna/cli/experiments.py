@@ -28,7 +28,7 @@ from .common import (
     seed,
 )
 from .rig import add_free_sweep_options, rig_of, run_on_rig_cli
-from .summary import print_run
+from .summary import late_loop_advice, print_run
 
 __all__ = ["add_commands"]
 
@@ -77,17 +77,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
             params_of(args), scenario, settings=settings, progress=progress_on(args)
         )
     names = write_run(result, args.out)
-    status = EXIT_OK if result.metrics.final_state == "completed" else EXIT_ABORTED
+    state = result.metrics.final_state
+    status = EXIT_OK if state == "completed" else EXIT_ABORTED
     if args.json:
         print_json(result.summary)
-        return status
-    print(f"wrote {', '.join(names)} to {args.out}")
-    print_run(result.metrics, settings.force_n, truth=True)
-    if status != EXIT_OK:
-        print(
-            f"flexantenna: the experiment ended in {result.metrics.final_state!r}",
-            file=sys.stderr,
-        )
+    else:
+        print(f"wrote {', '.join(names)} to {args.out}")
+        print_run(result.metrics, settings.force_n, truth=True)
+        if status != EXIT_OK:
+            print(f"flexantenna: the experiment ended in {state!r}", file=sys.stderr)
+    if state == "late_loop" and args.hil is not None:  # (the twin in process is never late)
+        advice = late_loop_advice(
+            result.summary, settings.max_late_ticks,
+            priority=args.rt_priority, lock_memory=args.lock_memory,
+        )  # fmt: skip
+        print(advice, file=sys.stderr)
     return status
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +83,7 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
         The procedure.
     """
     from ..experiments.rig_run import run_on_rig, write_rig_run
-    from .summary import print_run
+    from .summary import late_loop_advice, print_run
 
     params = params_of(args)
     backend = rig_of(args, params.control.sample_time_s)
@@ -95,6 +96,8 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
     else:
         print(f"wrote {', '.join(names)} to {args.out}")
         print_run(run.metrics, settings.force_n, truth=False)
+    if run.metrics.final_state == "late_loop":
+        print(late_loop_advice(run.summary, settings.max_late_ticks, **rt), file=sys.stderr)
     return status
 
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from ..experiments.results import RunMetrics
 
-__all__ = ["print_run"]
+__all__ = ["late_loop_advice", "print_run"]
 
 
 def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
@@ -87,3 +87,39 @@ def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
         )
     else:
         print("(on the rig: no ground truth; the force is the measured torque over the estimate)")
+
+
+def late_loop_advice(
+    summary: dict[str, object], max_late_ticks: int, *, priority: int | None, lock_memory: bool
+) -> str:
+    """What a run that ended ``late_loop`` prints: the loop's timing and what to try.
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary (its ``loop_period_*_us`` and ``late_ticks``).
+    max_late_ticks : int
+        The late ticks the safety layer allows in a row (``max_late_ticks``).
+    priority : int or None
+        The real-time priority the run had (``--rt-priority``), if any.
+    lock_memory : bool
+        Whether its memory was locked (``--lock-memory``).
+    """
+
+    def us(key: str) -> str:
+        value = summary.get(key)
+        return f"{value:.0f}" if isinstance(value, int | float) and math.isfinite(value) else "?"
+
+    lines = [
+        "the control loop was late: period p50 "
+        f"{us('loop_period_p50_us')} us, p99 {us('loop_period_p99_us')} us, max "
+        f"{us('loop_period_max_us')} us; {summary.get('late_ticks', '?')} late ticks "
+        f"(more than {max_late_ticks} in a row stop the run)",
+        "to try:",
+    ]
+    if priority is None:
+        lines.append("  --rt-priority N   run the loop at a real-time priority (1-99)")
+    if not lock_memory:
+        lines.append("  --lock-memory     keep its memory from being paged out")
+    lines.append("  an idle machine   close what else runs (builds, browsers, other runs)")
+    return "\n".join(lines)
