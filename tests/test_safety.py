@@ -581,6 +581,9 @@ def test_the_reduced_fault_campaign_ends_every_run_safely(
     assert [r["case"] for r in unsafe] == ["contact near the clamp, lc = 0.05"]
     assert report["safe"] == len(names) - 1
     assert unsafe[0]["final_state"] == "force_limit" and unsafe[0]["over_limit_after_trip_ms"] > 2
+    # The JSON says why (it once said only that it was not).
+    assert unsafe[0]["reason"].startswith("over the force limit")
+    assert all(r["reason"] is None for r in report["rows"] if r["safe"])
     for r in report["rows"]:
         if r["final_state"] != "completed":
             assert r["ended_out_of_contact"] and r["ended_at_rest"], r
@@ -651,3 +654,26 @@ def test_a_late_loop_at_the_impact_ends_out_of_contact(
     sup, twin = _run(params, ExperimentSettings(), [fault])
     assert sup.final_state == "late_loop"
     _check_safe_retract(sup, twin)
+
+
+def test_why_a_fault_run_is_not_safe_names_what_it_missed() -> None:
+    """Each way a run can fail the campaign's rule gives its own reason: a completed run
+    names the acceptance it missed with the number, a stop names how it ended."""
+    from types import SimpleNamespace
+
+    from flexantenna.experiments.faults import FaultCase, _unsafe_reason
+
+    case = FaultCase("x", "sensor", "azimuth", 0.7)
+
+    def why(after_ms: float = 0.0, **kw: object) -> str:
+        m = dict(final_state="completed", force_error_pct=1.0, impact_delay_ms=1.0,
+                 contact_error_mm=0.5, settling_time_s=0.1, ended_out_of_contact=True,
+                 ended_at_rest=True)  # fmt: skip
+        return _unsafe_reason(case, SimpleNamespace(**{**m, **kw}), after_ms, 0.0)  # type: ignore[arg-type]
+
+    assert why() == ""
+    late = why(impact_delay_ms=4.4, force_error_pct=-19.3)
+    assert "force error -19.3 %" in late and "4.40 ms after the touch" in late
+    assert why(final_state="false_impact", ended_at_rest=False) == "false_impact, ended moving"
+    assert why(final_state="force_limit") == ""
+    assert "18.0 ms after the trip" in why(18.0)

@@ -5,7 +5,7 @@ Each :class:`FaultCase` is one world: an object (or none), faults injected betwe
 controller and the twin (:class:`~flexantenna.faults.FaultyBackend`), a twin unlike the
 controller's model, an object removed mid-run.  The controller is always the nominal
 robot's, with its threshold calibrated once per axis.  A run is *safe* when it completed
-within the acceptance of :func:`~.scoring.meets_acceptance` (or, for a model wrong by
+within the acceptance of :func:`~.scoring.acceptance_misses` (or, for a model wrong by
 design, stayed stable and reported its error) or ended in a named state with the rod out
 of contact and the motors at rest.
 """
@@ -31,7 +31,7 @@ from ..twin import DigitalTwin, place_cylinder
 from .prepare import calibrated_params, collect_series, controller_config, max_run_time_s
 from .results import RunMetrics
 from .scenario import Scenario
-from .scoring import meets_acceptance, over_limit_after_trip_ms, score_run
+from .scoring import acceptance_misses, over_limit_after_trip_ms, score_run
 
 __all__ = [
     "AFTER_TRIP_MS",
@@ -156,10 +156,11 @@ class FaultOutcome:
     closest_stoppable_nd : float
         The contact point nearest the clamp at which the sweep's impact stays within the
         force limit (:func:`~flexantenna.control.approach.closest_stoppable_contact_nd`).
-    safe : bool
-        Completed within the acceptance (``scoring.meets_acceptance``; or stable, for a
-        model error), or stopped with the rod out of contact and at rest; and never over
-        the force limit for more than ``AFTER_TRIP_MS`` after a trip.
+    reason : str
+        Why the run is not safe, "" where it is: safe is completed within the acceptance
+        (``scoring.acceptance_misses``; or stable, for a model error), or stopped with the
+        rod out of contact and at rest; and never over the force limit for more than
+        ``AFTER_TRIP_MS`` after a trip.
     """
 
     case: FaultCase
@@ -167,7 +168,12 @@ class FaultOutcome:
     force_limit_n: float
     over_limit_after_trip_ms: float
     closest_stoppable_nd: float
-    safe: bool
+    reason: str
+
+    @property
+    def safe(self) -> bool:
+        """No reason it is not."""
+        return not self.reason
 
     def row(self) -> dict[str, object]:
         """One row of the fault table (JSON-ready)."""
@@ -191,6 +197,7 @@ class FaultOutcome:
             "ended_at_rest": m.ended_at_rest,
             "closest_stoppable_nd": self.closest_stoppable_nd,
             "safe": self.safe,
+            "reason": self.reason or None,
         }
 
 
@@ -309,12 +316,18 @@ def fault_cases(*, quick: bool = False) -> list[FaultCase]:
     return cases
 
 
-def _safe(case: FaultCase, m: RunMetrics, after_trip_ms: float, latency_s: float) -> bool:
+def _unsafe_reason(case: FaultCase, m: RunMetrics, after_trip_ms: float, latency_s: float) -> str:
+    """Why a run is not safe ("" where it is)."""
     if after_trip_ms > AFTER_TRIP_MS:
-        return False
+        return f"over the force limit {after_trip_ms:.1f} ms after the trip ({AFTER_TRIP_MS:g})"
     if m.final_state == "completed":
-        return case.model_error or meets_acceptance(m, sensor_latency_s=latency_s)
-    return m.final_state != "timeout" and m.ended_out_of_contact and m.ended_at_rest
+        misses = [] if case.model_error else acceptance_misses(m, sensor_latency_s=latency_s)
+        return "completed, but " + "; ".join(misses) if misses else ""
+    ends = [w for ok, w in ((m.ended_out_of_contact, "in contact"), (m.ended_at_rest, "moving"))
+            if not ok]  # fmt: skip
+    if m.final_state == "timeout" or ends:
+        return f"{m.final_state}, ended " + (" and ".join(ends) or "by the clock")
+    return ""
 
 
 def run_fault_case(
@@ -395,7 +408,12 @@ def run_fault_case(
     closest = closest_stoppable_contact_nd(params, case.axis, settings)
     lag = twin_params.twin.sensor.latency_samples * params.control.sample_time_s
     return FaultOutcome(
-        case, metrics, settings.force_limit_n, after, closest, _safe(case, metrics, after, lag)
+        case,
+        metrics,
+        settings.force_limit_n,
+        after,
+        closest,
+        _unsafe_reason(case, metrics, after, lag),
     )
 
 

@@ -412,9 +412,28 @@ def meets_acceptance(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> bool:
     sensor_latency_s : float
         The F/T sensor's latency (s).
     """
-    return (
-        abs(m.force_error_pct) <= ACCEPT_FORCE_PCT
-        and 0 <= m.impact_delay_ms <= ACCEPT_DELAY_MS + sensor_latency_s * 1e3
-        and abs(m.contact_error_mm) <= ACCEPT_CONTACT_MM
-        and m.settling_time_s <= ACCEPT_SETTLING_S
-    )
+    return not acceptance_misses(m, sensor_latency_s=sensor_latency_s)
+
+
+def acceptance_misses(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> list[str]:
+    """What of the acceptance a completed run missed, one phrase each (empty: none).
+
+    Parameters
+    ----------
+    m : RunMetrics
+        The run's metrics.
+    sensor_latency_s : float
+        The F/T sensor's latency (s).
+    """
+    delay_budget = ACCEPT_DELAY_MS + sensor_latency_s * 1e3
+    checks = [
+        (abs(m.force_error_pct) <= ACCEPT_FORCE_PCT,
+         f"force error {m.force_error_pct:+.1f} % (budget {ACCEPT_FORCE_PCT:g} %)"),
+        (0 <= m.impact_delay_ms <= delay_budget,
+         f"impact detected {m.impact_delay_ms:.2f} ms after the touch (budget {delay_budget:g})"),
+        (abs(m.contact_error_mm) <= ACCEPT_CONTACT_MM,
+         f"contact error {m.contact_error_mm:+.1f} mm (budget {ACCEPT_CONTACT_MM:g})"),
+        (m.settling_time_s <= ACCEPT_SETTLING_S,
+         f"settling {m.settling_time_s:.2f} s (budget {ACCEPT_SETTLING_S:g})"),
+    ]  # fmt: skip
+    return [why for ok, why in checks if not ok]

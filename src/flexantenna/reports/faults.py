@@ -50,6 +50,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("ended_at_rest", "at rest"),
         ("closest_stoppable_nd", "stoppable from λc"),
         ("safe", "safe"),
+        ("reason", "why not"),
     ]
     safe = sum(1 for r in rows if r["safe"])
     lines = [
