@@ -290,3 +290,84 @@ def test_the_served_twins_watchdog_zeroes_the_drives_after_50_ms() -> None:
     for _, s in states:
         if s.flags & ml.FLAG_WATCHDOG and 0 < s.seq_applied < seq:
             assert sent[s.seq_applied + 1] - sent[s.seq_applied] >= ml.WATCHDOG_S - 0.005
+
+
+HANG_GUARD_S = 20.0
+"""Long enough for any machine: the test checks that the client ends by itself, in the
+right state, with its files; how fast it ends is a benchmark's (``hil_link_lost``)."""
+
+
+@pytest.mark.parametrize("how", ["kill", "stop"])
+def test_a_plant_lost_mid_push_ends_the_run_link_lost_with_its_files(
+    tmp_path: Path, how: str
+) -> None:
+    """``twin serve`` killed (SIGKILL), or stopped for 200 ms (SIGSTOP), 2 s into the run
+    (stage 3): the client ends by itself with exit 3, ``link_lost`` (the plant link), its
+    summary and raw log written."""
+    import signal
+    import threading
+    import time
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    server = subprocess.Popen([*CLI, "twin", "serve", "--runs", "1", "-v"], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert server.stdout is not None and server.stderr is not None
+        ports = json.loads(server.stdout.readline())
+        started = threading.Event()
+        err = server.stderr
+
+        def watch() -> None:
+            for line in err:
+                if "run started" in line:
+                    started.set()
+
+        threading.Thread(target=watch, daemon=True).start()
+        out = tmp_path / "run"
+        cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json"]
+        for name in ("rdt", "http", "motor"):
+            cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
+        client = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert started.wait(60)
+        time.sleep(2.0)
+        if how == "kill":
+            server.kill()
+        else:
+            server.send_signal(signal.SIGSTOP)
+            time.sleep(0.2)
+            server.send_signal(signal.SIGCONT)
+        stdout, stderr = client.communicate(timeout=HANG_GUARD_S)
+    finally:
+        server.kill()
+        server.wait(timeout=10)
+    assert client.returncode == 3, stderr
+    s = json.loads(stdout)
+    assert s["final_state"] == "link_lost" and s["reaction"] == "power_off"
+    assert s["link_lost"]["link"] == "plant", s["link_lost"]
+    assert s["scored_on"].startswith("nothing: the link to the plant was lost")
+    assert "the plant link was lost" in stderr
+    for name in ("summary.json", "timeseries.parquet", "raw.parquet"):
+        assert (out / name).exists()
+
+
+def test_a_net_ft_box_that_goes_quiet_is_a_lost_sensor_link() -> None:
+    """A served twin that loses 60 % of its RDT records: some run of ticks with no new
+    record exceeds the limit, and the backend names the sensor link as lost."""
+    from flexantenna.rig.hil import HilBackend
+
+    with served("--drop", "0.6") as ports:
+        backend = HilBackend(
+            "127.0.0.1",
+            motor_port=ports["motor_port"],
+            rdt_port=ports["rdt_port"],
+            http_port=ports["http_port"],
+            max_sensor_silent_ticks=3,
+        )
+        backend.reset()
+        for _ in range(500):
+            backend.step(0.0, 0.0)
+            if backend.link_fault is not None:
+                break
+        backend.close()
+    assert backend.link_fault is not None and backend.link_fault[0] == "sensor"
+    assert "ticks" in backend.link_fault[1]

@@ -677,3 +677,57 @@ def test_why_a_fault_run_is_not_safe_names_what_it_missed() -> None:
     assert why(final_state="false_impact", ended_at_rest=False) == "false_impact, ended moving"
     assert why(final_state="force_limit") == ""
     assert "18.0 ms after the trip" in why(18.0)
+
+
+def test_a_link_lost_mid_push_ends_link_lost_with_the_drives_off(params: SystemParams) -> None:
+    """The robot stops answering in stage 3 (``LinkLostError`` from its backend): the run
+    ends ``link_lost`` at once, its trip a category-0 stop at the last sample it had, its
+    record kept; left to the robot's watchdog (the last command, then 0 V) the rod comes to
+    rest on the object no harder than the force limit, which the campaign counts safe."""
+    from flexantenna.experiments.faults import FaultCase, run_fault_case
+
+    sup, twin = _run(params, ExperimentSettings(), [Fault("link_lost", 2.0)])
+    ts = twin.sample_time_s
+    assert sup.final_state == "link_lost" and sup.stage == "done"
+    assert sup.trip is not None and sup.trip.reaction == "power_off"
+    assert sup.link_lost is not None and sup.link_lost["link"] == "motors"
+    assert "during stage force" in sup.link_lost["seen"]
+    last = sup.log.arrays()["time_s"][-1]
+    assert sup.trip.time_s == last and 2.0 - 2 * ts <= last < 2.0
+    config = controller_config(params)
+    out = run_fault_case(params, config, FaultCase("link", "wire", "azimuth", 0.7,
+                                                   faults=(Fault("link_lost", 2.0),)))  # fmt: skip
+    assert out.metrics.final_state == "link_lost" and out.metrics.ended_at_rest
+    assert out.safe, out.reason
+
+
+class _SilentSensorBackend(FaultyBackend):
+    """A backend that says its sensor link was lost once its F/T reads NaN (as the
+    Net F/T client does when the box goes silent)."""
+
+    link_fault: tuple[str, str] | None = None
+
+    def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> fa.Sample:
+        s = super().step(voltage_azimuth_v, voltage_elevation_v)
+        if not math.isfinite(s.ft[3]) and self.link_fault is None:
+            self.link_fault = ("sensor", "no record")
+        return s
+
+
+def test_a_lost_sensor_link_ends_link_lost_after_the_stop_on_the_encoders(
+    params: SystemParams,
+) -> None:
+    """The sensor goes silent in stage 3: the safety layer's stop (a retract on the
+    encoders) runs to its end, and the run is named for its cause, ``link_lost``, the trip
+    still saying what tripped."""
+    objects = [fa.place_cylinder(params, "azimuth", 0.9, theta_e_rad=TOUCH_RAD)]
+    twin = fa.DigitalTwin(params, objects, seed=0)
+    sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
+    backend = _SilentSensorBackend(twin, [Fault("nan", 2.0)])
+    fa.run_on_backend(backend, sup, max_time_s=12.0)
+    assert sup.final_state == "link_lost"
+    assert sup.trip is not None and sup.trip.state == "invalid_sensor"
+    assert sup.link_lost is not None and sup.link_lost["link"] == "sensor"
+    assert sup.retract_released
+    truth = twin.ground_truth()
+    assert not truth.in_contact[-REST_SAMPLES:, 0].any()

@@ -30,6 +30,7 @@ __all__ = [
     "FT_CHANNELS",
     "Axis",
     "Backend",
+    "LinkLostError",
     "Sample",
     "coupling_torques_nm",
     "shear_forces_n",
@@ -66,6 +67,27 @@ class Sample(NamedTuple):
     time_s: float
     encoder_counts: tuple[int, int]
     ft: tuple[float, float, float, float, float, float]
+
+
+class LinkLostError(RuntimeError):
+    """The robot stopped answering in the middle of a run: its plant, its motor link or its
+    force sensor went silent (or kept reporting a fault) for longer than the loop allows.
+
+    :func:`~flexantenna.control.loop.run_on_backend` ends the run in ``link_lost``: the
+    motors are commanded to zero (a lost plant's own watchdog zeroes them too), nothing is
+    reconnected mid-experiment.
+
+    Parameters
+    ----------
+    link : {"plant", "sensor", "motors"}
+        Which link was lost.
+    message : str
+        What was seen, for the run summary (one line).
+    """
+
+    def __init__(self, link: str, message: str) -> None:
+        super().__init__(message)
+        self.link = link
 
 
 @runtime_checkable

@@ -16,7 +16,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from .backend import Backend, Sample
+from .backend import Backend, LinkLostError, Sample
 from .errors import UserError
 
 __all__ = ["FAULT_KINDS", "Fault", "FaultKind", "FaultyBackend"]
@@ -32,6 +32,7 @@ FaultKind = Literal[
     "encoder_glitch",
     "missed_deadline",
     "voltage_limit",
+    "link_lost",
 ]
 """What goes wrong:
 
@@ -46,7 +47,9 @@ FaultKind = Literal[
 - ``encoder_glitch``: the encoder counts jump by ``magnitude`` counts;
 - ``missed_deadline``: the loop is late: each command is held for two samples and the
   controller sees the time jump;
-- ``voltage_limit``: the drives deliver at most ``magnitude`` volts.
+- ``voltage_limit``: the drives deliver at most ``magnitude`` volts;
+- ``link_lost``: the robot stops answering (a plant, a motor link or a sensor gone):
+  the first step in the window raises :class:`~flexantenna.backend.LinkLostError`.
 """
 FAULT_KINDS: tuple[FaultKind, ...] = get_args(FaultKind)
 
@@ -161,6 +164,9 @@ class FaultyBackend(Backend):
         t_next = (self._last.time_s if self._last is not None else 0.0) + self.sample_time_s
         volts = (voltage_azimuth_v, voltage_elevation_v)
         for f in self.faults:
+            if f.kind == "link_lost" and f.active(t_next):
+                self._count(f.kind)
+                raise LinkLostError("motors", f"injected: no answer from t = {t_next:.3f} s")
             if f.kind == "voltage_limit" and f.active(t_next):
                 volts = tuple(max(-f.magnitude, min(f.magnitude, v)) for v in volts)  # type: ignore[assignment]
                 self._count(f.kind)

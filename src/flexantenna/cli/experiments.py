@@ -28,7 +28,7 @@ from .common import (
     seed,
 )
 from .rig import add_free_sweep_options, rig_of, run_on_rig_cli
-from .summary import late_loop_advice, print_run
+from .summary import late_loop_advice, link_lost_line, print_run
 
 __all__ = ["add_commands"]
 
@@ -36,6 +36,7 @@ __all__ = ["add_commands"]
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..control.settings import ExperimentSettings
     from ..experiments.prepare import load_settings
+    from ..experiments.rig_run import RigRun, write_rig_run
     from ..experiments.run import run_scenario
     from ..experiments.scenario import Scenario
     from ..reports.run import write_run
@@ -76,16 +77,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         result = run_scenario(
             params_of(args), scenario, settings=settings, progress=progress_on(args)
         )
-    names = write_run(result, args.out)
+    if isinstance(result, RigRun):  # over the wire, the link lost: the controller's record
+        names = write_rig_run(result, result.raw, args.out, params_of(args))
+    else:
+        names = write_run(result, args.out)
     state = result.metrics.final_state
     status = EXIT_OK if state == "completed" else EXIT_ABORTED
     if args.json:
         print_json(result.summary)
     else:
         print(f"wrote {', '.join(names)} to {args.out}")
-        print_run(result.metrics, settings.force_n, truth=True)
+        print_run(result.metrics, settings.force_n, truth=not isinstance(result, RigRun))
         if status != EXIT_OK:
             print(f"flexantenna: the experiment ended in {state!r}", file=sys.stderr)
+    if state == "link_lost":
+        print(link_lost_line(result.summary), file=sys.stderr)
     if state == "late_loop" and args.hil is not None:  # (the twin in process is never late)
         advice = late_loop_advice(
             result.summary, settings.max_late_ticks,

@@ -83,7 +83,7 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
         The procedure.
     """
     from ..experiments.rig_run import run_on_rig, write_rig_run
-    from .summary import late_loop_advice, print_run
+    from .summary import late_loop_advice, link_lost_line, print_run
 
     params = params_of(args)
     backend = rig_of(args, params.control.sample_time_s)
@@ -98,6 +98,8 @@ def run_on_rig_cli(args: argparse.Namespace, settings: Any) -> int:
         print_run(run.metrics, settings.force_n, truth=False)
     if run.metrics.final_state == "late_loop":
         print(late_loop_advice(run.summary, settings.max_late_ticks, **rt), file=sys.stderr)
+    if run.metrics.final_state == "link_lost":
+        print(link_lost_line(run.summary), file=sys.stderr)
     return status
 
 

@@ -4,12 +4,12 @@ run on the twin, over the wire and on a rig."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from ..experiments.results import RunMetrics
 
-__all__ = ["late_loop_advice", "print_run"]
+__all__ = ["late_loop_advice", "link_lost_line", "print_run"]
 
 
 def print_run(m: RunMetrics, force_target_n: float, *, truth: bool) -> None:
@@ -123,3 +123,18 @@ def late_loop_advice(
         lines.append("  --lock-memory     keep its memory from being paged out")
     lines.append("  an idle machine   close what else runs (builds, browsers, other runs)")
     return "\n".join(lines)
+
+
+def link_lost_line(summary: dict[str, Any]) -> str:
+    """The one line a run that ended ``link_lost`` prints: which link, what was seen.
+
+    Parameters
+    ----------
+    summary : dict
+        The run's summary (its ``link_lost`` entry).
+    """
+    lost = summary.get("link_lost") or {}
+    return (
+        f"flexantenna: the {lost.get('link', '?')} link was lost: {lost.get('seen', '?')}; "
+        "the motors were commanded to zero and the run's files written"
+    )

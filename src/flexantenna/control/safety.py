@@ -41,6 +41,7 @@ REACTIONS: dict[FinalState, Reaction] = {
     "sensor_stale": "retract_then_off",
     "unexpected_load": "retract_then_off",
     "estimate_inconsistent": "retract_then_off",
+    "link_lost": "power_off",
 }
 """The stop of each state that is not a plain retract (category 2)."""
 

@@ -68,6 +68,7 @@ FinalState = Literal[
     "estimate_inconsistent",
     "target_not_reached",
     "retract_failed",
+    "link_lost",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)

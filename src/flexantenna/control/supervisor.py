@@ -116,6 +116,9 @@ class Supervisor:
         self._prev_angles, self._prev_t = (0.0, 0.0), 0.0
         self._rest_counts: tuple[int, int] = (0, 0)
         self._sample: Sample | None = None
+        self.link_lost: dict[str, str] | None = None
+        """When a link was lost (``link_lost``): ``link`` (which) and ``seen`` (what, and
+        during which stage or stop); None: none was."""
 
     # ------------------------------------------------------------- what the run found
     @property
@@ -356,6 +359,32 @@ class Supervisor:
             self._act(self._current.tick(ctx, m, tau), m)
         ctx.prev_angle_rad = angles[k]
         return self._drive_and_log(m)
+
+    def lose_link(self, link: str, why: str, *, stopped: bool = False) -> None:
+        """A link to the robot was lost: the run ends ``link_lost`` now.
+
+        Parameters
+        ----------
+        link : str
+            Which link (``plant``, ``sensor``, ``motors``).
+        why : str
+            What was seen (one line, for the summary).
+        stopped : bool
+            The run already stopped on its own (the safety layer's stop on the encoders
+            after a silent sensor): its trip stays as it was, the final state names the
+            cause.  False: the run is cut off here, its drives off (the robot's watchdog
+            zeroes them where the command cannot reach it).
+        """
+        ctx = self.ctx
+        before = ctx.trip.state if ctx.trip is not None else f"stage {self.step_label}"
+        self.link_lost = {"link": link, "seen": f"{why}, during {before}"}
+        if not stopped:
+            t = self._sample.time_s if self._sample is not None else 0.0
+            ctx.trip = Trip("link_lost", "power_off", ctx.sample_index, t, math.nan, math.nan)
+            if not self._ended:
+                self._current.exit(ctx)
+                self._ended = True
+        ctx.final_state = "link_lost"
 
     def _drive_and_log(self, m: Measure) -> tuple[float, float]:
         """Both inner loops, each compensating its own measured coupling torque; the

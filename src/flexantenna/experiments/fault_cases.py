@@ -61,7 +61,7 @@ class FaultCase:
     name : str
         What goes wrong.
     family : str
-        ``sensor``, ``object``, ``model``, ``actuator`` or ``geometry``.
+        ``sensor``, ``object``, ``model``, ``actuator``, ``wire`` or ``geometry``.
     axis : {"azimuth", "elevation"}
         The axis that sweeps.
     contact_nd : float or None
@@ -171,6 +171,7 @@ def _kinds(axis: Axis, lc: float) -> list[FaultCase]:
             "actuator",
             faults=(f("voltage_limit", 1.1, magnitude=0.5),),
         ),
+        case("link lost, stage 3", "wire", faults=(f("link_lost", 2.0),)),
         case("object removed, stage 2", "object", remove_at_s=0.8),
         case("object removed, stage 3", "object", remove_at_s=2.0),
         case("object appears during the sweep", "object", appear_at_s=0.35),

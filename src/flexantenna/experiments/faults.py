@@ -25,6 +25,7 @@ from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
 from ..faults import FaultyBackend
 from ..params import SystemParams
+from ..rig.motorlink import WATCHDOG_S
 from ..twin import DigitalTwin, place_cylinder
 from .fault_cases import FaultCase, fault_cases
 from .prepare import calibrated_params, collect_series, controller_config, max_run_time_s
@@ -44,6 +45,10 @@ __all__ = [
 AFTER_TRIP_MS = 2.0
 """The safety goal: after a trip, the 1 ms-averaged true force is back under the limit
 within 2 ms."""
+
+AFTER_LINK_LOST_S = 0.5
+"""A run that lost its link is scored this long after the robot's watchdog zeroed the
+drives (the rod left to itself)."""
 
 
 @dataclass(frozen=True)
@@ -109,10 +114,23 @@ class FaultOutcome:
         }
 
 
-def _unsafe_reason(case: FaultCase, m: RunMetrics, after_trip_ms: float, latency_s: float) -> str:
+def _unsafe_reason(
+    case: FaultCase,
+    m: RunMetrics,
+    after_trip_ms: float,
+    latency_s: float,
+    end_force_n: float = 0.0,
+    limit_n: float = 0.0,
+) -> str:
     """Why a run is not safe ("" where it is)."""
     if after_trip_ms > AFTER_TRIP_MS:
         return f"over the force limit {after_trip_ms:.1f} ms after the trip ({AFTER_TRIP_MS:g})"
+    if m.final_state == "link_lost":  # no command reaches the robot: its watchdog turns the
+        if not m.ended_at_rest:  # drives off, and the rod may rest on the object as it
+            return "link_lost, the rod still moving with the drives off"  # pushed it
+        if end_force_n > limit_n:
+            return f"link_lost, resting on the object at {end_force_n:.3f} N (> {limit_n:g})"
+        return ""
     if m.final_state == "completed":
         misses = [] if case.model_error else acceptance_misses(m, sensor_latency_s=latency_s)
         return "completed, but " + "; ".join(misses) if misses else ""
@@ -189,6 +207,11 @@ def run_fault_case(
         max_time_s=max_run_time_s(params, settings),
         on_tick=change,
     )
+    if sup.final_state == "link_lost":  # the robot's watchdog: the last command, then 0 V
+        last = sup.log.arrays()
+        volts = (float(last["voltage_azimuth_v"][-1]), float(last["voltage_elevation_v"][-1]))
+        twin.left_alone(WATCHDOG_S, volts)
+        twin.left_alone(AFTER_LINK_LOST_S)
     truth = twin.ground_truth()
     series = collect_series(sup, truth, case.axis)
     metrics, _ = score_run(
@@ -200,14 +223,9 @@ def run_fault_case(
     )
     closest = closest_stoppable_contact_nd(params, case.axis, settings)
     lag = twin_params.twin.sensor.latency_samples * params.control.sample_time_s
-    return FaultOutcome(
-        case,
-        metrics,
-        settings.force_limit_n,
-        after,
-        closest,
-        _unsafe_reason(case, metrics, after, lag),
-    )
+    end_force = float(truth.contact_force_mean_n[-1, k])
+    why = _unsafe_reason(case, metrics, after, lag, end_force, settings.force_limit_n)
+    return FaultOutcome(case, metrics, settings.force_limit_n, after, closest, why)
 
 
 def run_faults(

@@ -26,6 +26,7 @@ from ..rig.rtloop import realtime
 from ..twin import GroundTruth
 from .prepare import collect_series, designed_and_calibrated, max_run_time_s
 from .results import RunResult
+from .rig_run import RigRun, rig_run_of
 from .scenario import Scenario
 from .scoring import score_run
 from .serve import truth_from_arrays
@@ -67,8 +68,12 @@ def run_hil(
     stall: tuple[float, float] | None = None,
     priority: int | None = None,
     lock_memory: bool = False,
-) -> RunResult:
+) -> RunResult | RigRun:
     """Run the experiment on the plant at ``host`` and score it on its ground truth.
+
+    A run whose link to the plant was lost (``link_lost``) is not scored: the plant may be
+    gone with its ground truth.  It is returned as a rig's run, the controller's own
+    measurements (:class:`~.rig_run.RigRun`), at once.
 
     Parameters
     ----------
@@ -89,7 +94,12 @@ def run_hil(
     """
     settings = settings if settings is not None else ExperimentSettings()
     backend = HilBackend(
-        host, motor_port=motor_port, rdt_port=rdt_port, http_port=http_port, stall=stall
+        host,
+        motor_port=motor_port,
+        rdt_port=rdt_port,
+        http_port=http_port,
+        stall=stall,
+        max_sensor_silent_ticks=settings.max_late_ticks,
     )
     info = backend.query()
     sc = info.get("scenario")
@@ -112,6 +122,11 @@ def run_hil(
         for note in notes:
             logger.info("real time: %s", note)
         run_on_backend(backend, supervisor, max_time_s=max_run_time_s(params, settings))
+    if supervisor.final_state == "link_lost":
+        why = "nothing: the link to the plant was lost, and its ground truth with it"
+        return rig_run_of(
+            params, settings, supervisor, backend, f"hil {host}", calibrated_here, why
+        )
     truth_all = truth_from_arrays(backend.fetch_truth())
     times = np.asarray(supervisor.log.columns.get("time_s", []), dtype=float)
     truth = _rows_seen(truth_all, times, ts)

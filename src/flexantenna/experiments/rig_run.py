@@ -32,7 +32,14 @@ from .prepare import controller_config, max_run_time_s
 from .results import RAW_COLUMNS, RunMetrics
 from .scoring import controller_metrics
 
-__all__ = ["NO_TRUTH", "RigRun", "calibrate_on_rig", "run_on_rig", "write_rig_run"]
+__all__ = [
+    "NO_TRUTH",
+    "RigRun",
+    "calibrate_on_rig",
+    "rig_run_of",
+    "run_on_rig",
+    "write_rig_run",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -93,6 +100,10 @@ class RigRun:
         The controller's record, one row per tick.
     loop : dict
         The loop's timing and the sensor's losses, when the backend reports them.
+    scored_on : str
+        Why nothing was scored on a ground truth.
+    raw : list of tuple
+        The backend's raw record (:data:`~.results.RAW_COLUMNS`), where it keeps one.
     """
 
     axis: Axis
@@ -101,12 +112,14 @@ class RigRun:
     metrics: RunMetrics
     log: dict[str, FloatArray]
     loop: dict[str, Any] = field(default_factory=dict)
+    scored_on: str = NO_TRUTH
+    raw: list[tuple[float, ...]] = field(default_factory=list)
 
     @property
     def summary(self) -> dict[str, Any]:
         """``summary.json``: what was run, the metrics, the loop."""
         return {
-            "scored_on": NO_TRUTH,
+            "scored_on": self.scored_on,
             "backend": self.backend,
             "axis": self.axis,
             "force_target_n": self.settings.force_n,
@@ -152,12 +165,46 @@ def run_on_rig(
     sup = Supervisor(config, settings, axis=axis)
     with realtime(priority=priority, lock_memory=lock_memory):
         run_on_backend(backend, sup, max_time_s=max_run_time_s(params, settings))
+    return rig_run_of(params, settings, sup, backend, type(backend).__name__, False)
+
+
+def rig_run_of(
+    params: SystemParams,
+    settings: ExperimentSettings,
+    sup: Supervisor,
+    backend: Backend,
+    name: str,
+    calibrated_here: bool,
+    scored_on: str = NO_TRUTH,
+) -> RigRun:
+    """A finished run as the controller measured it (no ground truth).
+
+    Parameters
+    ----------
+    params : SystemParams
+        The robot, with the threshold used.
+    settings : ExperimentSettings
+        The procedure.
+    sup : Supervisor
+        The controller after the run.
+    backend : Backend
+        The robot it ran on (its timing and raw record, where it keeps them).
+    name : str
+        The backend's name for the summary.
+    calibrated_here : bool
+        Whether the threshold was calibrated for this run.
+    scored_on : str
+        Why nothing was scored on a ground truth.
+    """
     metrics = controller_metrics(
-        params, settings, sup, calibrated_here=False, estimate=scored_estimate(sup)
+        params, settings, sup, calibrated_here=calibrated_here, estimate=scored_estimate(sup)
     )
     timing = getattr(backend, "timing", None)
     loop = dict(timing()) if callable(timing) else {}
-    return RigRun(axis, settings, type(backend).__name__, metrics, sup.log.arrays(), loop)
+    if sup.link_lost is not None:
+        loop["link_lost"] = sup.link_lost
+    raw = list(getattr(backend, "raw", None) or [])
+    return RigRun(sup.axis, settings, name, metrics, sup.log.arrays(), loop, scored_on, raw)
 
 
 def write_rig_run(

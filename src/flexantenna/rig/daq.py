@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..backend import Backend, Sample
+from ..backend import Backend, LinkLostError, Sample
 from ..errors import UserError
 from ..params.hardware import HardwareParams
 from .atical import SensorCalibration, read_calibration
@@ -222,16 +222,20 @@ class DaqBackend(Backend):
             The two amplifier commands (V), clipped to ``voltage_limit_v``.
         """
         lim = self.hw.voltage_limit_v
-        self._ao.write([float(np.clip(voltage_azimuth_v, -lim, lim)),
-                        float(np.clip(voltage_elevation_v, -lim, lim))])  # fmt: skip
-        if self.calibration is not None:
-            self._volts = self._read_gauges()
-        else:
-            late = self._clock.wait_for_next_sample_clock(timeout=10 * self._ts)
-            self.late += int(bool(late))
-            self._watchdog.reset_timer()
-        self._k += 1
-        return self._sample()
+        try:
+            self._ao.write([float(np.clip(voltage_azimuth_v, -lim, lim)),
+                            float(np.clip(voltage_elevation_v, -lim, lim))])  # fmt: skip
+            if self.calibration is not None:
+                self._volts = self._read_gauges()
+            else:
+                late = self._clock.wait_for_next_sample_clock(timeout=10 * self._ts)
+                self.late += int(bool(late))
+                self._watchdog.reset_timer()
+            self._k += 1
+            return self._sample()
+        except Exception as exc:  # the device gone, its clock stopped: the run cannot go on
+            why = f"NI-DAQmx at sample {self._k}: {exc}".replace("\n", " ")
+            raise LinkLostError("motors", why) from exc
 
     def close(self) -> None:
         """0 V, amplifiers disabled, tasks released; idempotent."""

@@ -8,6 +8,12 @@ counted as late ticks, the plant holding the last voltages meanwhile.  A sensor 
 sensor that stops, or a record that is not the plant's current sample is not hidden:
 the F/T reading becomes NaN (the safety layer trips ``invalid_sensor``) or repeats (it
 trips ``sensor_stale``).
+
+A plant that sends no state for ``STATE_TIMEOUT_S`` in the middle of a run is lost
+(:class:`~flexantenna.backend.LinkLostError`: the run ends ``link_lost``, the motors commanded
+to zero); a Net F/T box that sends no new record, or only faults, for more than
+``max_sensor_silent_ticks`` ticks is a lost sensor link (:attr:`HilBackend.link_fault`: the
+safety layer's stop on the encoders runs, and the run ends ``link_lost``).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..backend import Backend, Sample
+from ..backend import Backend, LinkLostError, Sample
 from ..errors import UserError
 from . import motorlink as ml
 from .netft import NetFTClient, NetFTConfig, NetFTError
@@ -54,6 +60,14 @@ class HilBackend(Backend):
     stall : tuple of float, optional
         Fault injection: ``(every_s, for_s)``, the controller stalls (sleeps) for ``for_s``
         seconds once every ``every_s`` seconds of the plant's time.
+    max_sensor_silent_ticks : int
+        Ticks in a row without a new, fault-free Net F/T record beyond which the sensor's
+        link counts as lost (the run's ``max_late_ticks``).
+
+    Attributes
+    ----------
+    link_fault : tuple of str or None
+        ``(link, what was seen)`` once a link was lost in this run (None: none was).
     """
 
     def __init__(
@@ -65,8 +79,12 @@ class HilBackend(Backend):
         http_port: int,
         rotation: Any = None,
         stall: tuple[float, float] | None = None,
+        max_sensor_silent_ticks: int = 3,
     ) -> None:
         self._stall = stall
+        self._max_silent = max_sensor_silent_ticks
+        self._silent = 0
+        self.link_fault: tuple[str, str] | None = None
         self._next_stall = stall[0] if stall else math.inf
         self.host = host
         self.motor_address = (host, motor_port)
@@ -136,6 +154,7 @@ class HilBackend(Backend):
             if msg is not None and msg[0] == "FAI1":
                 self.info = msg[1]  # type: ignore[assignment]
         self._last = None
+        self._silent, self.link_fault = 0, None
         self._t0 = time.monotonic()
         return self._next_sample()
 
@@ -173,9 +192,9 @@ class HilBackend(Backend):
             except (TimeoutError, BlockingIOError):
                 if state is not None:
                     break
-                raise HilError(
-                    f"the plant at {self.host} sent no state for {STATE_TIMEOUT_S * 1e3:g} ms"
-                ) from None
+                return self._lost(f"sent no state for {STATE_TIMEOUT_S * 1e3:g} ms")
+            except ConnectionRefusedError:  # the plant's port is closed: it is gone
+                return self._lost("refuses (its port is closed)")
             msg = ml.decode(data)
             if msg is None or msg[0] != "FAS1":
                 continue
@@ -191,6 +210,23 @@ class HilBackend(Backend):
         ft = self._pair(state)
         counts = (int(state.counts[0]), int(state.counts[1]))
         return Sample(state.time_s, counts, ft)
+
+    def _lost(self, seen: str) -> Sample:
+        t = self._last.time_s if self._last is not None else 0.0
+        why = f"the plant at {self.host} {seen} (at t = {t:.3f} s)"
+        self.link_fault = ("plant", why)
+        raise LinkLostError("plant", why)
+
+    def _sensor_health(self, fresh: bool, state: ml.State, seen: str) -> None:
+        """Count the ticks without a new, fault-free record; past the limit the sensor's
+        link is lost (noted once, for the run's end)."""
+        self._silent = 0 if fresh else self._silent + 1
+        if self._silent > self._max_silent and self.link_fault is None:
+            self.link_fault = (
+                "sensor",
+                f"the Net F/T at {self.host}: {seen} for {self._silent} ticks "
+                f"(at t = {state.time_s:.3f} s; at most {self._max_silent} allowed)",
+            )
 
     def _tick_head(self, state: ml.State) -> tuple[float, ...]:
         last = self.compute_s[-1] if self.compute_s else math.nan
@@ -209,10 +245,12 @@ class HilBackend(Backend):
         self.paired.append(ahead == 0)
         try:
             r = self.sensor.read()
-        except NetFTError:
+        except NetFTError as exc:
             self.sensor_faults += 1
+            self._sensor_health(False, state, str(exc).split(": ", 1)[-1])
             self.raw.append((*self._tick_head(state), math.nan, *NAN6))
             return NAN6
+        self._sensor_health(r.fresh, state, "no new record")
         self.sensor_age_s.append(r.age_s)
         self.raw.append((*self._tick_head(state), r.rdt_sequence, *r.counts))
         f = r.ft

@@ -239,6 +239,25 @@ class DigitalTwin(Backend):
         """Deactivate: the twin takes no more steps until :meth:`reset` (its record stays)."""
         self._active = False
 
+    def left_alone(self, duration_s: float, volts: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Go on after :meth:`close` with no controller: the robot holds ``volts`` for
+        ``duration_s`` (what its own watchdog applies once its controller is gone); the
+        record goes on with it.
+
+        Parameters
+        ----------
+        duration_s : float
+            How long (s).
+        volts : tuple of float
+            The two motor voltages (V).
+        """
+        active, self._active = self._active, True
+        try:
+            for _ in range(round(duration_s / self.sample_time_s)):
+                self.step(*volts)
+        finally:
+            self._active = active
+
     def step(self, voltage_azimuth_v: float, voltage_elevation_v: float) -> Sample:
         """Hold the voltages for one sample time and return the next sample.
 
