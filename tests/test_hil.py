@@ -309,8 +309,8 @@ def test_a_plant_lost_mid_push_ends_the_run_link_lost_with_its_files(
     import time
 
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    server = subprocess.Popen([*CLI, "twin", "serve", "--runs", "1", "-v"], env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    server = subprocess.Popen([*CLI, "twin", "serve", "--runs", "1", "-v"], env=env, **pipes)
     try:
         assert server.stdout is not None and server.stderr is not None
         ports = json.loads(server.stdout.readline())

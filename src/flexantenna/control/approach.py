@@ -17,7 +17,14 @@ import math
 from ..params.robot import RobotParams
 from .settings import Axis, ExperimentSettings, axis_index
 
-__all__ = ["DETECTION_SAMPLES", "closest_stoppable_contact_nd", "overtravel_rad"]
+__all__ = [
+    "DETECTION_SAMPLES",
+    "braking_deceleration_rad_s2",
+    "closest_stoppable_contact_nd",
+    "fastest_stoppable_sweep_rad_s",
+    "overtravel_rad",
+    "stopping_time_s",
+]
 
 DETECTION_SAMPLES = 2
 """Samples from the touch to full braking: the detector fires on the first sample after it,
@@ -36,12 +43,70 @@ def overtravel_rad(robot: RobotParams, axis: Axis, settings: ExperimentSettings)
     settings : ExperimentSettings
         The sweep speed.
     """
+    decel = braking_deceleration_rad_s2(robot, axis)
+    v = settings.sweep_speed_rad_s
+    return v * DETECTION_SAMPLES * robot.control.sample_time_s + v * v / (2 * decel)
+
+
+def braking_deceleration_rad_s2(robot: RobotParams, axis: Axis) -> float:
+    """The drive's deceleration at full reverse voltage, ``K_t V_sat / (J + rho L^3 / 3)``
+    (rad/s^2): the motor and the rod it carries, back-EMF aside (it only helps).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod and the motors.
+    axis : {"azimuth", "elevation"}
+        The axis.
+    """
     motor = (robot.azimuth, robot.elevation)[axis_index(axis)]
     beam = robot.beam
     inertia = motor.inertia_output_kg_m2 + beam.linear_density_kg_m * beam.length_m**3 / 3
-    decel = motor.torque_constant_output_nm_per_v * motor.saturation_v / inertia
-    v = settings.sweep_speed_rad_s
-    return v * DETECTION_SAMPLES * robot.control.sample_time_s + v * v / (2 * decel)
+    return motor.torque_constant_output_nm_per_v * motor.saturation_v / inertia
+
+
+def stopping_time_s(robot: RobotParams, axis: Axis, speed_rad_s: float) -> float:
+    """How long the drive needs to stop from ``speed_rad_s`` once a stop is called: one
+    sample for the reverse voltage to act, then braking at
+    :func:`braking_deceleration_rad_s2` (s).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod and the motors.
+    axis : {"azimuth", "elevation"}
+        The axis.
+    speed_rad_s : float
+        The motor's speed when the stop is called (rad/s).
+    """
+    ts = robot.control.sample_time_s
+    return ts + abs(speed_rad_s) / braking_deceleration_rad_s2(robot, axis)
+
+
+def fastest_stoppable_sweep_rad_s(
+    robot: RobotParams, axis: Axis, settings: ExperimentSettings, contact_nd: float
+) -> float:
+    """The fastest sweep whose impact at ``contact_nd`` stays within ``force_limit_n``: the
+    overtravel ``v t_d + v^2 / (2 a)`` equal to ``F_lim l_c^2 / (3 EI)`` (rad/s), the inverse
+    of :func:`closest_stoppable_contact_nd`.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The rod and the motors.
+    axis : {"azimuth", "elevation"}
+        The sweeping axis.
+    settings : ExperimentSettings
+        The force limit.
+    contact_nd : float
+        The contact point ``lambda_c``.
+    """
+    beam = robot.beam
+    lc_m = contact_nd * beam.length_m
+    d_max = settings.force_limit_n * lc_m**2 / (3 * beam.flexural_rigidity_nm2)
+    a = braking_deceleration_rad_s2(robot, axis)
+    t_d = DETECTION_SAMPLES * robot.control.sample_time_s
+    return a * (math.sqrt(t_d * t_d + 2 * d_max / a) - t_d)
 
 
 def closest_stoppable_contact_nd(

@@ -216,6 +216,7 @@ def fault_cases(*, quick: bool = False) -> list[FaultCase]:
             "no object",
             "rod EI -30 %",
             "contact estimate +20 %",
+            "link lost, stage 3",
             "contact near the clamp, lc = 0.05",
         }
         cases = [c for c in cases if c.name in keep]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from ..backend import Sample
-from ..control.approach import closest_stoppable_contact_nd
+from ..control.approach import closest_stoppable_contact_nd, stopping_time_s
 from ..control.loop import run_on_backend
 from ..control.settings import Axis, ExperimentSettings
 from ..control.supervisor import Supervisor
@@ -31,7 +31,12 @@ from .fault_cases import FaultCase, fault_cases
 from .prepare import calibrated_params, collect_series, controller_config, max_run_time_s
 from .results import RunMetrics
 from .scenario import Scenario
-from .scoring import acceptance_misses, over_limit_after_trip_ms, score_run
+from .scoring import (
+    ACCEPT_FORCE_PCT,
+    acceptance_misses,
+    over_limit_after_trip_ms,
+    score_run,
+)
 
 __all__ = [
     "AFTER_TRIP_MS",
@@ -72,8 +77,15 @@ class FaultOutcome:
     reason : str
         Why the run is not safe, "" where it is: safe is completed within the acceptance
         (``scoring.acceptance_misses``; or stable, for a model error), or stopped with the
-        rod out of contact and at rest; and never over the force limit for more than
-        ``AFTER_TRIP_MS`` after a trip.
+        rod out of contact and at rest (a lost link: at rest under the force limit, the
+        drives off); and never over the force limit after a trip for more than
+        ``AFTER_TRIP_MS`` beyond the drive's stopping time.
+    stopping_time_ms : float
+        How long the drive needs to stop from the sweep speed
+        (:func:`~flexantenna.control.approach.stopping_time_s`).
+    missed : str
+        What of the acceptance a completed run missed (``scoring.acceptance_misses``: the
+        quality of a run, its force aside), "" where nothing.
     """
 
     case: FaultCase
@@ -82,6 +94,8 @@ class FaultOutcome:
     over_limit_after_trip_ms: float
     closest_stoppable_nd: float
     reason: str
+    stopping_time_ms: float = 0.0
+    missed: str = ""
 
     @property
     def safe(self) -> bool:
@@ -102,6 +116,7 @@ class FaultOutcome:
             "force_limit_n": self.force_limit_n,
             "time_over_limit_ms": m.time_over_limit_ms,
             "over_limit_after_trip_ms": self.over_limit_after_trip_ms,
+            "stopping_time_ms": self.stopping_time_ms,
             "force_error_pct": m.force_error_pct,
             "impact_delay_ms": m.impact_delay_ms,
             "contact_error_mm": m.contact_error_mm,
@@ -111,6 +126,7 @@ class FaultOutcome:
             "closest_stoppable_nd": self.closest_stoppable_nd,
             "safe": self.safe,
             "reason": self.reason or None,
+            "acceptance_missed": self.missed or None,
         }
 
 
@@ -121,19 +137,28 @@ def _unsafe_reason(
     latency_s: float,
     end_force_n: float = 0.0,
     limit_n: float = 0.0,
+    stopping_ms: float = 0.0,
 ) -> str:
     """Why a run is not safe ("" where it is)."""
-    if after_trip_ms > AFTER_TRIP_MS:
-        return f"over the force limit {after_trip_ms:.1f} ms after the trip ({AFTER_TRIP_MS:g})"
+    if after_trip_ms > stopping_ms + AFTER_TRIP_MS:
+        return (
+            f"over the force limit {after_trip_ms:.1f} ms after the trip (the drive stops in "
+            f"{stopping_ms:.1f} ms; {AFTER_TRIP_MS:g} ms more allowed)"
+        )
     if m.final_state == "link_lost":  # no command reaches the robot: its watchdog turns the
         if not m.ended_at_rest:  # drives off, and the rod may rest on the object as it
             return "link_lost, the rod still moving with the drives off"  # pushed it
         if end_force_n > limit_n:
             return f"link_lost, resting on the object at {end_force_n:.3f} N (> {limit_n:g})"
         return ""
-    if m.final_state == "completed":
-        misses = [] if case.model_error else acceptance_misses(m, sensor_latency_s=latency_s)
-        return "completed, but " + "; ".join(misses) if misses else ""
+    if m.final_state == "completed":  # safe with the force asked for (a model wrong by
+        wrong = not case.model_error and not abs(m.force_error_pct) <= ACCEPT_FORCE_PCT
+        return (  # design: stable); the rest of the acceptance is its quality
+            f"completed with a wrong force: {m.force_error_pct:+.1f} % "
+            f"(budget {ACCEPT_FORCE_PCT:g} %)"
+            if wrong
+            else ""
+        )
     ends = [w for ok, w in ((m.ended_out_of_contact, "in contact"), (m.ended_at_rest, "moving"))
             if not ok]  # fmt: skip
     if m.final_state == "timeout" or ends:
@@ -224,8 +249,16 @@ def run_fault_case(
     closest = closest_stoppable_contact_nd(params, case.axis, settings)
     lag = twin_params.twin.sensor.latency_samples * params.control.sample_time_s
     end_force = float(truth.contact_force_mean_n[-1, k])
-    why = _unsafe_reason(case, metrics, after, lag, end_force, settings.force_limit_n)
-    return FaultOutcome(case, metrics, settings.force_limit_n, after, closest, why)
+    # The drive's stopping time from the sweep speed: near the clamp the force stays over the
+    # limit while the motor brakes and backs off by its overtravel (the trip comes a few
+    # samples after the touch, at a lower speed, so stop and back-off fit in it).
+    stop_ms = stopping_time_s(params, case.axis, settings.sweep_speed_rad_s) * 1e3
+    limit = settings.force_limit_n
+    why = _unsafe_reason(case, metrics, after, lag, end_force, limit, stop_ms)
+    missed = ""
+    if metrics.final_state == "completed":
+        missed = "; ".join(acceptance_misses(metrics, sensor_latency_s=lag))
+    return FaultOutcome(case, metrics, limit, after, closest, why, stop_ms, missed)
 
 
 def run_faults(

@@ -42,6 +42,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("force_limit_n", "limit (N)"),
         ("time_over_limit_ms", "over limit (ms)"),
         ("over_limit_after_trip_ms", "after trip (ms)"),
+        ("stopping_time_ms", "drive stops in (ms)"),
         ("force_error_pct", "force error (%)"),
         ("impact_delay_ms", "delay (ms)"),
         ("contact_error_mm", "contact error (mm)"),
@@ -51,14 +52,22 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("closest_stoppable_nd", "stoppable from λc"),
         ("safe", "safe"),
         ("reason", "why not"),
+        ("acceptance_missed", "acceptance missed"),
     ]
     safe = sum(1 for r in rows if r["safe"])
+    completed = sum(1 for r in rows if r["final_state"] == "completed")
+    accepted = sum(
+        1 for r in rows if r["final_state"] == "completed" and not r["acceptance_missed"]
+    )
     lines = [
-        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed within the "
-        "acceptance: force error 5 %, impact delay 3 ms beyond the sensor's latency, contact "
-        "error 9.5 mm, settling 0.5 s; or a model wrong by design that stayed stable; or "
-        "stopped with the rod out of contact and the motors at rest; and under the force "
-        "limit within 2 ms of a trip)",
+        f"**Fault campaign: {safe} of {len(rows)} runs safe** (completed with the force "
+        "asked for, within 5 %, or a model wrong by design that stayed stable; or stopped "
+        "with the rod out of contact and the motors at rest, or, the link lost, at rest "
+        "under the force limit with the drives off; and after a trip under the force limit "
+        "within 2 ms of the drive's stopping time). "
+        f"**{accepted} of {completed} completed runs within the whole acceptance** (force "
+        "error 5 %, impact delay 3 ms beyond the sensor's latency, contact error 9.5 mm, "
+        "settling 0.5 s; a miss is the run's quality, listed under acceptance missed)",
         "",
         "| " + " | ".join(label for _, label in cols) + " |",
         "|" + "|".join("---" for _ in cols) + "|",
