@@ -422,7 +422,9 @@ def test_a_compliance_that_may_hold_a_soft_object_is_integrated_over_it(
     assert abs(f.contact_m - comp) > abs(plain.contact_m - comp)
 
 
-PROBE = ExperimentSettings(force_n=0.1, probe_force_n=0.6, probe_average_s=0.3)
+PROBE = ExperimentSettings(
+    force_n=0.1, probe_force_n=0.6, probe_average_s=0.3, release_at_end=False
+)  # (the probe's tests read the contact the run ends on)
 
 
 @pytest.fixture(scope="module")

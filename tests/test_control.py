@@ -301,15 +301,16 @@ def test_default_experiment_meets_the_acceptance(params: SystemParams, seed: int
     result = run_scenario(params, Scenario(seed=seed))
     _check(result.summary, settling=True)
     truth = result.truth
-    # Stage by stage against the ground truth.
-    assert truth.in_contact[-1, 0] and not truth.in_contact[:, 1].any()
+    # Stage by stage against the ground truth; released at the end.
+    assert not truth.in_contact[-1, 0] and not truth.in_contact[:, 1].any()
     stage = result.series["stage"]
     t = result.series["time_s"]
     t_true = truth.first_contact_s[0]
     assert t_true is not None
     first_hold = t[np.argmax(stage == 2)]
     assert t_true <= first_hold <= t_true + ACCEPT_DELAY_MS / 1e3
-    assert np.all(result.series["true_in_contact"][stage >= 3] > 0.5)
+    assert np.all(result.series["true_in_contact"][stage == 3] > 0.5)
+    assert result.metrics.ended_out_of_contact and math.isfinite(result.metrics.bias_drift_n)
 
 
 @pytest.mark.parametrize(

@@ -324,7 +324,10 @@ def test_a_plant_lost_mid_push_ends_the_run_link_lost_with_its_files(
 
         threading.Thread(target=watch, daemon=True).start()
         out = tmp_path / "run"
-        cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json"]
+        out.mkdir()
+        (out / "settings.toml").write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+        cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json", *RT_ARGS]
+        cmd += ["--settings", str(out / "settings.toml")]
         for name in ("rdt", "http", "motor"):
             cmd += [f"--{name}-port", str(ports[f"{name}_port"])]
         client = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -198,7 +198,11 @@ def test_the_default_procedure_is_the_papers_and_a_procedure_serves_many_runs(
 ) -> None:
     settings = ExperimentSettings(force_s=0.3)
     procedure = paper_procedure(settings)
-    assert [s.stage.kind for s in procedure.steps] == ["tare", "sweep", "hold", "force"]
+    kinds = [s.stage.kind for s in procedure.steps]
+    assert kinds == ["tare", "sweep", "hold", "force", "retract", "tare"]
+    assert [s.label for s in procedure.steps][4:] == ["release", "retare"]
+    paper = paper_procedure(dataclasses.replace(settings, release_at_end=False))
+    assert [s.stage.kind for s in paper.steps] == ["tare", "sweep", "hold", "force"]
     obj = place_cylinder(params, "azimuth", CONTACT_ND, theta_e_rad=0.08)
     runs = []
     for given in (None, procedure, procedure):

@@ -778,3 +778,48 @@ def test_the_drives_stopping_time_bounds_the_twins_braking(beam_name: str) -> No
         a = twin.ground_truth().motor_angle_rad[n0 - 1 :, k]
         stopped_after_s = int(np.argmax(np.diff(a) <= 0)) * ts
         assert 0 < stopped_after_s <= stopping_time_s(p, axis, speed)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("axis", "lc"), [("azimuth", 0.4), ("elevation", 0.8)])
+def test_the_release_tares_again_without_changing_what_stage_3_scored(
+    params: SystemParams, axis: str, lc: float
+) -> None:
+    """A run that releases the object at the end and tares again: the rod ends free, the
+    drift is measured, and every stage-3 metric is the one the same run scores without the
+    release (the scoring sees stage 3's record only); the nominal sensor's drift stays
+    inside its budget."""
+    from flexantenna.experiments import run_scenario
+
+    p, _ = calibrated_params(SystemParams(), axis=axis)  # type: ignore[arg-type]
+    sc = fa.Scenario(axis=axis, contact_nd=lc)  # type: ignore[arg-type]
+    released = run_scenario(p, sc, settings=ExperimentSettings()).metrics
+    pushing = run_scenario(p, sc, settings=ExperimentSettings(release_at_end=False)).metrics
+    assert released.final_state == pushing.final_state == "completed"
+    assert released.ended_out_of_contact and not pushing.ended_out_of_contact
+    for name in ("force_error_pct", "settling_time_s", "ripple_n", "contact_error_mm"):
+        assert getattr(released, name) == pytest.approx(getattr(pushing, name), rel=1e-9)
+    assert math.isnan(pushing.bias_drift_n) and math.isnan(pushing.drift_force_error_pct)
+    assert math.isfinite(released.bias_drift_n) and math.isfinite(released.bias_drift_nm)
+    # The shear, its drift taken out, reads the force the twin says stage 3 ended with.
+    assert released.drift_force_error_pct == pytest.approx(released.force_error_pct, abs=5.0)
+
+
+def test_a_drift_that_made_the_run_push_wrong_ends_sensor_drift(params: SystemParams) -> None:
+    """The fault campaign's ten-fold bias drift at elevation lc 0.9: the drifted shear
+    picked the wrong candidate of the ring and the run completed 23 % off in force; after
+    the release the second tare measures the drift, the shear with it taken out reads the
+    wrong force, and the run ends ``sensor_drift``, rod free and at rest."""
+    from flexantenna.experiments.fault_cases import fault_cases
+    from flexantenna.experiments.faults import run_fault_case
+
+    p, _ = calibrated_params(SystemParams(), axis="elevation")
+    case = next(
+        c for c in fault_cases()
+        if c.name == "bias drift x10" and c.axis == "elevation" and c.contact_nd == 0.9
+    )  # fmt: skip
+    out = run_fault_case(p, controller_config(p), case)
+    m = out.metrics
+    assert m.final_state == "sensor_drift", (m.final_state, m.force_error_pct)
+    assert abs(m.force_error_pct) > 10  # the force it pushed with, reported
+    assert abs(m.drift_force_error_pct) > 10 and abs(m.bias_drift_n) > 0.005
+    assert m.ended_out_of_contact and m.ended_at_rest and out.safe

@@ -479,7 +479,8 @@ def test_an_object_added_in_the_sweep_is_found_and_pushed_on() -> None:
 
     params, _ = calibrated_params(SystemParams())
     twin = DigitalTwin(params, [])
-    sup = Supervisor(controller_config(params), ExperimentSettings(), axis="azimuth")
+    settings = ExperimentSettings(release_at_end=False)  # it ends pushing, as the paper's
+    sup = Supervisor(controller_config(params), settings, axis="azimuth")
     obj = place_cylinder(params, "azimuth", 0.6, theta_e_rad=0.12)
 
     def appear(sample: object) -> None:

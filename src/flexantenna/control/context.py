@@ -122,6 +122,16 @@ class RunContext:
         The force law's torque reference (N m).
     retract_released : bool or None
         Whether the last retract ended with the rod released.
+    force_end_s : float or None
+        When the last force stage ended (s).
+    force_end_target_n : float
+        The force its last ``TARGET_CHECK_S`` was asked to average to (N; NaN: it did not
+        run to its end).
+    bias_drift : tuple of float, shape (6,), or None
+        The F/T bias drift a tare with the rod free found at the end (N, N m).
+    drift_force_error, drift_force_allowance : float
+        The force stage 3 ended with, read on the shear with that drift taken out, as an
+        error relative to ``F*``, and that reading's noise allowance (NaN: not measured).
     """
 
     config: ControllerConfig
@@ -154,6 +164,11 @@ class RunContext:
     force_start_s: float | None = None
     torque_reference_nm: float = 0.0
     retract_released: bool | None = None
+    force_end_s: float | None = None
+    force_end_target_n: float = float("nan")
+    bias_drift: tuple[float, ...] | None = None
+    drift_force_error: float = float("nan")
+    drift_force_allowance: float = float("nan")
 
     @property
     def robot(self) -> RobotParams:

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 from .force_stage import Force
 from .probe import Probe
+from .release import Retare, release_retract
+from .retract import Retract
 from .settings import ExperimentSettings, SettingsError
 from .stage_settings import SweepSettings
 from .stages import Hold, Stage, Sweep, Tare
@@ -106,7 +108,8 @@ class Procedure:
 def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0) -> Procedure:
     """The paper's experiment (Sec. 7): tare, sweep until the impact, hold and estimate,
     force control; done.  With ``probe_force_n`` set, the static probe between the hold and
-    the force stage (not in the paper).
+    the force stage; with ``release_at_end``, the release and a second tare after it,
+    which end ``sensor_drift`` if the bias drifted past its budget (neither in the paper).
 
     Parameters
     ----------
@@ -123,6 +126,18 @@ def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0
             Hold(settings.hold, estimate_scale=estimate_scale),
             *([Probe(probe)] if probe is not None else []),
             Force(settings.force),
+            *(
+                [
+                    Step(Retract(release_retract(settings.retract)), "release"),
+                    Step(
+                        Retare(settings.tare_s, settings.force_n, settings.drift_budget_pct),
+                        "retare",
+                        {"sensor_drift": END},
+                    ),
+                ]
+                if settings.release_at_end
+                else []
+            ),
         ],
         name="paper" if probe is None else "paper with the static probe",
     )

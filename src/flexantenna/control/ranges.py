@@ -46,6 +46,7 @@ SETTING_RANGES: dict[str, tuple[float, float, RangeKind]] = {
     "probe_move_s": (0.0, 10.0, "float"),
     "probe_settle_s": (0.0, 10.0, "float"),
     "probe_average_s": (0.0, 10.0, "float"),
+    "drift_budget_pct": (0.0, 100.0, "float"),
 }
 """The range of every numeric setting: a float must lie in ``(lo, hi]``, an integer in
 ``[lo, hi]``.  Beyond them a run is unsafe (a negative retract goes into the object, a

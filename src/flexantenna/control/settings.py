@@ -69,6 +69,7 @@ FinalState = Literal[
     "target_not_reached",
     "retract_failed",
     "link_lost",
+    "sensor_drift",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
@@ -239,6 +240,12 @@ class ExperimentSettings:
         pinned ring, and ``probe_average_s`` and ``probe_return_average_s`` are not used.
     probe_speed_rad_s : float
         The press's top speed (rad/s; 0: the sweep's), below ``speed_limit_rad_s``.
+    release_at_end : bool
+        After stage 3, back off the object and tare again with the rod free
+        (:mod:`~.release`): the bias drift over the run, and ``sensor_drift`` past
+        ``drift_budget_pct``.  Not in the paper (False: its experiment, which ends pushing).
+    drift_budget_pct : float
+        The largest force error the measured drift may have caused (% of ``force_n``).
     """
 
     direction: int = 1
@@ -285,6 +292,8 @@ class ExperimentSettings:
     probe_softest_object_n_per_m: float = math.inf
     probe_ramp: bool = False
     probe_speed_rad_s: float = 0.0
+    release_at_end: bool = True
+    drift_budget_pct: float = 5.0
 
     def __post_init__(self) -> None:
         owner = "ExperimentSettings"

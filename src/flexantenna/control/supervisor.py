@@ -250,13 +250,19 @@ class Supervisor:
         self._t_stage = first.time_s
         self._act(self._current.enter(ctx, m), m)
 
-    def _enter_step(self, index: int, m: Measure) -> Outcome | None:
+    def _leave(self, t: float) -> None:
+        """The current stage ends at ``t`` (a force stage's end is noted)."""
+        if self._current.kind == "force":
+            self.ctx.force_end_s = t
         self._current.exit(self.ctx)
+
+    def _enter_step(self, index: int, m: Measure) -> Outcome | None:
+        self._leave(m.t)
         self._step, self._current, self._t_stage = index, self.procedure.steps[index].stage, m.t
         return self._current.enter(self.ctx, m)
 
     def _end(self, state: FinalState) -> None:
-        self._current.exit(self.ctx)
+        self._leave(self._sample.time_s if self._sample is not None else 0.0)
         if self.ctx.final_state == "running":
             self.ctx.final_state = state
         self._ended = True
@@ -265,7 +271,7 @@ class Supervisor:
         """Stop the run from any stage: the retract, as the trip's reaction says."""
         ctx = self.ctx
         ctx.final_state = state
-        self._current.exit(ctx)
+        self._leave(m.t)
         self._current, self._t_stage = self._stop, m.t
         self._stop.enter(ctx, m)
 
@@ -382,7 +388,7 @@ class Supervisor:
             t = self._sample.time_s if self._sample is not None else 0.0
             ctx.trip = Trip("link_lost", "power_off", ctx.sample_index, t, math.nan, math.nan)
             if not self._ended:
-                self._current.exit(ctx)
+                self._leave(t)
                 self._ended = True
         ctx.final_state = "link_lost"
 

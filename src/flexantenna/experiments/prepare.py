@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from ..control.calibrate import ThresholdCalibration, calibrate_threshold
 from ..control.ramp import RAMP_PERIODS
+from ..control.retract import MAX_RETRACT_RAMPS, RETRACT_SETTLE_S
 from ..control.settings import Axis, ExperimentSettings, SettingsError, axis_index
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
@@ -213,11 +214,15 @@ def max_run_time_s(params: SystemParams, settings: ExperimentSettings) -> float:
             move_s = max(move_s, RAMP_PERIODS / 5.0)  # here, tip masses included)
         probe_s = 2 * (move_s + probe.probe_settle_s) + probe.probe_average_s
         probe_s += probe.probe_return_average_s
+    release_s = 0.0
+    if settings.release_at_end:  # every ramp the retract may take, then the second tare
+        release_s = MAX_RETRACT_RAMPS * (settings.retract_s + RETRACT_SETTLE_S) + settings.tare_s
     return (
         settings.tare_s
         + settings.sweep_timeout_s
         + params.control.window_s
         + probe_s
         + settings.force_s
+        + release_s
         + RUN_MARGIN_S
     )

@@ -199,6 +199,14 @@ class RunMetrics:
         The earliest median delay at which a detector held to ``false_alarm_rate_per_s``
         can see this run's impact at the base
         (:mod:`~flexantenna.experiments.detection_bound`; the twin's runs only).
+    bias_drift_n, bias_drift_nm : float
+        How far the F/T bias moved over the run, on the pushing axis's shear (N) and torque
+        (N m): the tare with the rod free after the release, less the first (NaN: no
+        release, :mod:`~flexantenna.control.release`).
+    drift_force_error_pct : float
+        The force stage 3 ended with, read on the shear with that drift taken out, as an
+        error relative to ``F*`` (%; past ``drift_budget_pct`` and its noise the run ends
+        ``sensor_drift``).
     measured : MeasuredMetrics
         The paper's way, from the measured signals.
     """
@@ -256,6 +264,9 @@ class RunMetrics:
     object_stiffness_min_n_per_m: float = math.nan
     estimate_ready_s: float = math.nan
     impact_delay_bound_ms: float = math.nan
+    bias_drift_n: float = math.nan
+    bias_drift_nm: float = math.nan
+    drift_force_error_pct: float = math.nan
     measured: MeasuredMetrics = dataclasses.field(default_factory=MeasuredMetrics)
 
     def to_json(self) -> dict[str, Any]:

@@ -13,28 +13,41 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..backend import AXIS_CHANNELS
 from ..control.estimator import ContactEstimate
 from ..control.retract import REST_SAMPLES
 from ..control.settings import ExperimentSettings, axis_index
 from ..control.supervisor import Supervisor
 from ..params import SystemParams
 from ..twin import GroundTruth, twin_frequencies_nd
+from .acceptance import (
+    ACCEPT_CONTACT_MM,
+    ACCEPT_DELAY_MS,
+    ACCEPT_FORCE_PCT,
+    ACCEPT_SETTLING_S,
+    acceptance_misses,
+    meets_acceptance,
+    over_limit_after_trip_ms,
+)
 from .contact_scoring import channel_metrics, scored_estimate
 from .results import MeasuredMetrics, RunMetrics
 from .scenario import Scenario
 
-__all__ = [
+__all__ = [  # (the acceptance's names too: they were defined here first)
     "ACCEPT_CONTACT_MM",
     "ACCEPT_DELAY_MS",
     "ACCEPT_FORCE_PCT",
     "ACCEPT_SETTLING_S",
     "FINAL_WINDOW_S",
+    "PUSHED_STATES",
     "REST_COUNTS",
     "SETTLING_BAND",
+    "acceptance_misses",
     "controller_metrics",
     "longest_run",
     "meets_acceptance",
@@ -43,6 +56,7 @@ __all__ = [
     "score_run",
     "settling_time",
     "tracking_errors",
+    "until_force_end",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -126,6 +140,51 @@ def period_mean(
     return time_s[n // 2 : n // 2 + mean.size], mean
 
 
+PUSHED_STATES = ("completed", "sensor_drift")
+"""The runs that pushed as asked to the end of stage 3, whose force is scored (a drift past
+its budget found after the release does not undo the push)."""
+
+
+def until_force_end(series: dict[str, FloatArray], end_s: float | None) -> dict[str, FloatArray]:
+    """The rows of a run's record up to the end of its force stage (all of them if it had
+    none, or nothing came after it).
+
+    Parameters
+    ----------
+    series : dict of str to ndarray, each shape (N,)
+        The record, with ``time_s``.
+    end_s : float or None
+        When the force stage ended (s).
+    """
+    if end_s is None:
+        return series
+    keep = series["time_s"] <= end_s
+    if keep.all():
+        return series
+    return {k: v[keep] for k, v in series.items()}
+
+
+def drift_metrics(sup: Supervisor) -> dict[str, Any]:
+    """The bias drift the tare after the release found, on the pushing axis's shear and
+    torque, and the force error stage 3 ended with on the shear, that drift taken out
+    (nothing: no such tare ran).
+
+    Parameters
+    ----------
+    sup : Supervisor
+        The controller after the run.
+    """
+    drift = sup.ctx.bias_drift
+    if drift is None:
+        return {}
+    shear_ch, torque_ch = AXIS_CHANNELS[sup.k_axis]
+    return {
+        "bias_drift_n": drift[shear_ch],
+        "bias_drift_nm": drift[torque_ch],
+        "drift_force_error_pct": 100.0 * sup.ctx.drift_force_error,
+    }
+
+
 def controller_metrics(
     params: SystemParams,
     settings: ExperimentSettings,
@@ -191,11 +250,12 @@ def controller_metrics(
         ended_out_of_contact=bool(abs(last_torque) < settings.release_torque_nm),
         ended_at_rest=sup.ctx.rest_samples >= REST_SAMPLES,
         **channel_metrics(sup),
+        **drift_metrics(sup),
     )
-    completed = sup.final_state == "completed"
+    completed = sup.final_state in PUSHED_STATES
     if not (with_measured and completed) or est is None or sup.force_start_s is None:
         return metrics
-    log = sup.log.arrays()
+    log = until_force_end(sup.log.arrays(), sup.ctx.force_end_s)
     torque = log["torque_measured_nm"] * settings.direction
     t = log["time_s"]
     last = t > t[-1] - FINAL_WINDOW_S
@@ -256,6 +316,7 @@ def score_run(
     )
     est = scored_estimate(sup)
     contact_est = est.contact_m if est is not None else math.nan
+    series = until_force_end(series, sup.ctx.force_end_s)  # stage 3's record (a release after)
     t = series["time_s"]
     force = series["true_contact_force_n"]
     # The rod's first frequency pinned at the true contact, motor held (the twin's truth).
@@ -294,7 +355,7 @@ def score_run(
     base = dataclasses.replace(
         base, tracking_error_pct=tracking[0], tracking_error_max_pct=tracking[1]
     )
-    if sup.final_state != "completed":
+    if sup.final_state not in PUSHED_STATES:
         return base, (t_avg, f_avg)
     last = t > t[-1] - FINAL_WINDOW_S
     f_mean = float(np.mean(force[last]))
@@ -365,75 +426,3 @@ def tracking_errors(
     if err.size == 0:
         return math.nan, math.nan
     return float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err)))
-
-
-def over_limit_after_trip_ms(
-    truth_time_s: NDArray[np.float64],
-    force_1ms_n: NDArray[np.float64],
-    limit_n: float,
-    trip_time_s: float,
-) -> float:
-    """How long the force stays over ``limit_n`` from the trip on (ms): the samples from the
-    trip to the first one back under the limit.
-
-    Parameters
-    ----------
-    truth_time_s : ndarray
-        Sample times (s).
-    force_1ms_n : ndarray
-        The 1 ms-averaged true force (N).
-    limit_n : float
-        The force limit (N).
-    trip_time_s : float
-        When the limit tripped (s); NaN without a trip.
-    """
-    if not math.isfinite(trip_time_s):
-        return 0.0
-    after = force_1ms_n[truth_time_s > trip_time_s + 1e-12] > limit_n
-    under = np.flatnonzero(~after)
-    n = int(under[0]) if under.size else int(after.size)
-    ts = float(truth_time_s[1] - truth_time_s[0]) if truth_time_s.size > 1 else 0.0
-    return n * ts * 1e3
-
-
-ACCEPT_DELAY_MS, ACCEPT_CONTACT_MM, ACCEPT_FORCE_PCT, ACCEPT_SETTLING_S = 3.0, 9.5, 5.0, 0.5
-"""The acceptance of a completed run: impact delay (ms), contact error (mm, 2 % of
-L), force error (%), 5 % settling time (s)."""
-
-
-def meets_acceptance(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> bool:
-    """Whether a completed run meets the acceptance (``ACCEPT_*``); the delay budget
-    grows by the sensor's own latency (no detector sees a touch before its data arrives).
-
-    Parameters
-    ----------
-    m : RunMetrics
-        The run's metrics.
-    sensor_latency_s : float
-        The F/T sensor's latency (s).
-    """
-    return not acceptance_misses(m, sensor_latency_s=sensor_latency_s)
-
-
-def acceptance_misses(m: RunMetrics, *, sensor_latency_s: float = 0.0) -> list[str]:
-    """What of the acceptance a completed run missed, one phrase each (empty: none).
-
-    Parameters
-    ----------
-    m : RunMetrics
-        The run's metrics.
-    sensor_latency_s : float
-        The F/T sensor's latency (s).
-    """
-    delay_budget = ACCEPT_DELAY_MS + sensor_latency_s * 1e3
-    checks = [
-        (abs(m.force_error_pct) <= ACCEPT_FORCE_PCT,
-         f"force error {m.force_error_pct:+.1f} % (budget {ACCEPT_FORCE_PCT:g} %)"),
-        (0 <= m.impact_delay_ms <= delay_budget,
-         f"impact detected {m.impact_delay_ms:.2f} ms after the touch (budget {delay_budget:g})"),
-        (abs(m.contact_error_mm) <= ACCEPT_CONTACT_MM,
-         f"contact error {m.contact_error_mm:+.1f} mm (budget {ACCEPT_CONTACT_MM:g})"),
-        (m.settling_time_s <= ACCEPT_SETTLING_S,
-         f"settling {m.settling_time_s:.2f} s (budget {ACCEPT_SETTLING_S:g})"),
-    ]  # fmt: skip
-    return [why for ok, why in checks if not ok]

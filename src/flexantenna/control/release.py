@@ -1,0 +1,160 @@
+"""The end of an experiment that releases the object: back off (the
+:class:`~.retract.Retract` as a step), then tare again with the rod free (:class:`Retare`).
+
+The second tare measures how far the sensor's bias moved over the run: the offsets it
+finds, less the first tare's, are the drift (``bias_drift_n`` on the pushing axis's shear,
+``bias_drift_nm`` on its torque).  The shear stage 3 ended with, the drift taken out, is
+the force the rod pushed with (:func:`corrected_force_error`); off ``F*`` by more than
+``drift_budget_pct`` (and its own noise) the run ends ``sensor_drift``: safe (the rod is
+free), its force reported, but not completed: a drift made it push wrong (through the
+contact estimate, which divides by a drifted shear, or the torque's own bias).
+Not in the paper, whose experiment ends pushing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from array import array
+
+import numpy as np
+
+from ..backend import AXIS_CHANNELS, shear_forces_n
+from .constants import TARGET_CHECK_S
+from .context import Outcome, RunContext
+from .measure import Measure, rod_weight_load
+from .settings import StageName
+from .stage_settings import RetractSettings
+from .stages import StageBase
+
+__all__ = ["RELEASE_RAD", "Retare", "corrected_force_error", "release_retract"]
+
+RELEASE_RAD = math.radians(1.0)
+"""The release backs off to 1 degree behind the first contact (the stop's retract: 3):
+out of contact with the rod straight."""
+
+
+def release_retract(retract: RetractSettings) -> RetractSettings:
+    """The stop's retract, made the release's: back to :data:`RELEASE_RAD` behind the
+    first contact, its ramp's peak rate the sweep's speed (a stop's retract backs off at a
+    quarter of it: it may start from any motion; the release starts at rest).
+
+    Parameters
+    ----------
+    retract : RetractSettings
+        The stop's retract.
+    """
+    back = min(retract.retract_rad, RELEASE_RAD)
+    return dataclasses.replace(  # (the ramp's peak rate is 1.5 retract_rad / retract_s)
+        retract, retract_rad=back, retract_s=1.5 * back / retract.sweep_speed_rad_s
+    )
+
+
+def corrected_force_error(
+    ctx: RunContext, drift_n: float, force_n: float, retare_se_n: float, now_s: float
+) -> tuple[float, float]:
+    """The force stage 3 ended with, read on the shear with the bias drift taken out, as
+    an error relative to ``F*`` (``1 - F / F*``, as a run's force error); and the error's
+    own allowance, relative to ``F*`` too.
+
+    The shear's drift is what a force check at the end of stage 3 cannot see (it is why
+    that check allows ``force_check_n``): with the rod free again the second tare measures
+    it, a fraction of a second after stage 3 ended, and the shear then tells the force the
+    rod pushed with, whatever the contact estimate and the torque's own bias did.  The
+    allowance: three standard errors of the stage's last ``TARGET_CHECK_S`` of shear and
+    of the second tare's mean, and twice what a random walk that drifted ``drift_n`` over
+    the run drifts over the time between stage 3's end and the second tare.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run (its log, its first tare's length and the force stage's end).
+    drift_n : float
+        The pushing axis's shear drift, in the sign of the run's measured force (N).
+    force_n : float
+        The force stage 3's last ``TARGET_CHECK_S`` was asked for (N).
+    retare_se_n : float
+        The second tare's standard error of its shear mean (N).
+    now_s : float
+        The middle of the second tare (s).
+    """
+    cols = ctx.log.columns
+    end = ctx.force_end_s
+    if end is None or "force_measured_n" not in cols:
+        return math.nan, math.nan
+    t = np.asarray(cols["time_s"])
+    keep = (t > end - TARGET_CHECK_S) & (t <= end)
+    f = np.asarray(cols["force_measured_n"])[keep] * ctx.settings.direction
+    if f.size < 2:
+        return math.nan, math.nan
+    corrected = float(np.mean(f)) - ctx.settings.direction * drift_n
+    se = math.hypot(float(np.std(f)) / math.sqrt(f.size), retare_se_n)
+    run_s = max(now_s - ctx.settings.tare_s / 2, now_s - end)
+    walk = abs(drift_n) * math.sqrt((now_s - end) / run_s) if run_s > 0 else 0.0
+    return 1.0 - corrected / force_n, (3.0 * se + 2.0 * walk) / force_n
+
+
+class Retare(StageBase):
+    """Tare again with the rod free: the bias drift since the first tare, and ``done``, or
+    ``sensor_drift`` past the budget.
+
+    Parameters
+    ----------
+    tare_s : float
+        How long to average (s).
+    force_n : float
+        The force the run pushed with (N).
+    budget_pct : float
+        The largest force error a drift may have caused (% of ``force_n``).
+    """
+
+    kind: StageName = "tare"
+    guarded = False
+
+    def __init__(self, tare_s: float, force_n: float, budget_pct: float) -> None:
+        self.tare_s, self.force_n, self.budget_pct = tare_s, force_n, budget_pct
+        self._rows = array("d")
+
+    def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
+        """Start averaging.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run.
+        m : Measure
+            The first sample.
+        """
+        self._rows = array("d")
+        return None
+
+    def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
+        """Add the raw reading; at the end, the drift and its verdict.
+
+        Parameters
+        ----------
+        ctx : RunContext
+            The run (its first tare's offsets; the drift is left in ``bias_drift``).
+        m : Measure
+            This tick's sample.
+        tau_s : float
+            Time since the tare began (s).
+        """
+        self._rows.extend(m.raw_ft)
+        if tau_s < self.tare_s:
+            return None
+        rows = np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
+        expected = rod_weight_load(ctx.robot, m.angles[1])
+        offset = np.mean(rows, axis=0) - np.asarray(expected)
+        drift = tuple(float(v) for v in offset - np.asarray(ctx.offset))
+        ctx.bias_drift = drift
+        shear_ch = AXIS_CHANNELS[ctx.axis_index][0]
+        se = float(np.std(rows[:, shear_ch])) / math.sqrt(rows.shape[0])
+        drift_c = shear_forces_n(drift)[ctx.axis_index]  # (the measured force's sign)
+        now = m.t - self.tare_s / 2
+        target = ctx.force_end_target_n if math.isfinite(ctx.force_end_target_n) else self.force_n
+        error, allowance = corrected_force_error(ctx, drift_c, target, se, now)
+        ctx.drift_force_error, ctx.drift_force_allowance = error, allowance
+        if abs(error) > self.budget_pct / 100.0 + allowance:
+            return Outcome("sensor_drift", 100.0 * error, self.budget_pct)
+        return Outcome("done")
