@@ -227,7 +227,7 @@ def test_faults_refuse_nonsense() -> None:
         (Fault("missed_deadline", start_s=2.0, duration_s=6e-3), "late_loop", "retract_then_off"),
         # One channel stuck (its value kept) while the others move: a channel clipped below
         # the range the DAQ believes, or a dead one.
-        (Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,)), "sensor_stale", None),
+        (Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,)), "sensor_stuck", None),
         (Fault("nan", start_s=0.4, duration_s=1e-3, channels=(0,)), "invalid_sensor", None),
         # A slow bias ramp in the free sweep: the residual grows, not its rate (the paper's
         # test does not see it; the safety monitor's drift bound does).
@@ -255,7 +255,8 @@ def test_a_stuck_channel_trips_after_max_stuck_samples(params: SystemParams) -> 
     st = ExperimentSettings()
     sup, _ = _run(params, st, [Fault("frozen", start_s=2.0, duration_s=0.2, channels=(3,))])
     trip = sup.trip
-    assert trip is not None and trip.value == st.max_stuck_samples
+    assert trip is not None and trip.state == "sensor_stuck"
+    assert trip.value == st.max_stuck_samples
     assert trip.time_s == pytest.approx(2.0 + st.max_stuck_samples * 1e-3, abs=2e-3)
     # The elevation's torque channel stuck while the azimuth pushes: not watched.
     sup, _ = _run(params, st, [Fault("frozen", start_s=2.0, duration_s=0.2, channels=(4,))])

@@ -6,7 +6,7 @@ Modelled on libfranka's reflexes and ISO 10218's stop categories:
 - category 0 (``power_off``): the drives are switched off at once (a runaway motor or an
   encoder that jumped: the position cannot be trusted to drive a retract);
 - category 1 (``retract_then_off``): a controlled retract on the encoders alone, then off
-  (the force sensor cannot be trusted: invalid, saturated, stale, or loaded in the free
+  (the force sensor cannot be trusted: invalid, saturated, stale, stuck, or loaded in the free
   sweep, which a drifted bias and a contact too gentle to detect both look like);
 - category 2 (``retract``): a controlled retract, ending only with the rod released and the
   motors at rest (force or torque over a limit, travel, a lost contact, no contact, ...).
@@ -39,6 +39,7 @@ REACTIONS: dict[FinalState, Reaction] = {
     "invalid_sensor": "retract_then_off",
     "sensor_saturated": "retract_then_off",
     "sensor_stale": "retract_then_off",
+    "sensor_stuck": "retract_then_off",
     "unexpected_load": "retract_then_off",
     "estimate_inconsistent": "retract_then_off",
     "link_lost": "power_off",
@@ -178,7 +179,7 @@ class SafetyMonitor:
                 self._stuck[j] = self._stuck[j] + 1 if ft_raw[c] == last_ft[c] else 0
             worst = max(self._stuck, default=0)
             if worst >= st.max_stuck_samples:
-                return self._trip("sensor_stale", sample, time_s, worst, st.max_stuck_samples)
+                return self._trip("sensor_stuck", sample, time_s, worst, st.max_stuck_samples)
         zeroed = all(v == 0.0 for v in ft_raw)
         self._stale = self._stale + 1 if (repeated or zeroed) else 0
         if self._stale > st.max_stale_samples:

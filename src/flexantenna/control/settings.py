@@ -70,6 +70,7 @@ FinalState = Literal[
     "retract_failed",
     "link_lost",
     "sensor_drift",
+    "sensor_stuck",
 ]
 """How a run ended: ``completed``, or the reason it was stopped (``running`` while it runs)."""
 FINAL_STATES: tuple[FinalState, ...] = get_args(FinalState)
@@ -151,7 +152,7 @@ class ExperimentSettings:
         stalls for a millisecond or two now and then (``docs/hardware.md``).
     max_stuck_samples : int
         New samples in a row in which a channel the pushing axis reads (its shear or its
-        torque) may repeat its value exactly before it counts as stuck (``sensor_stale``):
+        torque) may repeat its value exactly before it counts as stuck (``sensor_stuck``):
         clipped below the range the DAQ believes, or dead.  The prototype's noise is three
         to four quantisation steps, so 50 repeats do not happen by chance.
     drift_limit_nm : float
