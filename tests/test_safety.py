@@ -418,16 +418,29 @@ def test_the_time_over_the_limit_after_a_trip_is_counted() -> None:
 
 
 def test_a_wrong_contact_estimate_is_a_fault_to_inject(params: SystemParams) -> None:
-    """Stage 3 on an estimate 20 % long: the lever arm the loop is scheduled on is wrong,
-    the run stays stable, and the measured force stops it short of completing."""
-    for bad in (0, -1.0, math.nan, math.inf, True, "1.2"):
-        with pytest.raises(fa.UserError, match="estimate_scale"):
-            Supervisor(
-                controller_config(params),
-                ExperimentSettings(),
-                axis="azimuth",
-                estimate_scale=bad,  # type: ignore[arg-type]
-            )
+    """Stage 3 on an estimate 20 % long, injected into the procedure from outside (the
+    supervisor knows nothing of it): the lever arm the loop is scheduled on is wrong, the
+    run stays stable, and the measured force stops it short of completing."""
+    from flexantenna.control.injection import EstimateFault, with_wrong_estimate
+    from flexantenna.control.procedure import paper_procedure
+
+    for bad in ({"scale": 0}, {"scale": -1.0}, {"scale": math.nan}, {"offset_m": math.inf},
+                {"scale": True}, {"scale": "1.2"}):  # fmt: skip
+        with pytest.raises(fa.UserError, match="EstimateFault"):
+            EstimateFault(**bad)  # type: ignore[arg-type]
+    # An offset, as the factor: the estimate stage 3 is given, and only stage 3's.
+    settings = ExperimentSettings(release_at_end=False)
+    wrong = with_wrong_estimate(paper_procedure(settings), EstimateFault(offset_m=0.03))
+    assert [s.label for s in wrong.steps] == [s.label for s in paper_procedure(settings).steps]
+    runs = {}
+    for name, procedure in (("nominal", None), ("offset", wrong)):
+        sup = Supervisor(controller_config(params), settings, axis="azimuth", procedure=procedure)
+        obj = fa.place_cylinder(params, "azimuth", 0.6, theta_e_rad=TOUCH_RAD)
+        fa.run_on_backend(fa.DigitalTwin(params, [obj], seed=0), sup, max_time_s=12.0)
+        runs[name] = sup
+    assert runs["offset"].estimate_lever_m == pytest.approx(
+        runs["nominal"].estimate_lever_m + 0.03, rel=1e-9
+    )
     from flexantenna.experiments.faults import FaultCase, run_fault_case
 
     config = controller_config(params)

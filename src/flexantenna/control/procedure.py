@@ -105,7 +105,7 @@ class Procedure:
         raise KeyError(label)
 
 
-def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0) -> Procedure:
+def paper_procedure(settings: ExperimentSettings) -> Procedure:
     """The paper's experiment (Sec. 7): tare, sweep until the impact, hold and estimate,
     force control; done.  With ``probe_force_n`` set, the static probe between the hold and
     the force stage; with ``release_at_end``, the release and a second tare after it,
@@ -115,15 +115,13 @@ def paper_procedure(settings: ExperimentSettings, *, estimate_scale: float = 1.0
     ----------
     settings : ExperimentSettings
         The settings of every stage.
-    estimate_scale : float
-        Fault injection: stage 3 uses the contact estimate times this (1: as estimated).
     """
     probe = settings.probe
     return Procedure(
         [
             Tare(settings.tare_s),
             Sweep(settings.sweep),
-            Hold(settings.hold, estimate_scale=estimate_scale),
+            Hold(settings.hold),
             *([Probe(probe)] if probe is not None else []),
             Force(settings.force),
             *(

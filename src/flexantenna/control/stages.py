@@ -15,7 +15,6 @@ procedure more than once and a procedure can serve many runs one after another.
 
 from __future__ import annotations
 
-import dataclasses
 from array import array
 from typing import Protocol
 
@@ -222,16 +221,13 @@ class Hold(StageBase):
     ----------
     settings : HoldSettings
         The push, the contact's confirmation and the estimator.
-    estimate_scale : float
-        Fault injection: the estimate is scaled by this (1: as estimated).
     """
 
     kind: StageName = "hold"
     guarded = True
 
-    def __init__(self, settings: HoldSettings, *, estimate_scale: float = 1.0) -> None:
+    def __init__(self, settings: HoldSettings) -> None:
         self.settings = settings
-        self.estimate_scale = estimate_scale
         self._from = self._to = 0.0
         self._capped = False
         self._torque, self._force = array("d"), array("d")  # the window (see Tare)
@@ -298,13 +294,10 @@ class Hold(StageBase):
         window = ctx.hold_window = torque, force
         ctx.hold_angle_rad = np.frombuffer(self._angle)
         tables, ts, L = ctx.config.tables, ctx.sample_time_s, ctx.robot.beam.length_m
-        scale = self.estimate_scale
 
         def estimate() -> tuple[ContactEstimate, EstimateSource]:
             est = estimate_window(tables, *window, ts, st)
             est, source = choose_estimate(est, L, st.consistency_fraction)
-            if scale != 1.0:
-                est = dataclasses.replace(est, contact_m=est.contact_m * scale)
             return est, source
 
         self._job = BackgroundJob(estimate, "flexantenna-estimate")  # the hold goes on

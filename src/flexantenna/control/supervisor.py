@@ -37,7 +37,6 @@ from .settings import (
     EstimateSource,
     ExperimentSettings,
     FinalState,
-    SettingsError,
     StageName,
     axis_index,
 )
@@ -66,9 +65,6 @@ class Supervisor:
     procedure : Procedure, optional
         The stages to run (default: the paper's experiment, :func:`~.procedure.paper_procedure`).
         The supervisor runs its own copy, so one procedure can serve many runs.
-    estimate_scale : float
-        Fault injection for the default procedure: stage 3 uses the contact estimate times
-        this (1: as estimated).
     """
 
     def __init__(
@@ -78,12 +74,9 @@ class Supervisor:
         *,
         axis: Axis,
         procedure: Procedure | None = None,
-        estimate_scale: float = 1.0,
     ) -> None:
-        if type(estimate_scale) not in (int, float) or not 0 < estimate_scale < math.inf:
-            raise SettingsError(f"Supervisor: estimate_scale={estimate_scale!r} must be > 0")
         if procedure is None:
-            procedure = paper_procedure(settings, estimate_scale=float(estimate_scale))
+            procedure = paper_procedure(settings)
         self.procedure = copy.deepcopy(procedure)
         self.config = config
         self.robot = config.robot

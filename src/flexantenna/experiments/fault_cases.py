@@ -84,7 +84,9 @@ class FaultCase:
         The twin is unlike the controller's model by design: a completed run may miss the
         force (it reports its error) but must stay stable.
     estimate_scale : float
-        Stage 3 uses the contact estimate times this (a wrong estimate, by design).
+        Stage 3 uses the contact estimate times this (a wrong estimate, by design; injected
+        into the procedure from outside,
+        :func:`~flexantenna.control.injection.with_wrong_estimate`).
     daq_knows_range : bool
         The controller's DAQ configuration has the range of the sensor actually fitted;
         False: the nominal one (a sensor that clips below what the DAQ believes).

@@ -19,7 +19,9 @@ from tqdm import tqdm
 
 from ..backend import Sample
 from ..control.approach import closest_stoppable_contact_nd, stopping_time_s
+from ..control.injection import EstimateFault, with_wrong_estimate
 from ..control.loop import run_on_backend
+from ..control.procedure import paper_procedure
 from ..control.settings import Axis, ExperimentSettings
 from ..control.supervisor import Supervisor
 from ..design.config import ControllerConfig
@@ -206,7 +208,10 @@ def run_fault_case(
     # sensor actually fitted (its range).
     if case.daq_knows_range:
         config = dataclasses.replace(config, sensor_range=twin_params.twin.sensor.range_ft)
-    sup = Supervisor(config, settings, axis=case.axis, estimate_scale=case.estimate_scale)
+    procedure = paper_procedure(settings)
+    if case.estimate_scale != 1.0:  # injected on its way to stage 3, from outside
+        procedure = with_wrong_estimate(procedure, EstimateFault(scale=case.estimate_scale))
+    sup = Supervisor(config, settings, axis=case.axis, procedure=procedure)
 
     def change(sample: Sample) -> None:
         t = sample.time_s
