@@ -41,6 +41,9 @@ GOALS: dict[str, tuple[str, float | tuple[float, float]]] = {
     "campaign_paper_grid_s": ("<=", 60.0),
     "loop_deadline_rate_hz": (">=", 999.0),
     "hil_runs_completed_fraction": (">=", 1.0),
+    "hil_link_lost_ended_after_max_s": ("<=", 0.5),
+    "hil_link_lost_fraction": (">=", 1.0),
+    "pool_workers_exit_after_parent_killed_max_s": ("<=", 0.5),
     "detect_cusum_x1_delay_mean_ms": ("<=", 1.0),
     "detect_cusum_x1_delay_max_ms": ("<=", 2.0),
     "detect_cusum_x2_delay_mean_ms": ("<=", 1.0),
@@ -322,6 +325,74 @@ def bench_hil(runs: int = 5) -> dict[str, float]:
     }
 
 
+def bench_link_lost(runs: int = 3) -> dict[str, float]:
+    """The plant killed (SIGKILL) and stopped for 200 ms (SIGSTOP) in stage 3, ``runs``
+    times each (the fault campaign's cases over the wire): how often the controller ended
+    ``link_lost`` with its files, and the longest it took from the fault to its files."""
+    from flexantenna.experiments.wire_faults import run_wire_case, wire_cases
+
+    params, _ = calibrated_params(SystemParams())
+    cases = [c for c in wire_cases() if c.act in ("kill", "stop")]
+    after, lost = [], 0
+    for case in cases * runs:
+        out = run_wire_case(params, case)
+        lost += out.summary["final_state"] == "link_lost" and out.safe
+        after.append(out.ended_after_fault_s)
+    return {
+        "hil_link_lost_fraction": lost / len(after),
+        "hil_link_lost_ended_after_max_s": max(after),
+        "hil_link_lost_ended_after_median_s": statistics.median(after),
+    }
+
+
+def bench_pool_exit(runs: int = 5) -> dict[str, float]:
+    """A campaign's pool of two workers, its parent SIGKILLed while they compute: how long
+    until both are gone (``runs`` times; the worst)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+
+    script = Path(tempfile.mkdtemp()) / "parent.py"
+    script.write_text(
+        "import time\n"
+        "from flexantenna.experiments.campaign import PoolExecutor\n"
+        "if __name__ == '__main__':\n"
+        "    ex = PoolExecutor(2)\n"
+        "    ex.start()\n"
+        "    list(ex.map(time.sleep, [(0.01,), (0.01,)]))\n"
+        "    print(' '.join(map(str, ex._pool._processes)), flush=True)\n"
+        "    list(ex.map(time.sleep, [(60,), (60,)]))\n"
+    )
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split()[2] != "Z"
+        except OSError:
+            return False
+
+    worst = 0.0
+    for _ in range(runs):
+        proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                                text=True, start_new_session=True)  # fmt: skip
+        assert proc.stdout is not None
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        t0 = time.monotonic()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        while any(alive(p) for p in pids) and time.monotonic() - t0 < 10:
+            time.sleep(0.005)
+        worst = max(worst, time.monotonic() - t0)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return {"pool_workers_exit_after_parent_killed_max_s": worst}
+
+
 def bench_detection(free_runs: int = 1000) -> dict[str, float]:
     """The impact detector's goal: delays over the fine grid (both axes, 3 seeds) at
     the default and twice the default F/T noise, and false impacts in ``free_runs`` free
@@ -516,6 +587,8 @@ BENCHMARKS: dict[str, Benchmark] = {
     "detection": bench_detection,
     "loop": bench_loop,
     "hil": bench_hil,
+    "link_lost": bench_link_lost,
+    "pool_exit": bench_pool_exit,
     "campaign": bench_campaign,
     "tick": bench_tick,
     "twin": bench_twin,

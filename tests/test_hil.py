@@ -116,7 +116,8 @@ def _end(s: dict[str, Any]) -> dict[str, Any]:
 
 
 def test_dropped_records_are_counted_and_the_run_ends_safely(tmp_path: Path) -> None:
-    with served("--drop", "0.01") as ports:
+    """1 % of the Net F/T records and 2 % of the motor commands lost on the way."""
+    with served("--drop", "0.01", "--drop-commands", "0.02") as ports:
         _, s = run_hil_cli(ports, tmp_path / "run")
     assert s["sensor_records_lost"] > 0
     assert _safe_end(s), _end(s)

@@ -837,3 +837,26 @@ def test_a_drift_that_made_the_run_push_wrong_ends_sensor_drift(params: SystemPa
     assert abs(m.force_error_pct) > 10  # the force it pushed with, reported
     assert abs(m.drift_force_error_pct) > 10 and abs(m.bias_drift_n) > 0.005
     assert m.ended_out_of_contact and m.ended_at_rest and out.safe
+
+
+def test_a_run_over_the_wire_is_judged_on_its_summary() -> None:
+    """The campaign over the wire judges a run from what it wrote: a lost link is safe
+    only with the drives commanded off and its summary and raw log written; a run scored
+    on the served twin's truth, by the twin campaign's rule."""
+    from flexantenna.experiments.faults import unsafe_reason_of_summary
+    from flexantenna.experiments.results import RunMetrics
+
+    lost = {"final_state": "link_lost", "reaction": "power_off"}
+    written = ("summary.json", "timeseries.parquet", "raw.parquet")
+    assert unsafe_reason_of_summary(lost, written) == ""
+    assert "raw.parquet not written" in unsafe_reason_of_summary(lost, written[:2])
+    assert "not commanded off" in unsafe_reason_of_summary({**lost, "reaction": "retract"}, written)
+    skip = ("final_state", "measured", "contact_candidates_mm")
+    fields = {k: math.nan for k in RunMetrics.__dataclass_fields__ if k not in skip}
+    metrics = RunMetrics(final_state="completed", contact_candidates_mm=(), **fields)  # type: ignore[arg-type]
+    base = metrics.to_json()
+    ok = {**base, "force_error_pct": 1.0, "axis": "azimuth"}
+    assert unsafe_reason_of_summary(ok, ()) == ""
+    assert "wrong force" in unsafe_reason_of_summary({**ok, "force_error_pct": 12.0}, ())
+    stop = {**ok, "final_state": "late_loop", "ended_out_of_contact": True, "ended_at_rest": False}
+    assert "moving" in unsafe_reason_of_summary(stop, ())

@@ -285,9 +285,22 @@ def _cmd_faults(args: argparse.Namespace) -> int:
     from ..reports.faults import write_faults
 
     headless()
-    outcomes = run_faults(params_of(args), quick=args.quick, progress=progress_on(args))
-    names = write_faults(outcomes, args.out)
-    rows = [o.row() for o in outcomes]
+    params = params_of(args)
+    outcomes = run_faults(params, quick=args.quick, progress=progress_on(args))
+    wire: list[dict[str, object]] = []  # (the azimuth at lc 0.7, as twin serve places it)
+    if not (args.quick or args.no_wire):  # a served twin in another process, in real time
+        from ..experiments.prepare import calibrated_params
+        from ..experiments.wire_faults import run_wire_case, wire_cases
+
+        p = params
+        if not p.control.impact_threshold_calibrated:
+            p, _ = calibrated_params(params, axis="azimuth")
+        from tqdm import tqdm
+
+        cases = tqdm(wire_cases(), desc="over the wire", unit="case", disable=not progress_on(args))
+        wire = [run_wire_case(p, case).row("azimuth", 0.7) for case in cases]
+    names = write_faults(outcomes, args.out, wire)
+    rows = [o.row() for o in outcomes] + wire
     unsafe = [r for r in rows if not r["safe"]]
     if args.json:
         print_json({"runs": len(rows), "safe": len(rows) - len(unsafe), "rows": rows})
@@ -420,10 +433,16 @@ def add_commands(
     p.set_defaults(func=_cmd_reproduce, out_default=Path("out/reproduce"))
 
     p = add(
-        "faults", "the fault campaign on the twin: how every fault ends (exit 3 if one is unsafe)"
+        "faults",
+        "the fault campaign on the twin, and over the wire: how every fault ends (exit 3 if "
+        "one is unsafe)",
     )
     p.add_argument("--out", type=Path, default=Path("out/faults"), metavar="DIR")
-    p.add_argument("--quick", action="store_true", help="a reduced campaign (8 runs)")
+    p.add_argument(
+        "--quick", action="store_true", help="a reduced campaign (10 runs on the twin in process)"
+    )
+    p.add_argument("--no-wire", action="store_true",
+                   help="leave out the cases over the wire (a served twin, real time)")  # fmt: skip
     p.add_argument("--params", metavar="FILE", help="TOML parameter file (the nominal robot)")
     p.add_argument("--json", action="store_true", help="print the table as one JSON object")
     p.set_defaults(func=_cmd_faults)

@@ -197,8 +197,11 @@ def _cmd_twin_serve(args: argparse.Namespace) -> int:
     from ..experiments.scenario import Scenario
     from ..experiments.serve import TwinServer, serve_until_done
 
-    if not (math.isfinite(args.drop) and 0 <= args.drop < 1):
-        raise UserError(f"twin serve: --drop={args.drop!r} must lie in [0, 1)")
+    for name in ("drop", "drop_commands"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and 0 <= value < 1):
+            flag = "--" + name.replace("_", "-")
+            raise UserError(f"twin serve: {flag}={value!r} must lie in [0, 1)")
     scenario = Scenario(
         axis=args.axis,
         contact_nd=args.contact,
@@ -218,6 +221,7 @@ def _cmd_twin_serve(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"twin serve: cannot bind on {args.host} ({exc.strerror or exc})") from None
     server.box.drop = args.drop
+    server.drop_commands = args.drop_commands
     print(json.dumps(server.ports()), flush=True)
     serve_until_done(server, args.runs, priority=args.rt_priority, lock_memory=args.lock_memory)
     print(json.dumps(server.stats()), flush=True)
@@ -393,8 +397,15 @@ def add_commands(
     add_realtime_options(q)
     q.add_argument("--no-object", action="store_true",
                    help="nothing to touch (for calibrate --hil: free sweeps)")  # fmt: skip
-    q.add_argument("--drop", type=number, default=0.0, metavar="FRACTION",
-                   help="drop this fraction of RDT records (fault injection)")  # fmt: skip
+    q.add_argument(
+        "--drop",
+        type=number,
+        default=0.0,
+        metavar="FRACTION",
+        help="drop this fraction of RDT records (fault injection)",
+    )
+    q.add_argument("--drop-commands", type=number, default=0.0, metavar="FRACTION",
+                   help="ignore this fraction of motor commands (fault injection)")  # fmt: skip
     q.set_defaults(func=_cmd_twin_serve)
 
     p = add("report", "model and design report: figures 4, 5, A1, A2, step responses")

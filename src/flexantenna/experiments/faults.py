@@ -13,7 +13,10 @@ of contact and the motors at rest.
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from tqdm import tqdm
 
@@ -166,6 +169,36 @@ def _unsafe_reason(
     if m.final_state == "timeout" or ends:
         return f"{m.final_state}, ended " + (" and ".join(ends) or "by the clock")
     return ""
+
+
+def unsafe_reason_of_summary(summary: dict[str, Any], files: Sequence[str]) -> str:
+    """Why a run over the wire is not safe, from its summary ("" where it is): a lost link
+    must have ended with the drives commanded off and its summary and raw log written; a
+    run scored on the served twin's truth, by the campaign's rule (the time after a trip
+    taken as the whole time over the limit less the trip's ``limit_samples``).
+
+    Parameters
+    ----------
+    summary : dict
+        The run's ``summary.json``.
+    files : sequence of str
+        The files it wrote.
+    """
+    state = summary.get("final_state")
+    if state == "link_lost":
+        missing = [f for f in ("summary.json", "raw.parquet") if f not in files]
+        if summary.get("reaction") != "power_off":
+            return f"link_lost, but the drives not commanded off ({summary.get('reaction')})"
+        return f"link_lost, but {', '.join(missing)} not written" if missing else ""
+    names = set(RunMetrics.__dataclass_fields__) - {"measured"}
+    values = {k: math.nan if summary.get(k) is None else summary[k] for k in names if k in summary}
+    values["contact_candidates_mm"] = tuple(summary.get("contact_candidates_mm") or ())
+    for flag in ("ended_out_of_contact", "ended_at_rest"):
+        values[flag] = bool(summary.get(flag))
+    m = RunMetrics(**values)  # type: ignore[arg-type]
+    after = max(0.0, m.time_over_limit_ms - ExperimentSettings().limit_samples)
+    axis: Axis = "elevation" if summary.get("axis") == "elevation" else "azimuth"
+    return _unsafe_reason(FaultCase("wire", "wire", axis, 0.7), m, after, 0.0)
 
 
 def run_fault_case(

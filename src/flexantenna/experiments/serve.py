@@ -84,6 +84,13 @@ class TwinServer:
         Ports; 0 picks free ones.
     with_object : bool
         Place the scenario's object (False: free sweeps, for calibration).
+
+    Attributes
+    ----------
+    drop_commands : float
+        Fault injection: the fraction of motor commands ignored (a lossy motor link; the
+        plant holds the last voltages it got, and its watchdog zeroes them after 50 ms
+        without one).
     """
 
     def __init__(
@@ -114,6 +121,9 @@ class TwinServer:
         self.host = host
         self.motor_port = int(self._sock.getsockname()[1])
         self.malformed = 0
+        self.drop_commands = 0.0
+        self.commands_dropped = 0
+        self._drop_rng = np.random.default_rng(scenario.seed)
         self.runs = 0
         self.stop = threading.Event()
         self._client: tuple[str, int] | None = None
@@ -167,6 +177,9 @@ class TwinServer:
                 self._sock.sendto(ml.pack_info(self._info()), address)
             elif tag == "FAC1" and address == self._client:
                 assert isinstance(body, ml.Command)
+                if self.drop_commands and self._drop_rng.random() < self.drop_commands:
+                    self.commands_dropped += 1  # (fault injection: a lossy motor link)
+                    continue
                 if body.seq > self._seq and math.isfinite(body.volts_az + body.volts_el):
                     self._seq, self._volts = body.seq, (body.volts_az, body.volts_el)
                     self._last_command, self._watchdog = now, False
@@ -194,6 +207,7 @@ class TwinServer:
         return {
             "runs": self.runs,
             "motor_malformed": self.malformed,
+            "motor_commands_dropped": self.commands_dropped,
             "rdt_malformed": self.box.malformed,
             "rdt_records_sent": self.box.sent,
             "plant_late_ticks": self.timer.stats.late_ticks,

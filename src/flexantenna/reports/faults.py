@@ -53,6 +53,7 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         ("safe", "safe"),
         ("reason", "why not"),
         ("acceptance_missed", "acceptance missed"),
+        ("ended_after_fault_s", "ended after the fault (s)"),
     ]
     safe = sum(1 for r in rows if r["safe"])
     completed = sum(1 for r in rows if r["final_state"] == "completed")
@@ -72,21 +73,28 @@ def fault_table_markdown(rows: Sequence[dict[str, Any]]) -> str:
         "| " + " | ".join(label for _, label in cols) + " |",
         "|" + "|".join("---" for _ in cols) + "|",
     ]
-    lines += ["| " + " | ".join(_cell(r[k]) for k, _ in cols) + " |" for r in rows]
+    lines += ["| " + " | ".join(_cell(r.get(k)) for k, _ in cols) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
-def write_faults(outcomes: Sequence[FaultOutcome], out_dir: str | Path) -> list[str]:
+def write_faults(
+    outcomes: Sequence[FaultOutcome],
+    out_dir: str | Path,
+    wire_rows: Sequence[dict[str, Any]] = (),
+) -> list[str]:
     """Write ``faults.md``, ``faults.json`` and ``faults.png`` (together); return the names.
 
     Parameters
     ----------
     outcomes : sequence of FaultOutcome
-        The campaign's runs.
+        The campaign's runs on the twin in process.
     out_dir : str or Path
         The directory (created).
+    wire_rows : sequence of dict
+        The rows of its runs over the wire
+        (:meth:`~flexantenna.experiments.wire_faults.WireOutcome.row`).
     """
-    rows = [o.row() for o in outcomes]
+    rows = [o.row() for o in outcomes] + list(wire_rows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with staging(out) as stage:

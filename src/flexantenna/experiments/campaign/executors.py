@@ -18,9 +18,12 @@ are small, and one process per core is the parallelism.
 
 from __future__ import annotations
 
+import ctypes
 import importlib
 import multiprocessing
 import os
+import signal
+import sys
 import threading
 import time
 import traceback
@@ -138,19 +141,33 @@ class SerialExecutor:
         """Nothing to stop."""
 
 
-PARENT_POLL_S = 0.5
-"""How often a pool worker checks that the process that started it is still there."""
+PARENT_POLL_S = 0.1
+"""How often a pool worker checks that the process that started it is still there (where
+the kernel cannot be asked to end it with its parent)."""
+
+PR_SET_PDEATHSIG = 1
+"""Linux's ``prctl`` option: the signal a process gets when its parent dies."""
 
 
 def exit_with_parent(parent_pid: int) -> None:
-    """In a pool worker: end this process soon after ``parent_pid`` dies (SIGKILLed, say),
-    so that no worker goes on computing for nobody.
+    """In a pool worker: end this process as soon as ``parent_pid`` dies (SIGKILLed, say),
+    so that no worker goes on computing for nobody.  On Linux the kernel sends it SIGKILL
+    then (``prctl(PR_SET_PDEATHSIG)``); everywhere a thread also checks its parent every
+    ``PARENT_POLL_S``.
 
     Parameters
     ----------
     parent_pid : int
         The process that started the pool.
     """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no libc to ask: the thread below does it
+            pass
+    if os.getppid() != parent_pid:  # it died before the kernel was asked
+        os._exit(1)
 
     def watch() -> None:
         while os.getppid() == parent_pid:
