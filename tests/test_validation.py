@@ -65,6 +65,9 @@ def test_every_setting_is_in_its_range_or_refused_by_name(name: str, value: obje
         ({"probe_speed_rad_s": 3.0}, "probe_speed_rad_s=3.0 must be 0 (the sweep's) or lie in"),
         ({"probe_speed_rad_s": -1.0}, "probe_speed_rad_s=-1.0"),
         ({"probe_ramp": 1}, "probe_ramp=1 must be a bool"),
+        ({"release_at_end": "yes"}, "release_at_end='yes' must be a bool"),
+        ({"drift_budget_pct": 0.0}, "drift_budget_pct=0.0 must lie in (0, 100]"),
+        ({"drift_budget_pct": math.nan}, "drift_budget_pct=nan"),
     ],
 )
 def test_unsafe_settings_are_refused_with_their_range(

@@ -124,9 +124,6 @@ class RunContext:
         Whether the last retract ended with the rod released.
     force_end_s : float or None
         When the last force stage ended (s).
-    force_end_target_n : float
-        The force its last ``TARGET_CHECK_S`` was asked to average to (N; NaN: it did not
-        run to its end).
     bias_drift : tuple of float, shape (6,), or None
         The F/T bias drift a tare with the rod free found at the end (N, N m).
     drift_force_error, drift_force_allowance : float
@@ -165,7 +162,6 @@ class RunContext:
     torque_reference_nm: float = 0.0
     retract_released: bool | None = None
     force_end_s: float | None = None
-    force_end_target_n: float = float("nan")
     bias_drift: tuple[float, ...] | None = None
     drift_force_error: float = float("nan")
     drift_force_allowance: float = float("nan")

@@ -126,8 +126,6 @@ class Force(StageBase):
         )  # fmt: skip
         if verdict is not None:
             return Outcome(*verdict)
-        if tau_s >= st.force_s:  # (what the last window's force averaged to, asked)
-            mean_n = law.mean_reference_force_n(ctx.estimate_lever_m)
-            ctx.force_end_target_n = st.force_n if mean_n is None else mean_n
+        if tau_s >= st.force_s:
             return Outcome("done")
         return None

@@ -130,7 +130,7 @@ def paper_procedure(settings: ExperimentSettings) -> Procedure:
                     Step(
                         Retare(settings.tare_s, settings.force_n, settings.drift_budget_pct),
                         "retare",
-                        {"sensor_drift": END},
+                        {"sensor_drift": END, "target_not_reached": END},
                     ),
                 ]
                 if settings.release_at_end

@@ -4,10 +4,13 @@
 The second tare measures how far the sensor's bias moved over the run: the offsets it
 finds, less the first tare's, are the drift (``bias_drift_n`` on the pushing axis's shear,
 ``bias_drift_nm`` on its torque).  The shear stage 3 ended with, the drift taken out, is
-the force the rod pushed with (:func:`corrected_force_error`); off ``F*`` by more than
-``drift_budget_pct`` (and its own noise) the run ends ``sensor_drift``: safe (the rod is
-free), its force reported, but not completed: a drift made it push wrong (through the
-contact estimate, which divides by a drifted shear, or the torque's own bias).
+the force the rod pushed with (:func:`corrected_force_error`).  Off ``F*`` by more than
+``drift_budget_pct`` (and its own noise) the run pushed wrong and is not completed: it ends
+``sensor_drift`` where the drift itself is past that budget (on the shear, or on the torque
+over the lever arm: a drift made it push wrong, through the contact estimate, which divides
+by a drifted shear, or the torque's own bias), ``target_not_reached`` where it is not (a
+wrong contact estimate or model, which stage 3's own check, allowing for a drift it could
+not measure, let through).  The rod is free and at rest either way.
 Not in the paper, whose experiment ends pushing.
 """
 
@@ -19,15 +22,14 @@ from array import array
 
 import numpy as np
 
-from ..backend import AXIS_CHANNELS, shear_forces_n
-from .constants import TARGET_CHECK_S
+from ..backend import AXIS_CHANNELS, coupling_torques_nm, shear_forces_n
 from .context import Outcome, RunContext
 from .measure import Measure, rod_weight_load
 from .settings import StageName
 from .stage_settings import RetractSettings
 from .stages import StageBase
 
-__all__ = ["RELEASE_RAD", "Retare", "corrected_force_error", "release_retract"]
+__all__ = ["CHECK_WINDOW_S", "RELEASE_RAD", "Retare", "corrected_force_error", "release_retract"]
 
 RELEASE_RAD = math.radians(1.0)
 """The release backs off to 1 degree behind the first contact (the stop's retract: 3):
@@ -50,48 +52,53 @@ def release_retract(retract: RetractSettings) -> RetractSettings:
     )
 
 
+CHECK_WINDOW_S = 0.5
+"""The end of stage 3 the corrected force is read over (s): its last half second, as a
+run's force is scored."""
+
+
 def corrected_force_error(
-    ctx: RunContext, drift_n: float, force_n: float, retare_se_n: float, now_s: float
+    ctx: RunContext, drift_n: float, retare_se_n: float, now_s: float
 ) -> tuple[float, float]:
     """The force stage 3 ended with, read on the shear with the bias drift taken out, as
-    an error relative to ``F*`` (``1 - F / F*``, as a run's force error); and the error's
-    own allowance, relative to ``F*`` too.
+    an error relative to the force asked for then (``1 - F / F*``, as a run's force
+    error); and the error's own allowance, relative to that force too.
 
     The shear's drift is what a force check at the end of stage 3 cannot see (it is why
     that check allows ``force_check_n``): with the rod free again the second tare measures
     it, a fraction of a second after stage 3 ended, and the shear then tells the force the
-    rod pushed with, whatever the contact estimate and the torque's own bias did.  The
-    allowance: three standard errors of the stage's last ``TARGET_CHECK_S`` of shear and
+    rod pushed with, whatever the contact estimate and the torque's own bias did.  Both are
+    averaged over the last ``CHECK_WINDOW_S`` of stage 3 (the force asked for: the torque
+    reference over the lever arm).  The allowance: three standard errors of that shear and
     of the second tare's mean, and twice what a random walk that drifted ``drift_n`` over
     the run drifts over the time between stage 3's end and the second tare.
 
     Parameters
     ----------
     ctx : RunContext
-        The run (its log, its first tare's length and the force stage's end).
+        The run (its log, its first tare's length, the force stage's end, its lever arm).
     drift_n : float
         The pushing axis's shear drift, in the sign of the run's measured force (N).
-    force_n : float
-        The force stage 3's last ``TARGET_CHECK_S`` was asked for (N).
     retare_se_n : float
         The second tare's standard error of its shear mean (N).
     now_s : float
         The middle of the second tare (s).
     """
     cols = ctx.log.columns
-    end = ctx.force_end_s
-    if end is None or "force_measured_n" not in cols:
+    end, sign, lever = ctx.force_end_s, ctx.settings.direction, ctx.estimate_lever_m
+    if end is None or "force_measured_n" not in cols or not lever > 0:
         return math.nan, math.nan
     t = np.asarray(cols["time_s"])
-    keep = (t > end - TARGET_CHECK_S) & (t <= end)
-    f = np.asarray(cols["force_measured_n"])[keep] * ctx.settings.direction
-    if f.size < 2:
+    keep = (t > end - CHECK_WINDOW_S) & (t <= end)
+    f = np.asarray(cols["force_measured_n"])[keep] * sign
+    asked = float(np.mean(np.asarray(cols["torque_reference_nm"])[keep])) * sign / lever
+    if f.size < 2 or not asked > 0:
         return math.nan, math.nan
-    corrected = float(np.mean(f)) - ctx.settings.direction * drift_n
+    corrected = float(np.mean(f)) - sign * drift_n
     se = math.hypot(float(np.std(f)) / math.sqrt(f.size), retare_se_n)
     run_s = max(now_s - ctx.settings.tare_s / 2, now_s - end)
     walk = abs(drift_n) * math.sqrt((now_s - end) / run_s) if run_s > 0 else 0.0
-    return 1.0 - corrected / force_n, (3.0 * se + 2.0 * walk) / force_n
+    return 1.0 - corrected / asked, (3.0 * se + 2.0 * walk) / asked
 
 
 class Retare(StageBase):
@@ -152,9 +159,15 @@ class Retare(StageBase):
         se = float(np.std(rows[:, shear_ch])) / math.sqrt(rows.shape[0])
         drift_c = shear_forces_n(drift)[ctx.axis_index]  # (the measured force's sign)
         now = m.t - self.tare_s / 2
-        target = ctx.force_end_target_n if math.isfinite(ctx.force_end_target_n) else self.force_n
-        error, allowance = corrected_force_error(ctx, drift_c, target, se, now)
+        error, allowance = corrected_force_error(ctx, drift_c, se, now)
         ctx.drift_force_error, ctx.drift_force_allowance = error, allowance
         if abs(error) > self.budget_pct / 100.0 + allowance:
-            return Outcome("sensor_drift", 100.0 * error, self.budget_pct)
+            # Pushed wrong.  The drift's own size names the cause: past the budget on the
+            # shear or on the torque it is the sensor's; within it, the run's (a contact
+            # estimate or a model that was wrong): its force check, tightened by the drift
+            # now measured, is missed.
+            d_torque = coupling_torques_nm(drift)[ctx.axis_index]
+            share = max(abs(drift_c), abs(d_torque) / ctx.estimate_lever_m) / self.force_n
+            state = "sensor_drift" if 100.0 * share > self.budget_pct else "target_not_reached"
+            return Outcome(state, 100.0 * error, self.budget_pct)
         return Outcome("done")

@@ -317,8 +317,9 @@ class ExperimentSettings:
             )
         check_return_average(owner, self.probe_return_average_s)
         check_probe_speed(owner, self.probe_speed_rad_s, self.speed_limit_rad_s)
-        if not isinstance(self.probe_ramp, bool):
-            raise SettingsError(f"{owner}: probe_ramp={self.probe_ramp!r} must be a bool")
+        for flag in ("probe_ramp", "release_at_end"):
+            if not isinstance(getattr(self, flag), bool):
+                raise SettingsError(f"{owner}: {flag}={getattr(self, flag)!r} must be a bool")
         soft = self.probe_softest_object_n_per_m
         if isinstance(soft, bool) or not isinstance(soft, int | float) or not soft > 0:
             raise SettingsError(
