@@ -860,3 +860,19 @@ def test_a_run_over_the_wire_is_judged_on_its_summary() -> None:
     assert "wrong force" in unsafe_reason_of_summary({**ok, "force_error_pct": 12.0}, ())
     stop = {**ok, "final_state": "late_loop", "ended_out_of_contact": True, "ended_at_rest": False}
     assert "moving" in unsafe_reason_of_summary(stop, ())
+
+
+def test_a_retract_that_cannot_unload_the_sensor_ends_at_rest_on_the_encoders(
+    params: SystemParams,
+) -> None:
+    """A torque bias ramping from the sweep on (the fault campaign's 0.2 N m/s on both
+    torque channels): the stop's retract backs off three times and the sensor still reads a
+    load; it stops feeding that torque forward and waits for the motors to rest (it ended
+    with the motor still moving, pushed by the biased feed-forward)."""
+    ramp = Fault("bias_ramp", start_s=0.31, magnitude=0.2, channels=(3, 4))
+    sup, twin = _run(params, ExperimentSettings(), [ramp])
+    assert sup.final_state == "false_impact" and sup.ctx.sensor_distrusted
+    truth = twin.ground_truth()
+    counts = 2 * math.pi / twin.counts_per_rev
+    assert not truth.in_contact[-REST_SAMPLES:, 0].any()
+    assert np.ptp(truth.motor_angle_rad[-REST_SAMPLES:, 0]) <= REST_COUNTS * counts

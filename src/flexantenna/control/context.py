@@ -124,6 +124,9 @@ class RunContext:
         Whether the last retract ended with the rod released.
     force_end_s : float or None
         When the last force stage ended (s).
+    sensor_distrusted : bool
+        A retract found the sensor reading a load after backing off as far as it may: its
+        torque is no longer fed forward.
     bias_drift : tuple of float, shape (6,), or None
         The F/T bias drift a tare with the rod free found at the end (N, N m).
     drift_force_error, drift_force_allowance : float
@@ -162,6 +165,7 @@ class RunContext:
     torque_reference_nm: float = 0.0
     retract_released: bool | None = None
     force_end_s: float | None = None
+    sensor_distrusted: bool = False
     bias_drift: tuple[float, ...] | None = None
     drift_force_error: float = float("nan")
     drift_force_allowance: float = float("nan")

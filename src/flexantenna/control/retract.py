@@ -207,6 +207,7 @@ class Retract:
         self._t0 = 0.0
         self._reflex_from = 0.0
         self._reflex_ok = 0
+        self._waiting_from: float | None = None
 
     def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
         """Start from where the motor is, as the trip (if any) says.
@@ -220,6 +221,7 @@ class Retract:
         """
         ctx.command = ForceCommand(0.0)  # bumpless: the loop is reset where the motor is
         self.reflex, self._plan, self._t0 = False, None, m.t
+        self._waiting_from = None
         trip = ctx.trip
         if trip is not None and trip.reaction == "power_off":
             return None  # the drives are off: wait for rest
@@ -274,6 +276,12 @@ class Retract:
                 self.reflex = False
                 self._begin(ctx, m)
             return None
+        if self._waiting_from is not None:  # given up on the sensor: wait for rest
+            if ctx.rest_samples >= REST_SAMPLES or m.t - self._waiting_from >= COAST_MAX_S:
+                if trip is not None:
+                    return Outcome("done")
+                return Outcome("retract_failed", abs(m.torque_c), st.release_torque_nm)
+            return None
         plan = self._plan
         if plan is None:  # pragma: no cover - enter() or the reflex makes one first
             raise RuntimeError("Retract: a tick without a plan")
@@ -288,9 +296,12 @@ class Retract:
             ctx.command = ForceCommand(0.0)
         elif verdict != "going":
             ctx.retract_released = released
-            if released or trip is not None:
+            if released:
                 return Outcome("done")
-            return Outcome("retract_failed", abs(m.torque_c), st.release_torque_nm)
+            # Still loaded after backing off MAX_RETRACT_RAMPS times: the sensor reads a
+            # load the rod cannot bear any more (a drifted bias).  Its feed-forward off,
+            # the motors come to rest on the encoders before the run ends.
+            ctx.sensor_distrusted, self._waiting_from = True, m.t
         return None
 
     def exit(self, ctx: RunContext) -> None:

@@ -391,7 +391,7 @@ class Supervisor:
         ctx, k = self.ctx, self.k_axis
         trip = ctx.trip
         tq = coupling_torques_nm(m.ft)
-        if trip is not None and trip.reaction != "retract":
+        if (trip is not None and trip.reaction != "retract") or ctx.sensor_distrusted:
             tq = (0.0, 0.0)  # the force sensor is not to be trusted: no feed-forward from it
         volts = drive(ctx.inner, ctx.reference_rad, m.angles, tq, ctx.command, k)
         if trip is not None and trip.reaction == "power_off":

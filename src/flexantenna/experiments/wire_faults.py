@@ -109,7 +109,15 @@ class WireOutcome:
         return not self.reason
 
     def row(self, axis: str, contact_nd: float) -> dict[str, object]:
-        """One row of the fault table (the twin campaign's keys; NaN where unscored)."""
+        """One row of the fault table (the twin campaign's keys; NaN where unscored).
+
+        Parameters
+        ----------
+        axis : str
+            The axis the served twin's object stands on.
+        contact_nd : float
+            Where it stands.
+        """
         s = self.summary
         keys = ("final_state", "reaction", "peak_force_1ms_n", "time_over_limit_ms",
                 "force_error_pct", "impact_delay_ms", "contact_error_mm", "settling_time_s",
