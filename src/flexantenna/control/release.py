@@ -71,7 +71,8 @@ def corrected_force_error(
     averaged over the last ``CHECK_WINDOW_S`` of stage 3 (the force asked for: the torque
     reference over the lever arm).  The allowance: three standard errors of that shear and
     of the second tare's mean, and twice what a random walk that drifted ``drift_n`` over
-    the run drifts over the time between stage 3's end and the second tare.
+    the run drifts over the time between stage 3's end and the second tare, independent
+    errors, added in quadrature.
 
     Parameters
     ----------
@@ -98,7 +99,7 @@ def corrected_force_error(
     se = math.hypot(float(np.std(f)) / math.sqrt(f.size), retare_se_n)
     run_s = max(now_s - ctx.settings.tare_s / 2, now_s - end)
     walk = abs(drift_n) * math.sqrt((now_s - end) / run_s) if run_s > 0 else 0.0
-    return 1.0 - corrected / asked, (3.0 * se + 2.0 * walk) / asked
+    return 1.0 - corrected / asked, math.hypot(3.0 * se, 2.0 * walk) / asked
 
 
 class Retare(StageBase):
