@@ -52,9 +52,9 @@ def release_retract(retract: RetractSettings) -> RetractSettings:
     )
 
 
-CHECK_WINDOW_S = 0.5
-"""The end of stage 3 the corrected force is read over (s): its last half second, as a
-run's force is scored."""
+CHECK_WINDOW_S = 1.0
+"""The end of stage 3 the corrected force is read over (s): its last second (the force
+settles within 0.5 s of the stage's start; a noisy sensor's mean gains with every sample)."""
 
 
 def corrected_force_error(
@@ -71,8 +71,8 @@ def corrected_force_error(
     averaged over the last ``CHECK_WINDOW_S`` of stage 3 (the force asked for: the torque
     reference over the lever arm).  The allowance: three standard errors of that shear and
     of the second tare's mean, and twice what a random walk that drifted ``drift_n`` over
-    the run drifts over the time between stage 3's end and the second tare, independent
-    errors, added in quadrature.
+    the run (less the part of it the two tares' noise accounts for) drifts over the time
+    between that window and the second tare, independent errors, added in quadrature.
 
     Parameters
     ----------
@@ -97,8 +97,12 @@ def corrected_force_error(
         return math.nan, math.nan
     corrected = float(np.mean(f)) - sign * drift_n
     se = math.hypot(float(np.std(f)) / math.sqrt(f.size), retare_se_n)
-    run_s = max(now_s - ctx.settings.tare_s / 2, now_s - end)
-    walk = abs(drift_n) * math.sqrt((now_s - end) / run_s) if run_s > 0 else 0.0
+    gap_s = now_s - float(np.mean(t[keep]))  # (from the window's middle)
+    run_s = max(now_s - ctx.settings.tare_s / 2, gap_s)
+    # The drift the walk is scaled from, less what the two tares' own noise makes of it
+    # (the first tare's mean as noisy as the second's: the same sensor, as long, at rest).
+    walked = math.sqrt(max(0.0, drift_n**2 - 2.0 * retare_se_n**2))
+    walk = walked * math.sqrt(gap_s / run_s) if run_s > 0 else 0.0
     return 1.0 - corrected / asked, math.hypot(3.0 * se, 2.0 * walk) / asked
 
 
