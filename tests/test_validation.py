@@ -165,6 +165,29 @@ def test_system_params_validate_the_twin() -> None:
         (["modes", "--params", "{fast}"], "sample_time_s=0.5 must lie in"),
         (["modes", "--params", "{counts}"], "counts_per_rev=10 must be an integer in"),
         (["modes", "--params", "{late}"], "latency_samples=1000"),
+        (["run", "--settings", "{deep}", "--out", "{tmp}"], "its values nest too deep"),
+        (["run", "--settings", "{mixed}", "--out", "{tmp}"], "either at the top or all in"),
+        (["run", "--settings", "{huge}", "--out", "{tmp}"], "characters ...]"),
+        (["run", "--kick", "1e300", "--out", "{tmp}"], "must lie within +-0.1 N s"),
+        (["run", "--settings", "", "--out", "{tmp}"], "--settings needs a file"),
+        (
+            [
+                "run",
+                "--kick",
+                "6e-5",
+                "--hil",
+                "127.0.0.1",
+                "--rdt-port",
+                "1",
+                "--http-port",
+                "1",
+                "--motor-port",
+                "1",
+                "--out",
+                "{tmp}",
+            ],
+            "cannot strike a robot",
+        ),
     ],
 )
 def test_bad_input_is_one_line_naming_the_file_and_key(
@@ -180,6 +203,9 @@ def test_bad_input_is_one_line_naming_the_file_and_key(
         "fast": "[control]\nsample_time_s = 0.5\n",
         "counts": "[twin]\ncounts_per_rev = 10\n",
         "late": "[twin.sensor]\nlatency_samples = 1000\n",
+        "deep": "drift_budget_pct = " + "[" * 500 + "]" * 500 + "\n",
+        "mixed": "release_at_end = true\n[settings]\ndrift_budget_pct = 5\n",
+        "huge": "release_at_end = '" + "y" * 200_000 + "'\n",
     }
     paths = {"tmp": str(tmp_path)}
     for key, text in files.items():
@@ -191,7 +217,7 @@ def test_bad_input_is_one_line_naming_the_file_and_key(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("flexantenna: error:") and err.count("\n") == 1
-    assert message in err
+    assert message in err and len(err) < 500
     file_args = [a for a in argv if a.endswith(".toml")]
     if file_args:
         assert file_args[0] in err  # the message names the file
@@ -255,3 +281,25 @@ def test_the_probes_own_settings_check_its_force() -> None:
     with pytest.raises(SettingsError, match=r"probe_force_n=5\.0"):
         ProbeSettings(probe_force_n=5.0, **kw)  # type: ignore[arg-type]
     assert ProbeSettings(probe_force_n=0.5, **kw).top_speed_rad_s == 1.0  # type: ignore[arg-type]
+
+
+def test_an_output_directory_that_cannot_be_one_is_refused_before_the_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--out`` naming a file (or a path under one) is refused at once by every command
+    that writes a directory, before a campaign or a run is computed."""
+    from flexantenna.cli import main
+
+    file = tmp_path / "regular"
+    file.write_text("x")
+    commands = (
+        ["faults", "--quick", "--out", str(file)],
+        ["run", "--out", str(file / "sub")],
+        ["campaign", "c.toml", "--out", str(file)],
+        ["report", "--out", str(file)],
+    )
+    for argv in commands:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        assert "is a file, not a directory" in capsys.readouterr().err

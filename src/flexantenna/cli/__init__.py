@@ -18,6 +18,7 @@ import logging
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 # A real-time process (a served twin, a run on a rig) keeps numpy's BLAS to one thread: a
 # multi-threaded expm in the plant would take the cores the other loop runs on.  It must
@@ -101,6 +102,18 @@ def _configure_logging(verbosity: int) -> None:
     logging.getLogger("flexantenna").setLevel(level)
 
 
+MAX_ERROR_CHARS = 400
+"""A one-line error longer than this is cut in its middle (a value repeated in full, a
+200,000-character string, would fill the terminal)."""
+
+
+def _one_line(text: str) -> str:
+    if len(text) <= MAX_ERROR_CHARS:
+        return text
+    half = MAX_ERROR_CHARS // 2
+    return f"{text[:half]} [... {len(text) - 2 * half} characters ...] {text[-half:]}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status.
 
@@ -116,8 +129,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.out = args.out_default
     try:
         status: int = args.func(args)
-    except (UserError, OSError) as exc:
-        print(f"flexantenna: error: {exc}", file=sys.stderr)
+    except UserError as exc:
+        print(f"flexantenna: error: {_one_line(str(exc))}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except OSError as exc:  # the file or directory the user named, not a staging one's
+        name = str(exc.filename or "")
+        if ".staging-" in name:
+            name = str(Path(name).parent)
+        what = f"{name}: {exc.strerror}" if name and exc.strerror else str(exc)
+        print(f"flexantenna: error: {_one_line(what)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("flexantenna: interrupted", file=sys.stderr)

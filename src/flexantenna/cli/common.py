@@ -7,7 +7,9 @@ import ipaddress
 import json
 import logging
 import math
+import os
 import re
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import UserError
@@ -29,6 +31,7 @@ __all__ = [
     "headless",
     "number",
     "one_executor",
+    "out_dir",
     "params_of",
     "port",
     "positive_int",
@@ -187,6 +190,25 @@ def port(text: str) -> int:
     if not text.isdigit() or not 0 <= int(text) <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port in [0, 65535]")
     return int(text)
+
+
+def out_dir(text: str) -> Path:
+    """An output directory: checked before any work is done (not a file, writable, or
+    creatable under a writable directory)."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path is no directory")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a file, not a directory")
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if existing.exists() and not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {str(existing)!r} is a file, not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        where = "" if existing == path else f" (in {str(existing)!r})"
+        raise argparse.ArgumentTypeError(f"{text!r}: cannot write there{where}")
+    return path
 
 
 def positive_int(text: str) -> int:

@@ -20,6 +20,7 @@ from .common import (
     host,
     number,
     one_executor,
+    out_dir,
     params_of,
     port,
     positive_int,
@@ -43,7 +44,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     headless()
     scenario = Scenario(axis=args.axis, contact_nd=args.contact, seed=args.seed, kick_n_s=args.kick)
-    settings = load_settings(args.settings) if args.settings else ExperimentSettings()
+    if args.settings == "":
+        raise UserError("run: --settings needs a file (an empty path was given)")
+    settings = load_settings(args.settings) if args.settings is not None else ExperimentSettings()
     if args.force is not None:
         settings = dataclasses.replace(settings, force_n=args.force)
     if args.probe is not None:
@@ -53,6 +56,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if stray and args.hil is None:
         verb = "is" if len(stray) == 1 else "are"
         raise UserError(f"run: {', '.join(stray)} {verb} for --hil HOST (a served twin) only")
+    if args.kick and (args.hil is not None or args.hardware is not None):
+        raise UserError("run: --kick strikes the twin in process; it cannot strike a robot")
     if args.hardware is not None:
         return run_on_rig_cli(args, settings)
     if args.hil is not None:
@@ -260,7 +265,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument(
-        "--out", type=Path, metavar="DIR", help=f"results directory (default: {out_default})"
+        "--out", type=out_dir, metavar="DIR", help=f"results directory (default: {out_default})"
     )
     p.add_argument(
         "--workers",
@@ -370,10 +375,12 @@ def add_commands(
         default=0.0,
         metavar="N_S",
         help="the kick test: strike the rod's tip with this impulse (N s) 0.6 s into stage 3 "
-        "and report the ring's damping (default: no kick)",
+        "and report the ring's damping (0: no kick; the twin in process only)",
     )
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
-    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output directory")
+    p.add_argument(
+        "--out", type=out_dir, default=Path("out"), metavar="DIR", help="output directory"
+    )
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument(
         "--hil",
@@ -437,7 +444,7 @@ def add_commands(
         "the fault campaign on the twin, and over the wire: how every fault ends (exit 3 if "
         "one is unsafe)",
     )
-    p.add_argument("--out", type=Path, default=Path("out/faults"), metavar="DIR")
+    p.add_argument("--out", type=out_dir, default=Path("out/faults"), metavar="DIR")
     p.add_argument(
         "--quick", action="store_true", help="a reduced campaign (10 runs on the twin in process)"
     )

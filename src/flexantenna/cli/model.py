@@ -19,6 +19,7 @@ from .common import (
     headless,
     host,
     number,
+    out_dir,
     params_of,
     port,
     positive_int,
@@ -409,6 +410,6 @@ def add_commands(
     q.set_defaults(func=_cmd_twin_serve)
 
     p = add("report", "model and design report: figures 4, 5, A1, A2, step responses")
-    p.add_argument("--out", default="out", type=Path, metavar="DIR", help="output directory")
+    p.add_argument("--out", default="out", type=out_dir, metavar="DIR", help="output directory")
     p.add_argument("--params", metavar="FILE", help="TOML parameter file")
     p.set_defaults(func=_cmd_report)

@@ -59,6 +59,12 @@ def load_settings(path: str | Path) -> ExperimentSettings:
     data = read_toml(path, "settings")
     if set(data) == {"settings"}:
         data = data["settings"]
+    elif "settings" in data:
+        others = ", ".join(repr(k) for k in sorted(data) if k != "settings")
+        raise SettingsError(
+            f"{path}: the keys go either at the top or all in [settings], not both "
+            f"(found [settings] and {others})"
+        )
     try:
         return build_dataclass(ExperimentSettings, data, str(path))
     except SettingsError as exc:

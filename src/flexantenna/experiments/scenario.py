@@ -19,7 +19,13 @@ from ..errors import UserError
 if TYPE_CHECKING:
     pass
 
-__all__ = ["CONTACT_RANGE_ND", "TOUCH_ANGLE_RANGE_RAD", "Scenario", "ScenarioError"]
+__all__ = [
+    "CONTACT_RANGE_ND",
+    "KICK_MAX_N_S",
+    "TOUCH_ANGLE_RANGE_RAD",
+    "Scenario",
+    "ScenarioError",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -28,6 +34,11 @@ CONTACT_RANGE_ND = (0.05, 1.0)
 TOUCH_ANGLE_RANGE_RAD = (0.0, math.pi / 2)
 """Where the object may stand, as the rod's angle when it touches (rad, both ends open):
 ahead of where the sweep starts, within a quarter turn."""
+
+
+KICK_MAX_N_S = 0.1
+"""The largest impulse a scenario may give the rod (N s): 180 times the prototype rod's own
+momentum at a 1 rad/s sweep (5.6e-4 N s); far beyond it the twin's state overflows."""
 
 
 class ScenarioError(UserError):
@@ -79,6 +90,11 @@ class Scenario:
                 f"Scenario: theta_e_rad={self.theta_e_rad!r} (the touch angle) must lie in "
                 f"({lo:g}, {hi:.4g}) rad: the object ahead of the rod's start, within a "
                 "quarter turn"
+            )
+        if not abs(self.kick_n_s) <= KICK_MAX_N_S:
+            raise ScenarioError(
+                f"Scenario: kick_n_s={self.kick_n_s!r} must lie within +-{KICK_MAX_N_S:g} N s "
+                "(the prototype rod's own momentum at a 1 rad/s sweep is 5.6e-4 N s)"
             )
         if not (
             math.isfinite(self.kick_n_s)

@@ -88,6 +88,8 @@ def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+    except RecursionError:  # arrays or tables nested hundreds deep
+        raise ParameterError(f"{path}: not a {kind} file (its values nest too deep)") from None
 
 
 def load_hardware(path: str | Path) -> HardwareParams:
