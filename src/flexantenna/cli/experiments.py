@@ -28,6 +28,7 @@ from .common import (
     progress_on,
     seed,
 )
+from .faults import cmd_faults
 from .rig import add_free_sweep_options, rig_of, run_on_rig_cli
 from .summary import late_loop_advice, link_lost_line, print_run
 
@@ -285,40 +286,6 @@ def _campaign_options(p: argparse.ArgumentParser, out_default: str) -> None:
     )
 
 
-def _cmd_faults(args: argparse.Namespace) -> int:
-    from ..experiments.faults import run_faults
-    from ..reports.faults import write_faults
-
-    headless()
-    params = params_of(args)
-    outcomes = run_faults(params, quick=args.quick, progress=progress_on(args))
-    wire: list[dict[str, object]] = []  # (the azimuth at lc 0.7, as twin serve places it)
-    if not (args.quick or args.no_wire):  # a served twin in another process, in real time
-        from ..experiments.prepare import calibrated_params
-        from ..experiments.wire_faults import run_wire_case, wire_cases
-
-        p = params
-        if not p.control.impact_threshold_calibrated:
-            p, _ = calibrated_params(params, axis="azimuth")
-        from tqdm import tqdm
-
-        cases = tqdm(wire_cases(), desc="over the wire", unit="case", disable=not progress_on(args))
-        wire = [run_wire_case(p, case).row("azimuth", 0.7) for case in cases]
-    names = write_faults(outcomes, args.out, wire)
-    rows = [o.row() for o in outcomes] + wire
-    unsafe = [r for r in rows if not r["safe"]]
-    if args.json:
-        print_json({"runs": len(rows), "safe": len(rows) - len(unsafe), "rows": rows})
-    else:
-        print(f"{len(rows) - len(unsafe)} of {len(rows)} runs safe; wrote {', '.join(names)}")
-        for r in unsafe:
-            print(
-                f"  not safe: {r['case']} ({r['axis']}, lc={r['contact_nd']}): "
-                f"{r['final_state']}, force error {r['force_error_pct']}"
-            )
-    return EXIT_OK if not unsafe else EXIT_ABORTED
-
-
 def add_commands(
     sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
 ) -> None:
@@ -452,4 +419,4 @@ def add_commands(
                    help="leave out the cases over the wire (a served twin, real time)")  # fmt: skip
     p.add_argument("--params", metavar="FILE", help="TOML parameter file (the nominal robot)")
     p.add_argument("--json", action="store_true", help="print the table as one JSON object")
-    p.set_defaults(func=_cmd_faults)
+    p.set_defaults(func=cmd_faults)
