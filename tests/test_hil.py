@@ -59,12 +59,21 @@ with SCHED_FIFO (``--rt-priority``, the plant above the controller) it happens m
 but does (one run in about 50 here, on a virtual machine whose cores are shared).  The tests
 run with 10 and say so, since what they check is the path, not the machine's real-time
 quality (``docs/hardware.md``)."""
+LOOSE_STALE_SAMPLES = 10
+"""The same for the Net F/T record of a sample that does not arrive within the pairing wait
+(1 ms): under the suite's load, three in a row now and then, and the run stops
+``sensor_stale`` (safely) at the default ``max_stale_samples = 2``."""
+LOOSE_SETTINGS = f"max_late_ticks = {LOOSE_LATE_TICKS}\nmax_stale_samples = {LOOSE_STALE_SAMPLES}\n"
+
+# The served twins run in real time: one at a time (in one worker of a parallel run), so
+# that two plant-controller pairs do not take each other's cores.
+pytestmark = pytest.mark.xdist_group("test_hil.real_time")
 
 
 def run_hil_cli(ports: dict[str, Any], out: Path) -> tuple[int, dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     settings = out / "settings.toml"
-    settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+    settings.write_text(LOOSE_SETTINGS)
     cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json", *RT_ARGS]
     cmd += ["--settings", str(settings)]
     for name in ("rdt", "http", "motor"):
@@ -163,7 +172,7 @@ def test_calibrate_over_the_wire_then_run_the_served_twin_as_a_rig(tmp_path: Pat
             f'motor_host = "127.0.0.1"\nmotor_port = {ports["motor_port"]}\n'
         )
         settings = tmp_path / "settings.toml"
-        settings.write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+        settings.write_text(LOOSE_SETTINGS)
         cmd = ["run", "--hardware", str(rig), "--params", str(params), "--json", *RT_ARGS]
         cmd += ["--settings", str(settings), "--out", str(tmp_path / "run")]
         done = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
@@ -326,7 +335,7 @@ def test_a_plant_lost_mid_push_ends_the_run_link_lost_with_its_files(
         threading.Thread(target=watch, daemon=True).start()
         out = tmp_path / "run"
         out.mkdir()
-        (out / "settings.toml").write_text(f"max_late_ticks = {LOOSE_LATE_TICKS}\n")
+        (out / "settings.toml").write_text(LOOSE_SETTINGS)
         cmd = [*CLI, "run", "--hil", "127.0.0.1", "--out", str(out), "--json", *RT_ARGS]
         cmd += ["--settings", str(out / "settings.toml")]
         for name in ("rdt", "http", "motor"):
