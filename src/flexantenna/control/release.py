@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from array import array
 
 import numpy as np
 
 from ..backend import AXIS_CHANNELS, coupling_torques_nm, shear_forces_n
 from .context import Outcome, RunContext
-from .measure import Measure, rod_weight_load
-from .settings import StageName
+from .measure import Measure
 from .stage_settings import RetractSettings
-from .stages import StageBase
+from .stages import Tare, tare_offset
 
 __all__ = ["CHECK_WINDOW_S", "RELEASE_RAD", "Retare", "corrected_force_error", "release_retract"]
 
@@ -106,9 +104,9 @@ def corrected_force_error(
     return 1.0 - corrected / asked, math.hypot(3.0 * se, 2.0 * walk) / asked
 
 
-class Retare(StageBase):
+class Retare(Tare):
     """Tare again with the rod free: the bias drift since the first tare, and ``done``, or
-    ``sensor_drift`` past the budget.
+    ``sensor_drift`` / ``target_not_reached`` where the force stage 3 ended with was wrong.
 
     Parameters
     ----------
@@ -120,25 +118,9 @@ class Retare(StageBase):
         The largest force error a drift may have caused (% of ``force_n``).
     """
 
-    kind: StageName = "tare"
-    guarded = False
-
     def __init__(self, tare_s: float, force_n: float, budget_pct: float) -> None:
-        self.tare_s, self.force_n, self.budget_pct = tare_s, force_n, budget_pct
-        self._rows = array("d")
-
-    def enter(self, ctx: RunContext, m: Measure) -> Outcome | None:
-        """Start averaging.
-
-        Parameters
-        ----------
-        ctx : RunContext
-            The run.
-        m : Measure
-            The first sample.
-        """
-        self._rows = array("d")
-        return None
+        super().__init__(tare_s)
+        self.force_n, self.budget_pct = force_n, budget_pct
 
     def tick(self, ctx: RunContext, m: Measure, tau_s: float) -> Outcome | None:
         """Add the raw reading; at the end, the drift and its verdict.
@@ -152,13 +134,11 @@ class Retare(StageBase):
         tau_s : float
             Time since the tare began (s).
         """
-        self._rows.extend(m.raw_ft)
-        if tau_s < self.tare_s:
+        rows = self.averaged(m, tau_s)
+        if rows is None:
             return None
-        rows = np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
-        expected = rod_weight_load(ctx.robot, m.angles[1])
-        offset = np.mean(rows, axis=0) - np.asarray(expected)
-        drift = tuple(float(v) for v in offset - np.asarray(ctx.offset))
+        offset = tare_offset(ctx, rows, m)
+        drift = tuple(a - b for a, b in zip(offset, ctx.offset, strict=True))
         ctx.bias_drift = drift
         shear_ch = AXIS_CHANNELS[ctx.axis_index][0]
         se = float(np.std(rows[:, shear_ch])) / math.sqrt(rows.shape[0])

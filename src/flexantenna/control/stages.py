@@ -32,7 +32,7 @@ from .retract import smoothstep
 from .settings import EstimateSource, StageName
 from .stage_settings import HoldSettings, SweepSettings
 
-__all__ = ["Hold", "Stage", "StageBase", "Sweep", "Tare"]
+__all__ = ["Hold", "Stage", "StageBase", "Sweep", "Tare", "tare_offset"]
 
 
 class Stage(Protocol):
@@ -141,17 +141,46 @@ class Tare(StageBase):
         tau_s : float
             Time since the tare began (s).
         """
-        self._rows.extend(m.raw_ft)
-        if tau_s < self.tare_s:
+        rows = self.averaged(m, tau_s)
+        if rows is None:
             return None
-        rows = np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
         torque = rows[:, AXIS_CHANNELS[ctx.axis_index][1]]
         ctx.torque_noise_nm = noise_from_samples(torque)
         ctx.detector.learn_noise(rest_spread_nm(torque))
-        mean = np.mean(rows, axis=0)
-        expected = rod_weight_load(ctx.robot, m.angles[1])
-        ctx.offset = tuple(float(a - e) for a, e in zip(mean, expected, strict=True))
+        ctx.offset = tare_offset(ctx, rows, m)
         return Outcome("done", handover=True)
+
+    def averaged(self, m: Measure, tau_s: float) -> np.ndarray | None:
+        """Add the raw reading; once ``tare_s`` has passed, every reading (rows of six).
+
+        Parameters
+        ----------
+        m : Measure
+            This tick's sample.
+        tau_s : float
+            Time since the tare began (s).
+        """
+        self._rows.extend(m.raw_ft)
+        if tau_s < self.tare_s:
+            return None
+        return np.frombuffer(self._rows).reshape(-1, len(m.raw_ft))
+
+
+def tare_offset(ctx: RunContext, rows: np.ndarray, m: Measure) -> tuple[float, ...]:
+    """The F/T offsets of readings at rest: their mean less the rod's known weight at the
+    elevation of ``m`` (N, N m).
+
+    Parameters
+    ----------
+    ctx : RunContext
+        The run (the robot).
+    rows : ndarray, shape (n, 6)
+        The raw readings.
+    m : Measure
+        The sample the tare ended at.
+    """
+    expected = rod_weight_load(ctx.robot, m.angles[1])
+    return tuple(float(a - e) for a, e in zip(np.mean(rows, axis=0), expected, strict=True))
 
 
 class Sweep(StageBase):
