@@ -71,9 +71,9 @@ def run_hil(
 ) -> RunResult | RigRun:
     """Run the experiment on the plant at ``host`` and score it on its ground truth.
 
-    A run whose link to the plant was lost (``link_lost``) is not scored: the plant may be
-    gone with its ground truth.  It is returned as a rig's run, the controller's own
-    measurements (:class:`~.rig_run.RigRun`), at once.
+    A run whose link to the plant was lost (``link_lost``, the plant's link) is not scored:
+    the plant may be gone with its ground truth.  It is returned as a rig's run, the
+    controller's own measurements (:class:`~.rig_run.RigRun`), at once.
 
     Parameters
     ----------
@@ -122,7 +122,8 @@ def run_hil(
         for note in notes:
             logger.info("real time: %s", note)
         run_on_backend(backend, supervisor, max_time_s=max_run_time_s(params, settings))
-    if supervisor.final_state == "link_lost":
+    lost = supervisor.link_lost
+    if lost is not None and lost["link"] == "plant":  # (a lost sensor leaves the plant up)
         why = "nothing: the link to the plant was lost, and its ground truth with it"
         return rig_run_of(
             params, settings, supervisor, backend, f"hil {host}", calibrated_here, why
@@ -138,4 +139,6 @@ def run_hil(
     loop: dict[str, object] = dict(backend.timing())
     loop["backend"] = f"hil {host}"
     loop["samples_missed"] = int(truth_all.time_s.size - 1 - times.size)
+    if lost is not None:
+        loop["link_lost"] = lost
     return replace(result, loop=loop, raw=np.asarray(backend.raw, dtype=float))
