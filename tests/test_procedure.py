@@ -134,7 +134,11 @@ def test_an_unrouted_failure_stops_with_the_retract(params: SystemParams) -> Non
     assert sup.final_state == "no_contact"
     assert sup.trip is not None and sup.trip.state == "no_contact"
     assert sup.trip.value > sup.trip.limit == 0.2
-    assert _stage_runs(sup.log.arrays()["stage"]) == ["tare", "sweep", "retract", "done"]
+    # The retract released the rod: a second tare there measures the drift, the stop's
+    # state stays the run's.
+    runs = _stage_runs(sup.log.arrays()["stage"])
+    assert runs == ["tare", "sweep", "retract", "tare", "done"]
+    assert sup.ctx.bias_drift is not None and sup.final_state == "no_contact"
 
 
 class _Wait:

@@ -85,6 +85,11 @@ def _check_safe_retract(sup: Supervisor, twin: fa.DigitalTwin) -> None:
     assert not truth.in_contact[-REST_SAMPLES:, 0].any()
     assert np.ptp(truth.motor_angle_rad[-REST_SAMPLES:, 0]) <= REST_COUNTS * counts
     assert sup.retract_released
+    # Released, a trusted sensor is tared again there (its drift reported); one not to be
+    # trusted is not.
+    trip = sup.trip
+    assert trip is not None
+    assert (sup.ctx.bias_drift is not None) == (trip.reaction == "retract")
 
 
 def test_one_nan_sample_in_stage_3_retracts_safely(params: SystemParams) -> None:

@@ -28,6 +28,7 @@ from .inner import DiscreteInnerLoop, drive
 from .log import RunLog
 from .measure import Measure, measure
 from .procedure import END, Procedure, paper_procedure
+from .release import Retare
 from .retract import Retract
 from .safety import REACTIONS, SafetyMonitor, Trip
 from .settings import (
@@ -100,6 +101,9 @@ class Supervisor:
             dampers=damper_table(self.robot, config.inner[k].motor) if fast else None,
         )
         self._stop = Retract(settings.retract)
+        # After a stop's retract has released the rod (the sensor trusted), a second tare
+        # there measures the drift (reported; the stop's state stays the run's).
+        self._stop_tare = Retare(settings.tare_s, settings.force_n, settings.drift_budget_pct)
         self._step = 0
         self._current: Stage = self.procedure.steps[0].stage
         self._ended = False
@@ -126,6 +130,8 @@ class Supervisor:
             return END
         if self._current is self._stop:
             return "retract"
+        if self._current is self._stop_tare:
+            return "retare"
         return self.procedure.steps[self._step].label
 
     @property
@@ -274,7 +280,16 @@ class Supervisor:
             if outcome is None or self._ended:
                 return
             ctx = self.ctx
-            if self._current is self._stop:  # the stop's retract is over: the run too
+            if self._current is self._stop:  # the stop's retract is over
+                trip = ctx.trip
+                trusted = trip is not None and trip.reaction == "retract"
+                if trusted and ctx.retract_released and self.settings.release_at_end:
+                    self._current, self._t_stage = self._stop_tare, m.t
+                    outcome = self._stop_tare.enter(ctx, m)
+                    continue
+                self._end(ctx.final_state)
+                return
+            if self._current is self._stop_tare:  # the drift measured: the run is over
                 self._end(ctx.final_state)
                 return
             step = self.procedure.steps[self._step]
