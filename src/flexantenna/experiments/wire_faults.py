@@ -29,6 +29,7 @@ from typing import Any
 
 from ..control.settings import ExperimentSettings
 from ..params import SystemParams
+from .faults import unsafe_reason_of_summary
 from .hil_run import run_hil
 from .rig_run import RigRun, write_rig_run
 
@@ -175,8 +176,6 @@ def run_wire_case(
     settings : ExperimentSettings, optional
         The procedure.
     """
-    from .faults import unsafe_reason_of_summary
-
     settings = settings if settings is not None else ExperimentSettings()
     proc, ports, started = _serve(case)
     acted: list[float] = []
@@ -208,7 +207,7 @@ def run_wire_case(
     finally:
         proc.kill()
         proc.wait(timeout=10)
-    summary = dict(result.summary)
+    summary = {"force_limit_n": settings.force_limit_n, **result.summary}
     after = done - acted[0] if acted else math.nan
     return WireOutcome(case, summary, after, tuple(files), unsafe_reason_of_summary(summary, files))
 
